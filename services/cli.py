@@ -1,0 +1,159 @@
+"""The ``cns`` command line. Argument parsing lives here only; each command calls a library function.
+
+Bad arguments give one readable line on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+
+from services import __version__
+
+
+class CliError(Exception):
+    """A user-facing error: printed as one line, exit code 2."""
+
+
+def _fraction(text: str) -> float:
+    v = float(text)
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {v}")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    v = int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    v = float(text)
+    if not v > 0.0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {v}")
+    return v
+
+
+# -- cns walk --------------------------------------------------------------------------------------
+def _cmd_walk(args: argparse.Namespace) -> int:
+    from services.cpg.morphology import morphology_from_kwargs
+    from services.cpg.oscillator import CpgVariant
+    from services.runtime.walk import WalkConfig, walk
+
+    try:
+        morph = morphology_from_kwargs(l=args.l, h=args.h, gp=args.gp, gc=args.gc, wy=args.wy)
+    except ValueError as e:
+        raise CliError(str(e)) from e
+    cfg = WalkConfig(
+        seconds=args.seconds,
+        morphology=morph,
+        z_norm=args.z_norm,
+        robots=args.robots,
+        seed=args.seed,
+        variant=CpgVariant(args.variant),
+        record=bool(args.video or args.gait_plot),
+        progress=not args.json,
+    )
+    metrics, rec, rt = walk(cfg)
+    if rec is not None:
+        qpos, contact, phase = rec.arrays()
+        if args.gait_plot:
+            from services.tools.gait_plot import gait_plot
+
+            metrics["gait_plot"] = str(gait_plot(contact, phase, args.gait_plot))
+        if args.video:
+            from services.tools.video import render_video
+
+            metrics["video"] = str(render_video(rt.model, qpos, args.video, progress=not args.json))
+    rt.close()
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        width = max(len(k) for k in metrics)
+        for k, v in metrics.items():
+            print(f"{k:<{width}}  {v}")
+    return 0
+
+
+# -- cns bench ---------------------------------------------------------------------------------------
+def _cmd_bench_physics(args: argparse.Namespace) -> int:
+    from services.bench.physics import bench_physics
+
+    result = bench_physics(seconds=args.seconds, nthread=args.threads, layouts=args.layouts)
+    print(json.dumps(result) if args.json else json.dumps(result, indent=2))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="cns",
+        description="cns: a CNS-inspired hierarchical controller for an 18-DOF hexapod "
+        "(CPG spinal cord, skill cerebellum, task cortex) on MuJoCo and Zenoh.",
+    )
+    p.add_argument("--version", action="version", version=f"cns {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    w = sub.add_parser(
+        "walk",
+        help="headless CPG-only walk in-process; prints distance, heading, falls",
+        description="Walk with the CPG alone (neutral mu, omega: the tripod gait from the independent phase "
+        "alpha), in the vectorised in-process runtime. Morphology options use the paper's symbols "
+        "(Table 1); unset ones keep the defaults of services/cpg/morphology.py.",
+    )
+    w.add_argument("--seconds", type=_positive_float, default=20.0, help="simulated time [s] (default 20)")
+    w.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    w.add_argument("--l", type=float, help="step length l [m], Table 1 range [-0.12, 0.12]; < 0 walks backward")
+    w.add_argument("--h", type=float, help="body height h [m], [0.02, 0.08]")
+    w.add_argument("--gp", type=float, help="ground penetration g_p [m], [0.03, 0.06]")
+    w.add_argument("--gc", type=float, help="ground clearance g_c [m], [0.04, 0.08]")
+    w.add_argument("--wy", type=float, help="width factor w_y [-], [1.1, 1.5]")
+    w.add_argument(
+        "--z-norm", type=_fraction, default=0.5, help="skill norm ||z|| in [0, 1]: sets omega_m (default 0.5)"
+    )
+    w.add_argument("--robots", type=_positive_int, default=1, help="robots walking side by side (metrics are means)")
+    w.add_argument("--seed", type=int, default=0, help="seed of the initial-state noise")
+    w.add_argument(
+        "--variant", choices=["paper", "no_alpha", "cpg_rl"], default="paper", help="CPG variant (baselines of Fig. 4c)"
+    )
+    w.add_argument("--video", metavar="OUT.mp4", help="render robot 0 headless (MUJOCO_GL=egl or osmesa)")
+    w.add_argument("--gait-plot", metavar="OUT.png", help="stance/swing diagram per leg like Fig. 2b")
+    w.set_defaults(func=_cmd_walk)
+
+    b = sub.add_parser("bench", help="benchmarks (speed is measured here, not in tests)")
+    bsub = b.add_subparsers(dest="bench", metavar="WHAT")
+    bsub.required = True
+    bp = bsub.add_parser(
+        "physics",
+        help="in-process runtime steps/s vs the mujoco.rollout ceiling, N = 1 and 64",
+        description="Steps/s (robot x 5 ms physics step) of the in-process runtime with the CPG in the loop, "
+        "against mujoco.rollout of the same model on the same threads, measured in the same run.",
+    )
+    bp.add_argument("--json", action="store_true", help="one-line JSON")
+    bp.add_argument("--seconds", type=_positive_float, default=3.0, help="wall time per measurement [s]")
+    bp.add_argument("--threads", type=_positive_int, default=2, help="physics threads (default 2)")
+    bp.add_argument("--layouts", action="store_true", help="also time the one-MjData-per-robot Python loop")
+    bp.set_defaults(func=_cmd_bench_physics)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except CliError as e:
+        print(f"cns {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"cns {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,126 @@
+"""The CPG module of N robots: oscillator (eq. 1–3) -> pose solver (eq. 4) -> IK -> 18 joint targets.
+
+This object is the one source of the spinal cord: the in-process runtime, the Gymnasium
+environments, training, evaluation and the cpg service all step it.
+
+Inputs, held until replaced (design brief §1):
+- ventromedial ``set_action(a)``: a = [μ, ω] ∈ [-1, 1]^12 per robot, from the mid level;
+- lateral ``set_lateral(delta_morph, z_norm)``: δm_p ∈ [-1, 1]^5 applied once by eq. (5), and
+  ‖z‖ that sets ω_m = u(‖z‖) Ω, from the high level.
+
+The CPG is open loop (no sensory input), so a block of ticks can be computed ahead in one go
+(``targets``), which is what lets the in-process runtime hand whole 12-tick blocks to
+``mujoco.rollout``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from services.constants import CPG_DT_S, N_JOINTS, N_LEGS
+from services.cpg import oscillator as osc
+from services.cpg.ik import LegGeometry, ik
+from services.cpg.morphology import MORPH_DEFAULT, N_MORPH, clamp_morphology, update_morphology
+from services.cpg.pose import foot_positions_leg_frame, leg_to_body
+
+N_ACTION = 2 * N_LEGS  # a = [μ_1..6, ω_1..6]
+
+
+class Cpg:
+    """N independent CPG modules stepped together; every array has N as its first axis."""
+
+    def __init__(
+        self,
+        n_robots: int,
+        geometry: LegGeometry,
+        variant: osc.CpgVariant | str = osc.CpgVariant.PAPER,
+        morphology: np.ndarray | None = None,
+        z_norm: np.ndarray | float = 0.5,
+        dt: float = CPG_DT_S,
+    ) -> None:
+        self.n = int(n_robots)
+        self.geometry = geometry
+        self.variant = osc.CpgVariant(variant)
+        self.dt = dt
+        self.state = osc.OscillatorState.initial(self.n, self.variant)
+        m = MORPH_DEFAULT if morphology is None else np.asarray(morphology, dtype=float)
+        self.morphology = clamp_morphology(np.broadcast_to(m, (self.n, N_MORPH)).copy())
+        self.omega_m = np.broadcast_to(osc.omega_max_from_z_norm(z_norm), (self.n,)).copy()
+        self.mu = np.full((self.n, N_LEGS), osc.NEUTRAL_MU)
+        self.omega = np.full((self.n, N_LEGS), osc.NEUTRAL_OMEGA)
+
+    # -- inputs -------------------------------------------------------------------------------
+    def set_action(self, action: np.ndarray) -> None:
+        """Ventromedial input a = [μ, ω] (N, 12), clipped to [-1, 1]."""
+        a = np.clip(np.asarray(action, dtype=float).reshape(self.n, N_ACTION), -1.0, 1.0)
+        self.mu = a[:, :N_LEGS].copy()
+        self.omega = a[:, N_LEGS:].copy()
+
+    def set_neutral_action(self, mask: np.ndarray | None = None) -> None:
+        """Neutral μ, ω (design brief §4: mid level silent) for all robots or those in ``mask``."""
+        mask = np.ones(self.n, dtype=bool) if mask is None else mask
+        self.mu[mask] = osc.NEUTRAL_MU
+        self.omega[mask] = osc.NEUTRAL_OMEGA
+
+    def set_lateral(self, delta_morph: np.ndarray | None, z_norm: np.ndarray | float | None) -> None:
+        """Lateral input: δm_p (N, 5) by eq. (5) (applied once) and ‖z‖ -> ω_m."""
+        if delta_morph is not None:
+            d = np.broadcast_to(np.asarray(delta_morph, dtype=float), (self.n, N_MORPH))
+            self.morphology = update_morphology(self.morphology, d)
+        if z_norm is not None:
+            self.omega_m = np.broadcast_to(osc.omega_max_from_z_norm(z_norm), (self.n,)).copy()
+
+    def set_morphology(self, morphology: np.ndarray) -> None:
+        """Set m_p directly (episode resets, CLI), clamped to Table 1."""
+        self.morphology = clamp_morphology(np.broadcast_to(np.asarray(morphology, float), (self.n, N_MORPH)).copy())
+
+    # -- outputs ------------------------------------------------------------------------------
+    def phase(self) -> np.ndarray:
+        """Mixed phase φ (N, 6) [rad]."""
+        return osc.mixed_phase(self.state, self.variant)
+
+    def foot_targets(self) -> np.ndarray:
+        """Eq. (4) foot targets for the current state, torso axes relative to the mounts (N, 6, 3)."""
+        p_leg = foot_positions_leg_frame(self.state.r, self.phase(), self.morphology, self.geometry.femur_reach_m)
+        return leg_to_body(p_leg)
+
+    def joint_targets(self) -> np.ndarray:
+        """Joint targets (N, 18) [rad] for the current state, in actuator order."""
+        q, _ = ik(self.foot_targets(), self.geometry)
+        return q.reshape(self.n, N_JOINTS)
+
+    def step(self) -> np.ndarray:
+        """Advance one tick (eq. 3) and return the new joint targets (N, 18)."""
+        self.state = osc.step(self.state, self.mu, self.omega, self.omega_m, self.variant, self.dt)
+        return self.joint_targets()
+
+    def targets(self, n_ticks: int) -> tuple[np.ndarray, np.ndarray]:
+        """Advance ``n_ticks`` ticks with the inputs held; returns joint targets (N, n_ticks, 18)
+        and mixed phases (N, n_ticks, 6) of every tick. Pose and IK run once over the block."""
+        r = np.empty((n_ticks, self.n, N_LEGS))
+        phi = np.empty((n_ticks, self.n, N_LEGS))
+        for t in range(n_ticks):  # the oscillator is sequential in time, vectorised over robots
+            self.state = osc.step(self.state, self.mu, self.omega, self.omega_m, self.variant, self.dt)
+            r[t] = self.state.r
+            phi[t] = self.phase()
+        p_leg = foot_positions_leg_frame(r, phi, self.morphology[None], self.geometry.femur_reach_m)
+        q, _ = ik(leg_to_body(p_leg), self.geometry)
+        return (
+            q.reshape(n_ticks, self.n, N_JOINTS).transpose(1, 0, 2),
+            phi.transpose(1, 0, 2),
+        )
+
+    # -- bookkeeping --------------------------------------------------------------------------
+    def reset(
+        self, mask: np.ndarray | None = None, rng: np.random.Generator | None = None, phase_noise_rad: float = 0.0
+    ) -> None:
+        """Reset the oscillators (and neutral inputs) of all robots or those in ``mask``."""
+        mask = np.ones(self.n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        fresh = osc.OscillatorState.initial(int(mask.sum()), self.variant, rng, phase_noise_rad)
+        for name in ("r", "v", "theta", "alpha"):
+            getattr(self.state, name)[mask] = getattr(fresh, name)
+        self.set_neutral_action(mask)
+
+    def derivatives(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(ṙ, v̇, θ̇, α̇) at the current state and inputs, for s^d."""
+        return osc.derivatives(self.state, self.mu, self.omega, self.omega_m, self.variant)

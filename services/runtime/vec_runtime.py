@@ -1,0 +1,211 @@
+"""Vectorised in-process runtime: N hexapods at 200 Hz with the CPG in the loop.
+
+Layout (measured, docs/runtime.md): the CPG is open loop, so for each mid-level period the
+12 ticks of joint targets of all N robots are computed ahead in numpy (``Cpg.targets``) and the
+physics of the block runs in C through ``mujoco.rollout`` over a persistent thread pool. One
+Python round trip per 12 ticks for all robots; no Python loop over robots or legs.
+
+Interfaces
+- ``step_mid(action)``: mid-level action a = [μ, ω] ∈ [-1, 1]^(N, 12), held for 12 ticks (16.67 Hz);
+- ``set_lateral(delta_morph, z_norm)``: the lateral pathway (δm_p, ‖z‖) from the high level;
+- ``proprioception()`` / ``skill_state()``: s and s^d of ``observations``.
+
+Deterministic for a seed: the seed draws the initial phase and joint noise; physics and CPG
+have no other randomness, and rollout threads never share a trajectory.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from services.constants import CPG_DT_S, MID_PERIOD_TICKS, N_JOINTS, N_LEGS
+from services.cpg.cpg import Cpg
+from services.cpg.oscillator import CpgVariant
+from services.runtime import observations as obs
+from services.sim.model import leg_geometry, load_model, model_index, sensor_layout
+
+FULL_PHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+FALL_UP_Z = 0.5  # torso tilted more than 60° from upright counts as a fall
+FALL_HEIGHT_M = 0.02  # torso centre below 2 cm: lying on its belly (torso half-thickness 1.5 cm)
+
+
+@dataclass(frozen=True)
+class RuntimeConfig:
+    """Settings of the in-process runtime."""
+
+    n_robots: int = 1
+    """number of robots stepped together"""
+    seed: int = 0
+    """seed of the initial-state noise"""
+    scene: str = "flat"
+    """scene name of services.sim.model.SCENES"""
+    variant: CpgVariant = CpgVariant.PAPER
+    """CPG variant (paper, no_alpha, cpg_rl), for the baselines of Fig. 4c"""
+    z_norm: float = 0.5
+    """initial ‖z‖ on the lateral pathway, sets ω_m = u(‖z‖) Ω"""
+    phase_noise_rad: float = 0.05
+    """uniform noise on the initial oscillator phases [rad]"""
+    joint_noise_rad: float = 0.02
+    """uniform noise on the initial joint angles [rad]"""
+    nthread: int = 2
+    """rollout threads (this machine has 2 cores)"""
+
+
+class VecRuntime:
+    """N hexapods in one process; see the module docstring."""
+
+    def __init__(self, cfg: RuntimeConfig = RuntimeConfig(), morphology: np.ndarray | None = None) -> None:
+        if cfg.n_robots < 1:
+            raise ValueError(f"n_robots must be >= 1, got {cfg.n_robots}")
+        self.cfg = cfg
+        self.n = cfg.n_robots
+        self.model = load_model(cfg.scene)
+        self.index = model_index(self.model)
+        self.sensors = sensor_layout(self.model)
+        self.geometry = leg_geometry(self.model)
+        self.nthread = max(1, min(cfg.nthread, self.n))
+        self._datas = [mujoco.MjData(self.model) for _ in range(self.nthread)]
+        self._rollout = mujoco.rollout.Rollout(nthread=self.nthread)
+        self.nstate = mujoco.mj_stateSize(self.model, FULL_PHYSICS)
+        self._qpos = slice(1, 1 + self.model.nq)  # FULLPHYSICS = [time, qpos, qvel, ...]
+        self._qvel = slice(1 + self.model.nq, 1 + self.model.nq + self.model.nv)
+        home = mujoco.MjData(self.model)
+        mujoco.mj_resetDataKeyframe(self.model, home, mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "home"))
+        self._home_state = np.empty(self.nstate)
+        mujoco.mj_getState(self.model, home, self._home_state, FULL_PHYSICS)
+        self._home_ctrl = home.ctrl.copy()
+        self.cpg = Cpg(self.n, self.geometry, cfg.variant, morphology, cfg.z_norm)
+        self.rng = np.random.default_rng(cfg.seed)
+        self.state = np.empty((self.n, self.nstate))
+        self.sensordata = np.empty((self.n, self.model.nsensordata))
+        self.ctrl = np.empty((self.n, N_JOINTS))
+        self.tick = 0
+        self.last_phase = np.zeros((self.n, 0, N_LEGS))  # mixed phases φ of the last block
+        self._block_state = np.empty((self.n, MID_PERIOD_TICKS, self.nstate))
+        self._block_sensor = np.empty((self.n, MID_PERIOD_TICKS, self.model.nsensordata))
+        self.reset()
+
+    # -- episode control ----------------------------------------------------------------------
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """Put all robots (or those in ``mask``) at the home keyframe with seeded noise."""
+        mask = np.ones(self.n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        k = int(mask.sum())
+        if k == 0:
+            return
+        st = np.tile(self._home_state, (k, 1))
+        if self.cfg.joint_noise_rad > 0.0:
+            noise = self.rng.uniform(-self.cfg.joint_noise_rad, self.cfg.joint_noise_rad, size=(k, N_JOINTS))
+            st[:, self._qpos.start + self.index.joint_qpos] += noise
+        self.state[mask] = st
+        self.cpg.reset(mask, self.rng, self.cfg.phase_noise_rad)
+        self.ctrl[mask] = self.cpg.joint_targets()[mask]
+        # sensors of the reset state: one forward pass per reset robot (not in the hot path)
+        d = self._datas[0]
+        for i in np.flatnonzero(mask):
+            mujoco.mj_setState(self.model, d, self.state[i], FULL_PHYSICS)
+            mujoco.mj_forward(self.model, d)
+            self.sensordata[i] = d.sensordata
+        if mask.all():
+            self.tick = 0
+
+    # -- inputs ---------------------------------------------------------------------------------
+    def set_lateral(self, delta_morph: np.ndarray | None = None, z_norm: np.ndarray | float | None = None) -> None:
+        self.cpg.set_lateral(delta_morph, z_norm)
+
+    # -- stepping -------------------------------------------------------------------------------
+    def step_ticks(self, n_ticks: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance every robot ``n_ticks`` CPG ticks with the current inputs held.
+
+        Returns the per-tick physics states (N, n_ticks, nstate), sensor data
+        (N, n_ticks, nsensordata) and joint targets (N, n_ticks, 18) of the block.
+        """
+        targets, self.last_phase = self.cpg.targets(n_ticks)
+        if n_ticks == MID_PERIOD_TICKS:
+            st, sd = self._block_state, self._block_sensor
+        else:
+            st = np.empty((self.n, n_ticks, self.nstate))
+            sd = np.empty((self.n, n_ticks, self.model.nsensordata))
+        self._rollout.rollout(self.model, self._datas, self.state, targets, state=st, sensordata=sd)
+        self.state[:] = st[:, -1]
+        self.sensordata[:] = sd[:, -1]
+        self.ctrl[:] = targets[:, -1]
+        self.tick += n_ticks
+        return st, sd, targets
+
+    def step_mid(self, action: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One mid-level period: a = [μ, ω] (N, 12) held for 12 ticks (None: neutral)."""
+        if action is None:
+            self.cpg.set_neutral_action()
+        else:
+            self.cpg.set_action(action)
+        return self.step_ticks(MID_PERIOD_TICKS)
+
+    # -- readings -----------------------------------------------------------------------------
+    @property
+    def time_s(self) -> float:
+        return self.tick * CPG_DT_S
+
+    def qpos(self, states: np.ndarray | None = None) -> np.ndarray:
+        """qpos of the current state (N, nq) or of block states (..., nstate)."""
+        return (self.state if states is None else states)[..., self._qpos]
+
+    def qvel(self, states: np.ndarray | None = None) -> np.ndarray:
+        return (self.state if states is None else states)[..., self._qvel]
+
+    def torso_xyz(self, states: np.ndarray | None = None) -> np.ndarray:
+        """Torso position [m], world; of the current state or of block states (..., nstate)."""
+        s = self.state if states is None else states
+        return s[..., self._qpos.start + self.index.root_qpos.start : self._qpos.start + self.index.root_qpos.start + 3]
+
+    def torso_quat(self, states: np.ndarray | None = None) -> np.ndarray:
+        s = self.state if states is None else states
+        a = self._qpos.start + self.index.root_qpos.start + 3
+        return s[..., a : a + 4]
+
+    def foot_forces(self, sensordata: np.ndarray | None = None) -> np.ndarray:
+        """Ground reaction force on each foot [N], world frame, (..., 6, 3); zero when not touching."""
+        sd = self.sensordata if sensordata is None else sensordata
+        c = sd[..., self.sensors.foot_contact].reshape(*sd.shape[:-1], N_LEGS, 4)
+        return -c[..., 1:4]  # the sensor reports the foot's force on the world
+
+    def foot_contact(self, sensordata: np.ndarray | None = None) -> np.ndarray:
+        """Stance flags (..., 6): the foot touches something."""
+        sd = self.sensordata if sensordata is None else sensordata
+        return sd[..., self.sensors.foot_contact].reshape(*sd.shape[:-1], N_LEGS, 4)[..., 0] > 0.5
+
+    def fallen(self) -> np.ndarray:
+        """(N,) torso tilted over 60° or lying on its belly."""
+        return (obs.up_z(self.torso_quat()) < FALL_UP_Z) | (self.torso_xyz()[:, 2] < FALL_HEIGHT_M)
+
+    def proprioception(self) -> np.ndarray:
+        sd = self.sensordata
+        return obs.proprioception(
+            sd[:, self.sensors.joint_pos],
+            sd[:, self.sensors.quat],
+            sd[:, self.sensors.gyro],
+            sd[:, self.sensors.accel],
+            self.cpg,
+        )
+
+    def skill_state(self) -> np.ndarray:
+        qv = self.qvel()
+        return obs.skill_state(
+            self.torso_xyz(),
+            self.torso_quat(),
+            qv[:, self.index.root_qvel][:, :3],
+            qv[:, self.index.root_qvel][:, 3:],
+            self.cpg,
+        )
+
+    def close(self) -> None:
+        self._rollout.close()
+
+    def __enter__(self) -> VecRuntime:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

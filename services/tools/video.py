@@ -1,0 +1,50 @@
+"""Headless video of a recorded trajectory (qpos per tick), rendered with MuJoCo's offscreen GL.
+
+Works on a CPU-only machine with ``MUJOCO_GL=egl`` (Mesa) or ``MUJOCO_GL=osmesa``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from tqdm import tqdm
+
+from services.constants import CPG_DT_S
+
+
+def render_video(
+    model: mujoco.MjModel,
+    qpos: np.ndarray,
+    out: str | Path,
+    fps: int = 30,
+    width: int = 640,
+    height: int = 480,
+    progress: bool = True,
+) -> Path:
+    """Render qpos (ticks, nq), sampled at 1 / CPG_DT_S, to an mp4 with a camera following the torso."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import imageio.v2 as imageio  # deferred: pulls ffmpeg only when a video is asked for
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    data = mujoco.MjData(model)
+    stride = max(1, round(1.0 / (fps * CPG_DT_S)))
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.distance, cam.azimuth, cam.elevation = 0.9, -135.0, -25.0
+    with (
+        mujoco.Renderer(model, height, width) as renderer,
+        imageio.get_writer(
+            out, fps=round(1.0 / (stride * CPG_DT_S)), codec="libx264", quality=7, macro_block_size=8
+        ) as writer,
+    ):
+        for k in tqdm(range(0, len(qpos), stride), desc="video", unit="frame", disable=not progress):
+            data.qpos[:] = qpos[k]
+            mujoco.mj_forward(model, data)
+            cam.lookat[:] = [data.qpos[0], data.qpos[1], 0.05]
+            renderer.update_scene(data, cam)
+            writer.append_data(renderer.render())
+    return out

@@ -1,0 +1,77 @@
+"""The vectorised in-process runtime: walking, determinism, observation layouts."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from services.cpg.morphology import morphology_from_kwargs
+from services.runtime.observations import PROPRIO_DIM, SD_DIM
+from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
+from services.runtime.walk import WalkConfig, walk
+
+
+def test_walks_forward_and_backward() -> None:
+    fwd, _, rt = walk(WalkConfig(seconds=5.0, robots=2))
+    rt.close()
+    back, _, rt = walk(WalkConfig(seconds=5.0, robots=2, morphology=morphology_from_kwargs(l=-0.06)))
+    rt.close()
+    assert fwd["forward_m"] > 0.5 and not fwd["fell"]
+    assert back["forward_m"] < -0.5 and not back["fell"]
+    still, _, rt = walk(WalkConfig(seconds=5.0, morphology=morphology_from_kwargs(l=0.0)))
+    rt.close()
+    assert abs(still["forward_m"]) < 0.1  # l = 0 steps in place
+
+
+def test_faster_with_larger_skill_norm() -> None:
+    slow, _, rt = walk(WalkConfig(seconds=5.0, z_norm=0.2))
+    rt.close()
+    fast, _, rt = walk(WalkConfig(seconds=5.0, z_norm=1.0))
+    rt.close()
+    assert fast["forward_m"] > 1.5 * slow["forward_m"] > 0
+
+
+def _trajectory(seed: int) -> np.ndarray:
+    with VecRuntime(RuntimeConfig(n_robots=3, seed=seed)) as rt:
+        rng = np.random.default_rng(0)
+        out = []
+        for _ in range(20):
+            rt.step_mid(rng.uniform(-1, 1, size=(3, 12)))
+            out.append(rt.state.copy())
+    return np.array(out)
+
+
+def test_deterministic_for_a_seed() -> None:
+    a, b, c = _trajectory(7), _trajectory(7), _trajectory(8)
+    assert np.array_equal(a, b)
+    assert not np.allclose(a, c)
+
+
+def test_robots_are_independent_of_batch_size() -> None:
+    """Robot 0 of a batch of 4 follows the same trajectory as a batch of 1 with the same start."""
+    with VecRuntime(RuntimeConfig(n_robots=4, seed=1, phase_noise_rad=0, joint_noise_rad=0)) as big:
+        with VecRuntime(RuntimeConfig(n_robots=1, seed=1, phase_noise_rad=0, joint_noise_rad=0)) as one:
+            for _ in range(30):
+                big.step_mid(None)
+                one.step_mid(None)
+            assert np.array_equal(big.state[0], one.state[0])
+
+
+def test_observation_layouts() -> None:
+    with VecRuntime(RuntimeConfig(n_robots=2)) as rt:
+        rt.step_mid(None)
+        s, sd = rt.proprioception(), rt.skill_state()
+        assert s.shape == (2, PROPRIO_DIM) == (2, 34)
+        assert sd.shape == (2, SD_DIM) == (2, 60)
+        assert np.all(np.isfinite(s)) and np.all(np.isfinite(sd))
+        assert np.allclose(np.linalg.norm(s[:, 18:22], axis=1), 1.0)  # quaternion
+        assert np.allclose(s[:, 28:33], rt.cpg.morphology)
+        assert np.allclose(sd[:, 0:3], rt.torso_xyz())
+        assert np.allclose(sd[:, 24:30] ** 2 + sd[:, 30:36] ** 2, 1.0)  # (sin θ, cos θ)
+
+
+def test_lateral_input_changes_morphology_and_frequency() -> None:
+    with VecRuntime(RuntimeConfig(n_robots=1)) as rt:
+        m0, om0 = rt.cpg.morphology.copy(), rt.cpg.omega_m.copy()
+        rt.set_lateral(np.array([[0, 0, 0, 0, -1.0]]), 1.0)
+        assert np.isclose(rt.cpg.morphology[0, 4], m0[0, 4] - 0.02 * 0.4)
+        assert rt.cpg.omega_m[0] > om0[0]

@@ -75,3 +75,17 @@ def test_lateral_input_changes_morphology_and_frequency() -> None:
         rt.set_lateral(np.array([[0, 0, 0, 0, -1.0]]), 1.0)
         assert np.isclose(rt.cpg.morphology[0, 4], m0[0, 4] - 0.02 * 0.4)
         assert rt.cpg.omega_m[0] > om0[0]
+
+
+def test_docs_tables_match_the_layouts() -> None:
+    from pathlib import Path
+
+    from services.runtime.observations import PROPRIO_LAYOUT, SD_LAYOUT
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "runtime.md").read_text()
+    for layout in (PROPRIO_LAYOUT, SD_LAYOUT):
+        k = 0
+        for f in layout:
+            index = f"{k}:{k + f.size}" if f.size > 1 else f"{k}"
+            assert f"| {index} | {f.name} | {f.size} |" in doc, f"docs/runtime.md lacks the row of {f.name}"
+            k += f.size

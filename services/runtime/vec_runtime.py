@@ -10,6 +10,11 @@ Interfaces
 - ``set_lateral(delta_morph, z_norm)``: the lateral pathway (δm_p, ‖z‖) from the high level;
 - ``proprioception()`` / ``skill_state()``: s and s^d of ``observations``.
 
+Sensor timing: MuJoCo evaluates sensors inside ``mj_step`` before integrating, so after a block the
+sensor readings (s, foot contacts) are those of the last physics step, one tick (5 ms) older than
+the torso state in s^d. The bus sim publishes ``MjData.sensordata`` after ``mj_step`` and so has the
+same latency; after a reset both are evaluated at the reset state.
+
 Deterministic for a seed: the seed draws the initial phase and joint noise; physics and CPG
 have no other randomness, and rollout threads never share a trajectory.
 """
@@ -69,6 +74,7 @@ class VecRuntime:
         self.geometry = leg_geometry(self.model)
         self.nthread = max(1, min(cfg.nthread, self.n))
         self._datas = [mujoco.MjData(self.model) for _ in range(self.nthread)]
+        self._reset_data = mujoco.MjData(self.model)
         self._rollout = mujoco.rollout.Rollout(nthread=self.nthread)
         self.nstate = mujoco.mj_stateSize(self.model, FULL_PHYSICS)
         self._qpos = slice(1, 1 + self.model.nq)  # FULLPHYSICS = [time, qpos, qvel, ...]
@@ -103,10 +109,13 @@ class VecRuntime:
         self.state[mask] = st
         self.cpg.reset(mask, self.rng, self.cfg.phase_noise_rad)
         self.ctrl[mask] = self.cpg.joint_targets()[mask]
-        # sensors of the reset state: one forward pass per reset robot (not in the hot path)
-        d = self._datas[0]
+        # sensors of the reset state: one forward pass per reset robot (not in the hot path), on an
+        # MjData of its own with the robot's ctrl set (FULLPHYSICS does not carry ctrl, and the
+        # accelerometer depends on the actuator forces)
+        d = self._reset_data
         for i in np.flatnonzero(mask):
             mujoco.mj_setState(self.model, d, self.state[i], FULL_PHYSICS)
+            d.ctrl[:] = self.ctrl[i]
             mujoco.mj_forward(self.model, d)
             self.sensordata[i] = d.sensordata
         if mask.all():

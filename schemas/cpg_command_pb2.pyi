@@ -1,0 +1,18 @@
+from schemas import header_pb2 as _header_pb2
+from google.protobuf.internal import containers as _containers
+from google.protobuf import descriptor as _descriptor
+from google.protobuf import message as _message
+from collections.abc import Iterable as _Iterable, Mapping as _Mapping
+from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
+
+DESCRIPTOR: _descriptor.FileDescriptor
+
+class CpgCommand(_message.Message):
+    __slots__ = ("header", "mu", "omega")
+    HEADER_FIELD_NUMBER: _ClassVar[int]
+    MU_FIELD_NUMBER: _ClassVar[int]
+    OMEGA_FIELD_NUMBER: _ClassVar[int]
+    header: _header_pb2.Header
+    mu: _containers.RepeatedScalarFieldContainer[float]
+    omega: _containers.RepeatedScalarFieldContainer[float]
+    def __init__(self, header: _Optional[_Union[_header_pb2.Header, _Mapping]] = ..., mu: _Optional[_Iterable[float]] = ..., omega: _Optional[_Iterable[float]] = ...) -> None: ...

@@ -1,0 +1,76 @@
+"""Zenoh session settings with the safe defaults of design brief §3.
+
+Peer mode, multicast scouting off, loopback only. Services find each other through one explicit
+*hub* endpoint: the sim (the body, always there) listens on it, every other service connects to it
+and listens on a loopback port of its own; Zenoh's gossip over those links then meshes the peers
+directly, so the mesh survives the hub going away. Another machine is reached by naming its
+endpoint (launch file ``hosts`` or the environment).
+
+Environment (set by the launcher, or by hand):
+- ``CNS_ROBOT``: robot name in the keys ``cns/<robot>/...`` (default ``phage``);
+- ``CNS_ZENOH_HUB``: the hub endpoint (default ``tcp/127.0.0.1:7447``);
+- ``CNS_ZENOH_LISTEN``: comma-separated listen endpoints of this process (default ``tcp/127.0.0.1:0``);
+- ``CNS_ZENOH_CONNECT``: extra comma-separated endpoints to connect to.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field, replace
+
+import zenoh
+
+DEFAULT_ROBOT = "phage"
+DEFAULT_HUB = "tcp/127.0.0.1:7447"
+DEFAULT_LISTEN = "tcp/127.0.0.1:0"
+
+
+def _split(text: str | None) -> tuple[str, ...]:
+    return tuple(e.strip() for e in (text or "").split(",") if e.strip())
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """Where a process sits on the bus."""
+
+    robot: str = DEFAULT_ROBOT
+    """robot name, the second chunk of every key"""
+    hub: str = DEFAULT_HUB
+    """endpoint every process can reach; the hub process listens on it, the others connect"""
+    is_hub: bool = False
+    """this process listens on ``hub`` (the sim by default)"""
+    listen: tuple[str, ...] = (DEFAULT_LISTEN,)
+    """this process's own listen endpoints"""
+    connect: tuple[str, ...] = field(default_factory=tuple)
+    """extra endpoints to connect to (other machines)"""
+
+    @classmethod
+    def from_env(cls, is_hub: bool = False) -> BusConfig:
+        env = os.environ
+        return cls(
+            robot=env.get("CNS_ROBOT", DEFAULT_ROBOT),
+            hub=env.get("CNS_ZENOH_HUB", DEFAULT_HUB),
+            is_hub=is_hub,
+            listen=_split(env.get("CNS_ZENOH_LISTEN")) or (DEFAULT_LISTEN,),
+            connect=_split(env.get("CNS_ZENOH_CONNECT")),
+        )
+
+    def with_hub(self, is_hub: bool) -> BusConfig:
+        return replace(self, is_hub=is_hub)
+
+    def zenoh_config(self) -> zenoh.Config:
+        if self.is_hub:
+            listen, connect = (self.hub, *self.listen), self.connect
+        else:
+            listen, connect = self.listen, (self.hub, *self.connect)
+        listen = tuple(dict.fromkeys(listen))  # de-duplicated, order kept
+        connect = tuple(e for e in dict.fromkeys(connect) if e not in listen)
+        c = zenoh.Config()
+        c.insert_json5("mode", json.dumps("peer"))
+        c.insert_json5("listen/endpoints", json.dumps(list(listen)))
+        c.insert_json5("connect/endpoints", json.dumps(list(connect)))
+        c.insert_json5("scouting/multicast/enabled", "false")
+        c.insert_json5("scouting/gossip/enabled", "true")
+        return c
+

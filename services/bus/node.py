@@ -1,0 +1,263 @@
+"""A service's presence on the bus: one Zenoh session, typed outputs and validated latest-value
+inputs, a liveliness token and a heartbeat (design brief §3–4).
+
+    with Node("cpg") as node:
+        targets = node.output("joint_targets")      # topic names of schemas/topics.yaml
+        prop = node.input("proprioception")
+        while running:
+            msg = prop.poll()          # newest valid message since the last poll, or None
+            ...
+            node.heartbeat(sim_tick)   # from the main loop, so a hung loop stops beating
+
+Inputs use ``RingChannel(1)``: Zenoh's thread only stores the newest sample; decoding and
+validation happen in the caller's loop. A message that does not decode or fails
+``validate.check`` is dropped, counted (``Heartbeat.dropped``) and logged with its key.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Generic, TypeVar
+
+import zenoh
+from google.protobuf.message import DecodeError, Message
+
+from schemas import message_class
+from schemas.heartbeat_pb2 import Heartbeat, ServiceState
+from schemas.topics import key as topic_key
+from schemas.topics import liveliness_key, load_topics
+from services.bus.config import BusConfig
+from services.bus.validate import check
+
+M = TypeVar("M", bound=Message)
+log = logging.getLogger("cns.bus")
+
+HEARTBEAT_PERIOD_S = 0.1  # 10 Hz
+#: A peer whose heartbeat is older than this is lost (3 missed beats): hangs are seen within 0.5 s.
+HEARTBEAT_TIMEOUT_S = 0.3
+
+
+def now_ns() -> int:
+    return time.monotonic_ns()
+
+
+def stamp(msg: M, sim_tick: int) -> M:
+    """Fill the common header (sim tick, monotonic send time) and return the message."""
+    msg.header.sim_tick = int(sim_tick)
+    msg.header.send_time_ns = now_ns()
+    return msg
+
+
+class Output(Generic[M]):
+    """A typed publisher on ``cns/<robot>/<service>/<topic>``."""
+
+    def __init__(self, session: zenoh.Session, key_expr: str, cls: type[M]) -> None:
+        self.key = key_expr
+        self.cls = cls
+        self._pub = session.declare_publisher(key_expr, congestion_control=zenoh.CongestionControl.DROP)
+        self.sent = 0
+
+    def put(self, msg: M, sim_tick: int | None = None) -> None:
+        if not isinstance(msg, self.cls):
+            raise TypeError(f"{self.key} carries {self.cls.__name__}, got {type(msg).__name__}")
+        if sim_tick is not None:
+            stamp(msg, sim_tick)
+        self._pub.put(msg.SerializeToString())
+        self.sent += 1
+
+    def close(self) -> None:
+        self._pub.undeclare()
+
+
+class Input(Generic[M]):
+    """A latest-value input with validation and drop counting."""
+
+    def __init__(self, session: zenoh.Session, key_expr: str, cls: type[M], name: str) -> None:
+        self.key = key_expr
+        self.cls = cls
+        self.name = name
+        self._sub = session.declare_subscriber(key_expr, zenoh.handlers.RingChannel(1))
+        self.received = 0
+        self.dropped = 0
+        self.last_error = ""
+        self.latest: M | None = None
+        self.latest_time_s = -float("inf")  # monotonic time of the newest valid message
+
+    def poll(self) -> M | None:
+        """The newest valid message that arrived since the last poll, or None."""
+        sample = self._sub.try_recv()
+        if sample is None:
+            return None
+        msg = self.cls()
+        try:
+            msg.ParseFromString(sample.payload.to_bytes())
+            reason = check(msg)
+        except (DecodeError, ValueError, TypeError) as e:  # garbage bytes, wrong types
+            reason = f"cannot decode as {self.cls.__name__}: {e}"
+        if reason is not None:
+            self.dropped += 1
+            self.last_error = f"{sample.key_expr}: {reason}"
+            log.warning("dropped %s", self.last_error)
+            return None
+        self.received += 1
+        self.latest = msg
+        self.latest_time_s = time.monotonic()
+        return msg
+
+    def age_s(self) -> float:
+        """Seconds since the newest valid message (inf before the first)."""
+        return time.monotonic() - self.latest_time_s
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+@dataclass
+class PeerStatus:
+    alive_token: bool = False
+    last_beat_s: float = -float("inf")
+    state: int = ServiceState.SERVICE_STATE_UNSPECIFIED
+    beats: int = 0
+
+
+@dataclass
+class PeerWatch:
+    """Which services are up: liveliness token present *and* a heartbeat within the timeout.
+
+    Liveliness catches a dead process in milliseconds; the heartbeat catches a hung one (SIGSTOP),
+    whose token lingers for the lease (~10 s).
+    """
+
+    session: zenoh.Session
+    robot: str
+    timeout_s: float = HEARTBEAT_TIMEOUT_S
+    peers: dict[str, PeerStatus] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self._live = self.session.liveliness().declare_subscriber(
+            liveliness_key("*", self.robot), zenoh.handlers.FifoChannel(256), history=True
+        )
+        self._beats = self.session.declare_subscriber(
+            topic_key("heartbeat", self.robot, service="*"), zenoh.handlers.FifoChannel(1024)
+        )
+
+    def poll(self) -> None:
+        while (s := self._live.try_recv()) is not None:
+            name = str(s.key_expr).rsplit("/", 1)[-1]
+            self.peers.setdefault(name, PeerStatus()).alive_token = s.kind == zenoh.SampleKind.PUT
+        while (s := self._beats.try_recv()) is not None:
+            hb = Heartbeat()
+            try:
+                hb.ParseFromString(s.payload.to_bytes())
+            except DecodeError:
+                continue
+            name = str(s.key_expr).split("/")[2]
+            p = self.peers.setdefault(name, PeerStatus())
+            p.last_beat_s, p.state, p.beats = time.monotonic(), hb.state, p.beats + 1
+
+    def alive(self, name: str) -> bool:
+        """Up and not hung; call ``poll`` first."""
+        p = self.peers.get(name)
+        return p is not None and p.alive_token and time.monotonic() - p.last_beat_s < self.timeout_s
+
+    def close(self) -> None:
+        self._live.undeclare()
+        self._beats.undeclare()
+
+
+class Node:
+    """One service on the bus; see the module docstring. Always closed explicitly (or ``with``)."""
+
+    def __init__(self, name: str, bus: BusConfig | None = None) -> None:
+        self.name = name
+        self.bus = bus if bus is not None else BusConfig.from_env()
+        self.robot = self.bus.robot
+        self.host = os.environ.get("CNS_HOST", socket.gethostname())
+        self.session = zenoh.open(self.bus.zenoh_config())
+        self._token = self.session.liveliness().declare_token(liveliness_key(name, self.robot))
+        self._heartbeat = Output(self.session, topic_key("heartbeat", self.robot, service=name), Heartbeat)
+        self._inputs: list[Input] = []
+        self._outputs: list[Output] = [self._heartbeat]
+        self._watch: PeerWatch | None = None
+        self.state: int = ServiceState.SERVICE_STATE_STARTING
+        self.last_error = ""
+        self._last_beat_s = -float("inf")
+        self._closed = False
+
+    # -- typed IO ---------------------------------------------------------------------------------
+    def output(self, topic: str, **params: str) -> Output:
+        """Publisher of a topic of the table (its key and message class come from there)."""
+        t = load_topics()[topic]
+        out = Output(self.session, topic_key(topic, self.robot, **params), message_class(t.message))
+        self._outputs.append(out)
+        return out
+
+    def input(self, topic: str, **params: str) -> Input:
+        """Latest-value input of a topic of the table, validated and counted."""
+        t = load_topics()[topic]
+        inp = Input(self.session, topic_key(topic, self.robot, **params), message_class(t.message), topic)
+        self._inputs.append(inp)
+        return inp
+
+    def watch(self) -> PeerWatch:
+        """The node's view of its peers (created on first use)."""
+        if self._watch is None:
+            self._watch = PeerWatch(self.session, self.robot)
+        return self._watch
+
+    # -- status -------------------------------------------------------------------------------------
+    def set_state(self, state: int, error: str = "") -> None:
+        self.state = state
+        if error:
+            self.last_error = error
+
+    def heartbeat(self, sim_tick: int = 0, force: bool = False) -> bool:
+        """Publish a heartbeat if one is due (10 Hz); returns whether one was sent."""
+        t = time.monotonic()
+        if not force and t - self._last_beat_s < HEARTBEAT_PERIOD_S:
+            return False
+        self._last_beat_s = t
+        hb = Heartbeat(service=self.name, state=self.state, pid=os.getpid(), host=self.host)
+        errors = [i.last_error for i in self._inputs if i.last_error]
+        hb.last_error = self.last_error or (errors[-1] if errors else "")
+        for i in self._inputs:
+            hb.received[i.name] = i.received
+            hb.dropped[i.name] = i.dropped
+        self._heartbeat.put(hb, sim_tick)
+        return True
+
+    def counters(self) -> dict[str, tuple[int, int]]:
+        """(received, dropped) per input name."""
+        return {i.name: (i.received, i.dropped) for i in self._inputs}
+
+    # -- lifetime -----------------------------------------------------------------------------------
+    def close(self) -> None:
+        """Undeclare everything and close the session (zenoh-python can hang at exit otherwise)."""
+        if self._closed:
+            return
+        self._closed = True
+        for x in self._inputs:
+            x.close()
+        for o in self._outputs:
+            o.close()
+        if self._watch is not None:
+            self._watch.close()
+        self._token.undeclare()
+        self.session.close()
+
+    def __enter__(self) -> Node:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def drain(inputs: Iterable[Input]) -> None:
+    """Poll every input once (keeps counters current when a loop only needs ``latest``)."""
+    for i in inputs:
+        i.poll()

@@ -73,4 +73,3 @@ class BusConfig:
         c.insert_json5("scouting/multicast/enabled", "false")
         c.insert_json5("scouting/gossip/enabled", "true")
         return c
-

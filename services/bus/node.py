@@ -9,8 +9,8 @@ inputs, a liveliness token and a heartbeat (design brief §3–4).
             ...
             node.heartbeat(sim_tick)   # from the main loop, so a hung loop stops beating
 
-Inputs use ``RingChannel(1)``: Zenoh's thread only stores the newest sample; decoding and
-validation happen in the caller's loop. A message that does not decode or fails
+Inputs keep the latest value only (a ring of one): Zenoh's thread stores the newest sample;
+decoding and validation happen in the caller's loop. A message that does not decode or fails
 ``validate.check`` is dropped, counted (``Heartbeat.dropped``) and logged with its key.
 """
 
@@ -19,6 +19,7 @@ from __future__ import annotations
 import logging
 import os
 import socket
+import threading
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -75,22 +76,36 @@ class Output(Generic[M]):
 
 
 class Input(Generic[M]):
-    """A latest-value input with validation and drop counting."""
+    """A latest-value input with validation and drop counting.
+
+    Zenoh's thread only stores the newest raw sample (a ring of size 1) and sets an event, so
+    ``wait`` wakes the main loop at once; decoding and validation run in the caller's thread.
+    """
 
     def __init__(self, session: zenoh.Session, key_expr: str, cls: type[M], name: str) -> None:
         self.key = key_expr
         self.cls = cls
         self.name = name
-        self._sub = session.declare_subscriber(key_expr, zenoh.handlers.RingChannel(1))
+        self._lock = threading.Lock()
+        self._event = threading.Event()
+        self._sample: zenoh.Sample | None = None
+        self._sub = session.declare_subscriber(key_expr, self._on_sample)
         self.received = 0
         self.dropped = 0
         self.last_error = ""
         self.latest: M | None = None
         self.latest_time_s = -float("inf")  # monotonic time of the newest valid message
 
+    def _on_sample(self, sample: zenoh.Sample) -> None:  # Zenoh thread: store and signal, nothing else
+        with self._lock:
+            self._sample = sample
+        self._event.set()
+
     def poll(self) -> M | None:
         """The newest valid message that arrived since the last poll, or None."""
-        sample = self._sub.try_recv()
+        with self._lock:
+            sample, self._sample = self._sample, None
+            self._event.clear()
         if sample is None:
             return None
         msg = self.cls()
@@ -108,6 +123,11 @@ class Input(Generic[M]):
         self.latest = msg
         self.latest_time_s = time.monotonic()
         return msg
+
+    def wait(self, timeout_s: float) -> M | None:
+        """Block up to ``timeout_s`` for a sample, then ``poll``."""
+        self._event.wait(timeout_s)
+        return self.poll()
 
     def age_s(self) -> float:
         """Seconds since the newest valid message (inf before the first)."""

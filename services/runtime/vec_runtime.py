@@ -29,7 +29,7 @@ import numpy as np
 
 from services.constants import CPG_DT_S, MID_PERIOD_TICKS, N_JOINTS, N_LEGS
 from services.cpg.cpg import Cpg
-from services.cpg.oscillator import CpgVariant
+from services.cpg.oscillator import CpgVariant, OscillatorState
 from services.runtime import observations as obs
 from services.sim.model import leg_geometry, load_model, model_index, sensor_layout
 
@@ -58,6 +58,15 @@ class RuntimeConfig:
     """uniform noise on the initial joint angles [rad]"""
     nthread: int = 2
     """rollout threads (this machine has 2 cores)"""
+
+
+def draw_initial(rng: np.random.Generator, k: int, cfg: RuntimeConfig) -> tuple[np.ndarray, OscillatorState]:
+    """Initial-state noise of k robots: joint-angle offsets (k, 18) [rad] added to the home keyframe,
+    then the oscillator state. The one place both runtimes draw it, in this order, so the bus sim
+    and cpg reproduce the in-process start from the same seed."""
+    j = cfg.joint_noise_rad
+    joint = rng.uniform(-j, j, size=(k, N_JOINTS)) if j > 0.0 else np.zeros((k, N_JOINTS))
+    return joint, OscillatorState.initial(k, cfg.variant, rng, cfg.phase_noise_rad)
 
 
 class VecRuntime:
@@ -97,18 +106,20 @@ class VecRuntime:
 
     # -- episode control ----------------------------------------------------------------------
     def reset(self, mask: np.ndarray | None = None) -> None:
-        """Put all robots (or those in ``mask``) at the home keyframe with seeded noise."""
+        """Put all robots (or those in ``mask``) at the home keyframe with seeded noise; the servos
+        hold the reset pose until the first block."""
         mask = np.ones(self.n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
         k = int(mask.sum())
         if k == 0:
             return
+        joint_noise, osc_state = draw_initial(self.rng, k, self.cfg)
         st = np.tile(self._home_state, (k, 1))
-        if self.cfg.joint_noise_rad > 0.0:
-            noise = self.rng.uniform(-self.cfg.joint_noise_rad, self.cfg.joint_noise_rad, size=(k, N_JOINTS))
-            st[:, self._qpos.start + self.index.joint_qpos] += noise
+        st[:, self._qpos.start + self.index.joint_qpos] += joint_noise
         self.state[mask] = st
-        self.cpg.reset(mask, self.rng, self.cfg.phase_noise_rad)
-        self.ctrl[mask] = self.cpg.joint_targets()[mask]
+        for name in ("r", "v", "theta", "alpha"):
+            getattr(self.cpg.state, name)[mask] = getattr(osc_state, name)
+        self.cpg.set_neutral_action(mask)
+        self.ctrl[mask] = st[:, self._qpos.start + self.index.joint_qpos]
         # sensors of the reset state: one forward pass per reset robot (not in the hot path), on an
         # MjData of its own with the robot's ctrl set (FULLPHYSICS does not carry ctrl, and the
         # accelerometer depends on the actuator forces)

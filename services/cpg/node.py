@@ -1,0 +1,163 @@
+"""The cpg service: the spinal cord on the bus, 200 Hz on the sim clock (design brief §1, §4).
+
+On every sim tick t (``clock``) it advances the CPG one step (eq. 3) and publishes the joint
+targets for the step t -> t+1 and its state (``cpg_state``: m_p and ω_m end the policy input s).
+
+Inputs and fallbacks
+- ventromedial ``cpg_command`` (mid, every 12 ticks): held until the next one; while the mid level
+  is lost (no liveliness token or no heartbeat for 0.3 s) the neutral μ, ω apply, so the tripod
+  gait comes from the independent phase α alone;
+- lateral ``lateral_command`` (high, every 120 ticks): δm_p applied once per message by eq. (5),
+  ‖z‖ sets ω_m; while the high level is lost the last morphology and ω_m stay.
+
+Lockstep (the clock says so): at t = 12k the cpg waits for the mid command stamped t while mid is
+alive, at t = 120k likewise for the high level, so the bus stack computes exactly what the
+in-process runtime computes. ``expect`` names levels to wait for before tick 0.
+
+Bumpless start: a cpg that starts while the sim is already running (a restart) blends from the
+measured joint angles to its own targets over ``ramp_s``, so the targets never jump.
+"""
+
+from __future__ import annotations
+
+import signal
+from dataclasses import dataclass
+
+import numpy as np
+
+from schemas.clock_pb2 import ClockMode
+from schemas.cpg_state_pb2 import CpgState
+from schemas.heartbeat_pb2 import ServiceState
+from schemas.joint_targets_pb2 import JointTargets
+from services.bus.config import BusConfig
+from services.bus.node import Input, Node, PeerWatch
+from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
+from services.cpg.cpg import Cpg
+from services.cpg.oscillator import CpgVariant
+from services.runtime.vec_runtime import RuntimeConfig, draw_initial
+from services.sim.model import default_leg_geometry
+
+
+@dataclass(frozen=True)
+class CpgNodeConfig:
+    """Settings of the cpg service."""
+
+    variant: CpgVariant = CpgVariant.PAPER
+    """oscillator variant (paper, no_alpha, cpg_rl)"""
+    seed: int = 0
+    """seed of the initial phase noise (the draw of the in-process runtime's robot 0)"""
+    z_norm: float = 0.5
+    """‖z‖ until the high level speaks, sets ω_m"""
+    expect: tuple[str, ...] = ()
+    """lockstep: levels (mid, high) that must be alive before tick 0 is answered"""
+    level_timeout_s: float = 0.5
+    """lockstep: longest wait for a live level's command of a decision tick [s]"""
+    ramp_s: float = 1.0
+    """bumpless start: blend time from the measured joint angles to the CPG's targets [s]"""
+    runtime: RuntimeConfig = RuntimeConfig()
+    """noise settings shared with the in-process runtime"""
+
+
+class _Stop:
+    def __init__(self) -> None:
+        self.requested = False
+        signal.signal(signal.SIGTERM, self._set)
+        signal.signal(signal.SIGINT, self._set)
+
+    def _set(self, *_: object) -> None:
+        self.requested = True
+
+
+def _command_for(inp: Input, tick: int, level: str, watch: PeerWatch, lockstep: bool, timeout_s: float, stop: _Stop):
+    """The newest command of a level; in lockstep, the one stamped ``tick`` (waits while it lives)."""
+    msg = inp.poll()
+    if not lockstep:
+        return msg
+    waited = 0.0
+    while (msg is None or msg.header.sim_tick != tick) and waited < timeout_s and not stop.requested:
+        watch.poll()
+        if not watch.alive(level):
+            return None
+        msg = inp.wait(0.01)
+        waited += 0.01
+    return msg if msg is not None and msg.header.sim_tick == tick else None
+
+
+def main(cfg: CpgNodeConfig, bus: BusConfig | None = None) -> int:
+    stop = _Stop()
+    cpg = Cpg(1, default_leg_geometry(), cfg.variant, z_norm=cfg.z_norm)
+    _, cpg.state = draw_initial(np.random.default_rng(cfg.seed), 1, RuntimeConfig(variant=cfg.variant))
+    with Node("cpg", bus if bus is not None else BusConfig.from_env()) as node:
+        clock_in, prop_in = node.input("clock"), node.input("proprioception")
+        mid_in, high_in = node.input("cpg_command"), node.input("lateral_command")
+        out_q, out_state = node.output("joint_targets"), node.output("cpg_state")
+        watch = node.watch()
+        last_tick, last_msg = -1, None
+        ramp_from: np.ndarray | None = None
+        ramp_ticks = max(1, round(cfg.ramp_s * 200))
+        ramp_k = 0
+        node.set_state(ServiceState.SERVICE_STATE_WAITING)
+        while not stop.requested:
+            node.heartbeat(max(last_tick, 0))
+            clock = clock_in.wait(0.05)
+            prop_in.poll()
+            if clock is None:
+                if clock_in.age_s() > 0.5:
+                    node.set_state(ServiceState.SERVICE_STATE_WAITING)
+                continue
+            t = int(clock.header.sim_tick)
+            if t == last_tick and last_msg is not None:  # the sim asks again: answer again
+                out_q.put(last_msg, t)
+                continue
+            if t < last_tick:  # the sim restarted: start over, bumplessly
+                last_tick = -1
+            lockstep = clock.mode == ClockMode.CLOCK_MODE_LOCKSTEP
+            watch.poll()
+            if lockstep and last_tick < 0 and not all(watch.alive(s) for s in cfg.expect):
+                continue  # wait for the expected levels; the sim repeats tick t
+            if last_tick < 0 and t > 0 and prop_in.latest is not None:
+                ramp_from, ramp_k = np.asarray(prop_in.latest.joint_pos, dtype=float), 0
+            mid_alive, high_alive = watch.alive("mid"), watch.alive("high")
+            if high_alive and (not lockstep or t % HIGH_PERIOD_TICKS == 0):
+                lat = _command_for(high_in, t, "high", watch, lockstep, cfg.level_timeout_s, stop)
+                if lat is not None:
+                    z_norm = float(lat.z_norm)
+                    cpg.set_lateral(np.asarray(lat.delta_m_p)[None], z_norm)
+                    if lat.HasField("omega_m"):
+                        cpg.omega_m[:] = lat.omega_m
+            if not mid_alive:
+                cpg.set_neutral_action()
+            elif not lockstep or t % MID_PERIOD_TICKS == 0:
+                cmd = _command_for(mid_in, t, "mid", watch, lockstep, cfg.level_timeout_s, stop)
+                if cmd is not None:
+                    cpg.set_action(np.concatenate([cmd.mu, cmd.omega])[None])
+            q = cpg.step()[0]
+            if ramp_from is not None:
+                ramp_k += 1
+                w = min(1.0, ramp_k / ramp_ticks)
+                q = (1.0 - w) * ramp_from + w * q
+                if w >= 1.0:
+                    ramp_from = None
+            last_msg = JointTargets(position=q)
+            out_q.put(last_msg, t)
+            out_state.put(_state_msg(cpg), t)
+            last_tick = t
+            node.set_state(ServiceState.SERVICE_STATE_RUNNING if mid_alive else ServiceState.SERVICE_STATE_DEGRADED)
+        node.set_state(ServiceState.SERVICE_STATE_STOPPING)
+        node.heartbeat(max(last_tick, 0), force=True)
+    return 0
+
+
+def _state_msg(cpg: Cpg) -> CpgState:
+    s = cpg.state
+    return CpgState(
+        morphology=cpg.morphology[0],
+        omega_m=float(cpg.omega_m[0]),
+        mu=cpg.mu[0],
+        omega=cpg.omega[0],
+        r=s.r[0],
+        r_dot=s.v[0],
+        theta=s.theta[0],
+        alpha=s.alpha[0],
+        phase=cpg.phase()[0],
+    )

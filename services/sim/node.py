@@ -1,0 +1,170 @@
+"""The sim service: MuJoCo plays the body on the bus (design brief §1–4).
+
+Every tick it publishes ``proprioception`` (what the robot's own sensors read), ``body_state``
+(ground truth) and ``clock``; it applies the newest valid ``joint_targets`` and holds the last
+ones when the cpg is silent, so the robot stands instead of collapsing (brief §4).
+
+Clocks
+- ``realtime``: steps at 200 Hz of wall time with the latest targets, as a robot would;
+- ``lockstep``: steps tick t -> t+1 only when the joint targets stamped t have arrived. It waits
+  for the cpg's first answer; once the cpg has been seen and is then lost, it steps with the held
+  targets every ``lockstep_timeout_s``. In lockstep the bus stack reproduces the in-process
+  runtime (``VecRuntime``) for the same seed: same model, same initial noise
+  (``vec_runtime.draw_initial``), same per-step physics, same sensor timing.
+
+The sim is the Zenoh hub by default (it listens on CNS_ZENOH_HUB); see services/bus/config.py.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from dataclasses import dataclass
+from typing import Literal
+
+import mujoco
+import numpy as np
+
+from schemas.body_state_pb2 import BodyState
+from schemas.clock_pb2 import Clock, ClockMode
+from schemas.heartbeat_pb2 import ServiceState
+from schemas.proprioception_pb2 import Proprioception
+from services.bus.config import BusConfig
+from services.bus.node import Node
+from services.constants import CPG_DT_S, N_LEGS
+from services.runtime.vec_runtime import FULL_PHYSICS, RuntimeConfig, draw_initial
+from services.sim.model import load_model, model_index, sensor_layout
+
+ClockName = Literal["realtime", "lockstep"]
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Settings of the sim service."""
+
+    clock: ClockName = "realtime"
+    """realtime (200 Hz wall timer) or lockstep (step when the cpg answered the tick)"""
+    seed: int = 0
+    """seed of the initial-state noise (the same draw as the in-process runtime's robot 0)"""
+    scene: str = "flat"
+    """scene of services.sim.model.SCENES"""
+    lockstep_timeout_s: float = 0.05
+    """lockstep: with the cpg lost, step on held targets this often [s]"""
+    max_ticks: int = 0
+    """stop after this many ticks (0: run until a signal)"""
+    runtime: RuntimeConfig = RuntimeConfig()
+    """noise settings shared with the in-process runtime (n_robots and nthread are ignored)"""
+
+
+class Body:
+    """One MuJoCo hexapod with the initial state of the in-process runtime's robot 0."""
+
+    def __init__(self, cfg: SimConfig) -> None:
+        self.model = load_model(cfg.scene)
+        self.data = mujoco.MjData(self.model)
+        self.index = model_index(self.model)
+        self.sensors = sensor_layout(self.model)
+        mujoco.mj_resetDataKeyframe(
+            self.model, self.data, mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "home")
+        )
+        joint_noise, _ = draw_initial(np.random.default_rng(cfg.seed), 1, cfg.runtime)
+        self.data.qpos[self.index.joint_qpos] += joint_noise[0]
+        self.data.ctrl[self.index.actuator] = self.data.qpos[self.index.joint_qpos]  # hold the reset pose
+        mujoco.mj_forward(self.model, self.data)
+        self.tick = 0
+
+    def apply(self, position_rad: np.ndarray) -> None:
+        self.data.ctrl[self.index.actuator] = position_rad
+
+    def step(self) -> None:
+        mujoco.mj_step(self.model, self.data)
+        self.tick += 1
+
+    def state(self) -> np.ndarray:
+        out = np.empty(mujoco.mj_stateSize(self.model, FULL_PHYSICS))
+        mujoco.mj_getState(self.model, self.data, out, FULL_PHYSICS)
+        return out
+
+    def proprioception(self) -> Proprioception:
+        sd = self.data.sensordata
+        contact = sd[self.sensors.foot_contact].reshape(N_LEGS, 4)
+        return Proprioception(
+            joint_pos=sd[self.sensors.joint_pos],
+            imu_quat=sd[self.sensors.quat],
+            imu_gyro=sd[self.sensors.gyro],
+            imu_accel=sd[self.sensors.accel],
+            foot_contact=(contact[:, 0] > 0.5).tolist(),
+            foot_force=(-contact[:, 1:]).reshape(-1),  # ground reaction on the foot, world frame
+        )
+
+    def body_state(self) -> BodyState:
+        q, v = self.data.qpos[self.index.root_qpos], self.data.qvel[self.index.root_qvel]
+        return BodyState(position=q[:3], orientation=q[3:7], linear_velocity=v[:3], angular_velocity=v[3:])
+
+
+class _Stop:
+    def __init__(self) -> None:
+        self.requested = False
+        signal.signal(signal.SIGTERM, self._set)
+        signal.signal(signal.SIGINT, self._set)
+
+    def _set(self, *_: object) -> None:
+        self.requested = True
+
+
+def main(cfg: SimConfig, bus: BusConfig | None = None) -> int:
+    stop = _Stop()
+    body = Body(cfg)
+    mode = ClockMode.CLOCK_MODE_LOCKSTEP if cfg.clock == "lockstep" else ClockMode.CLOCK_MODE_REALTIME
+    with Node("sim", bus if bus is not None else BusConfig.from_env(is_hub=True)) as node:
+        out_prop, out_body, out_clock = node.output("proprioception"), node.output("body_state"), node.output("clock")
+        targets = node.input("joint_targets")
+        watch = node.watch()
+
+        def publish() -> None:
+            t = body.tick
+            out_prop.put(body.proprioception(), t)
+            out_body.put(body.body_state(), t)
+            out_clock.put(Clock(sim_time_s=t * CPG_DT_S, mode=mode, dt_s=CPG_DT_S), t)
+
+        node.set_state(ServiceState.SERVICE_STATE_RUNNING)
+        publish()
+        cpg_seen = False
+        next_s = time.monotonic()
+        last_publish_s = time.monotonic()
+        while not stop.requested and (cfg.max_ticks <= 0 or body.tick < cfg.max_ticks):
+            node.heartbeat(body.tick)
+            watch.poll()
+            cpg_alive = watch.alive("cpg")
+            cpg_seen |= cpg_alive
+            if cfg.clock == "lockstep":
+                msg = targets.wait(cfg.lockstep_timeout_s)
+                if msg is not None and msg.header.sim_tick == body.tick:
+                    body.apply(np.asarray(msg.position))
+                elif cpg_alive or not cpg_seen:
+                    if time.monotonic() - last_publish_s > 0.1:  # late joiners still get tick t
+                        publish()
+                        last_publish_s = time.monotonic()
+                    node.set_state(
+                        ServiceState.SERVICE_STATE_WAITING if not cpg_seen else ServiceState.SERVICE_STATE_RUNNING
+                    )
+                    continue
+                else:
+                    node.set_state(ServiceState.SERVICE_STATE_DEGRADED)  # cpg lost: hold the last targets
+            else:
+                msg = targets.poll()
+                if msg is not None:
+                    body.apply(np.asarray(msg.position))
+                node.set_state(ServiceState.SERVICE_STATE_RUNNING if cpg_alive else ServiceState.SERVICE_STATE_DEGRADED)
+                next_s += CPG_DT_S
+                delay = next_s - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                elif delay < -0.1:  # far behind (machine stalled): do not try to catch up
+                    next_s = time.monotonic()
+            body.step()
+            publish()
+            last_publish_s = time.monotonic()
+        node.set_state(ServiceState.SERVICE_STATE_STOPPING)
+        node.heartbeat(body.tick, force=True)
+    return 0

@@ -1,0 +1,102 @@
+"""Whole-stack scenarios on the bus: lockstep parity, walking, graceful degradation (brief §2, §4)."""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import numpy as np
+
+from services.runtime.observations import up_z
+from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
+from tests.stack import Stack, wait_for
+
+NOMINAL_HEIGHT_M = 0.062  # home keyframe torso height
+
+
+def _run_inprocess(ticks: int, seed: int) -> np.ndarray:
+    with VecRuntime(RuntimeConfig(n_robots=1, seed=seed)) as rt:
+        blocks, rest = divmod(ticks, 12)
+        for _ in range(blocks):
+            rt.step_mid(None)
+        if rest:
+            rt.step_ticks(rest)
+        return rt.torso_xyz()[0].copy()
+
+
+def test_lockstep_reproduces_the_inprocess_runtime() -> None:
+    ticks, seed = 2000, 3  # 10 s of sim time
+    with Stack() as st:
+        body = st.probe.input("body_state")
+        sim = st.start("sim", "--clock", "lockstep", "--max-ticks", str(ticks), "--seed", str(seed))
+        st.start("cpg", "--seed", str(seed))
+        last = None
+        end = time.monotonic() + 120
+        while sim.poll() is None and time.monotonic() < end:
+            m = body.wait(0.2)
+            last = m if m is not None else last
+        assert sim.returncode == 0
+    assert last is not None and last.header.sim_tick == ticks
+    expect = _run_inprocess(ticks, seed)
+    assert np.abs(np.asarray(last.position) - expect).max() < 1e-6
+    assert expect[0] > 1.0  # it did walk
+
+
+def _torso(body) -> tuple[np.ndarray, float]:
+    m = body.latest
+    return np.asarray(m.position), float(up_z(np.asarray(m.orientation)))
+
+
+def test_kill_and_restart_cpg_realtime() -> None:
+    with Stack() as st:
+        body, targets = st.probe.input("body_state"), st.probe.input("joint_targets")
+        st.start("sim")
+        st.start("cpg")
+        st.wait_alive("cpg")
+        wait_for(lambda: body.poll() and body.latest.header.sim_tick > 400, 30, "2 s of walking")
+        x0 = _torso(body)[0][0]
+        time.sleep(1.0)
+        body.poll()
+        assert _torso(body)[0][0] - x0 > 0.1  # walking forward
+
+        st.signal("cpg", signal.SIGKILL)
+        st.procs["cpg"].wait(5)
+        wait_for(lambda: not st.alive("cpg"), 2.0, "cpg loss to be seen")
+        targets.poll()
+        held = np.asarray(targets.latest.position)
+        heights = []
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end:
+            if body.wait(0.05) is not None:
+                heights.append(_torso(body)[0][2])
+        assert min(heights) >= 0.7 * NOMINAL_HEIGHT_M  # stands on the held targets, no collapse
+        assert _torso(body)[1] > 0.9
+        x_stand = _torso(body)[0][0]
+
+        st.start("cpg")
+        jumps, prev = [], held
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:
+            m = targets.wait(0.05)
+            if m is not None:
+                q = np.asarray(m.position)
+                jumps.append(np.abs(q - prev).max())
+                prev = q
+        assert jumps, "the restarted cpg published nothing"
+        assert max(jumps) <= 0.2  # bumpless
+        body.poll()
+        assert _torso(body)[0][0] - x_stand > 0.1  # walks again
+
+
+def test_sigstop_of_cpg_is_detected_and_sigcont_recovers() -> None:
+    with Stack() as st:
+        st.start("sim")
+        st.start("cpg")
+        st.wait_alive("cpg")
+        st.signal("cpg", signal.SIGSTOP)
+        t0 = time.monotonic()
+        wait_for(lambda: not st.alive("cpg"), 0.5, "the hang to be detected within 0.5 s")
+        detected_s = time.monotonic() - t0
+        st.signal("cpg", signal.SIGCONT)
+        wait_for(lambda: st.alive("cpg"), 2.0, "cpg to recover after SIGCONT")
+        assert detected_s <= 0.5

@@ -21,7 +21,7 @@ measured joint angles to its own targets over ``ramp_s``, so the targets never j
 from __future__ import annotations
 
 import signal
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -54,7 +54,7 @@ class CpgNodeConfig:
     """lockstep: longest wait for a live level's command of a decision tick [s]"""
     ramp_s: float = 1.0
     """bumpless start: blend time from the measured joint angles to the CPG's targets [s]"""
-    runtime: RuntimeConfig = RuntimeConfig()
+    runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
     """noise settings shared with the in-process runtime"""
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import signal
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import mujoco
@@ -52,7 +52,7 @@ class SimConfig:
     """lockstep: with the cpg lost, step on held targets this often [s]"""
     max_ticks: int = 0
     """stop after this many ticks (0: run until a signal)"""
-    runtime: RuntimeConfig = RuntimeConfig()
+    runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
     """noise settings shared with the in-process runtime (n_robots and nthread are ignored)"""
 
 

@@ -88,6 +88,14 @@ def _cmd_bench_physics(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench_bus(args: argparse.Namespace) -> int:
+    from services.bench.bus import bench_bus
+
+    result = bench_bus(n=args.round_trips, ticks=args.ticks)
+    print(json.dumps(result) if args.json else json.dumps(result, indent=2))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="cns",
@@ -138,6 +146,16 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--threads", type=_positive_int, default=2, help="physics threads (default 2)")
     bp.add_argument("--layouts", action="store_true", help="also time the one-MjData-per-robot Python loop")
     bp.set_defaults(func=_cmd_bench_physics)
+    bb = bsub.add_parser(
+        "bus",
+        help="Zenoh round trips (raw vs our sim->cpg->sim hop) and the lockstep real-time factor",
+        description="Raw zenoh-python ping-pong, the same hop through cns's bus layer and through the real cpg "
+        "service, and the real-time factor of the lockstep sim + cpg stack, all in one run on loopback.",
+    )
+    bb.add_argument("--json", action="store_true", help="one-line JSON")
+    bb.add_argument("--round-trips", type=_positive_int, default=2000, help="round trips per measurement")
+    bb.add_argument("--ticks", type=_positive_int, default=2000, help="lockstep ticks for the real-time factor")
+    bb.set_defaults(func=_cmd_bench_bus)
     return p
 
 

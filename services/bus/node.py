@@ -57,10 +57,13 @@ def stamp(msg: M, sim_tick: int) -> M:
 class Output(Generic[M]):
     """A typed publisher on ``cns/<robot>/<service>/<topic>``."""
 
-    def __init__(self, session: zenoh.Session, key_expr: str, cls: type[M]) -> None:
+    def __init__(self, session: zenoh.Session, key_expr: str, cls: type[M], express: bool = True) -> None:
         self.key = key_expr
         self.cls = cls
-        self._pub = session.declare_publisher(key_expr, congestion_control=zenoh.CongestionControl.DROP)
+        # express: sent at once, not batched (the control messages on a tick budget); others may batch
+        self._pub = session.declare_publisher(
+            key_expr, congestion_control=zenoh.CongestionControl.DROP, express=express
+        )
         self.sent = 0
 
     def put(self, msg: M, sim_tick: int | None = None) -> None:
@@ -210,10 +213,12 @@ class Node:
         self._closed = False
 
     # -- typed IO ---------------------------------------------------------------------------------
-    def output(self, topic: str, **params: str) -> Output:
-        """Publisher of a topic of the table (its key and message class come from there)."""
+    def output(self, topic: str, express: bool = True, **params: str) -> Output:
+        """Publisher of a topic of the table (its key and message class come from there).
+
+        ``express=False`` lets Zenoh batch the topic: cheaper to send, a little later to arrive."""
         t = load_topics()[topic]
-        out = Output(self.session, topic_key(topic, self.robot, **params), message_class(t.message))
+        out = Output(self.session, topic_key(topic, self.robot, **params), message_class(t.message), express)
         self._outputs.append(out)
         return out
 

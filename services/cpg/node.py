@@ -1,7 +1,10 @@
 """The cpg service: the spinal cord on the bus, 200 Hz on the sim clock (design brief §1, §4).
 
-On every sim tick t (``clock``) it advances the CPG one step (eq. 3) and publishes the joint
-targets for the step t -> t+1 and its state (``cpg_state``: m_p and ω_m end the policy input s).
+On every sim tick t (``clock``) it applies the lateral command, publishes its state
+(``cpg_state``: the oscillator at tick t, and m_p and ω_m, which end the mid level's input s),
+applies the mid command, advances the CPG one step (eq. 3) and publishes the joint targets for the
+step t -> t+1. While the sim steps, it computes tick t+1 ahead with the inputs held and uses that
+unless a command changes them (the CPG is open loop).
 
 Inputs and fallbacks
 - ventromedial ``cpg_command`` (mid, every 12 ticks): held until the next one; while the mid level
@@ -90,17 +93,19 @@ def main(cfg: CpgNodeConfig, bus: BusConfig | None = None) -> int:
     with Node("cpg", bus if bus is not None else BusConfig.from_env()) as node:
         clock_in, prop_in = node.input("clock"), node.input("proprioception")
         mid_in, high_in = node.input("cpg_command"), node.input("lateral_command")
-        out_q, out_state = node.output("joint_targets"), node.output("cpg_state")
+        out_q, out_state = node.output("joint_targets"), node.output("cpg_state", express=False)
         watch = node.watch()
         last_tick, last_msg = -1, None
         ramp_from: np.ndarray | None = None
         ramp_ticks = max(1, round(cfg.ramp_s * 200))
         ramp_k = 0
+        spec: tuple[int, object, np.ndarray] | None = None  # (tick, state after it, targets) computed ahead
         node.set_state(ServiceState.SERVICE_STATE_WAITING)
         while not stop.requested:
             node.heartbeat(max(last_tick, 0))
             clock = clock_in.wait(0.05)
-            prop_in.poll()
+            if last_tick < 0:
+                prop_in.poll()  # only a (re)start needs the measured joint angles
             if clock is None:
                 if clock_in.age_s() > 0.5:
                     node.set_state(ServiceState.SERVICE_STATE_WAITING)
@@ -115,23 +120,31 @@ def main(cfg: CpgNodeConfig, bus: BusConfig | None = None) -> int:
             watch.poll()
             if lockstep and last_tick < 0 and not all(watch.alive(s) for s in cfg.expect):
                 continue  # wait for the expected levels; the sim repeats tick t
-            if last_tick < 0 and t > 0 and prop_in.latest is not None:
+            if last_tick < 0 and t > 0:  # joining a running sim: start from the measured joint angles
+                if prop_in.latest is None:
+                    continue
                 ramp_from, ramp_k = np.asarray(prop_in.latest.joint_pos, dtype=float), 0
             mid_alive, high_alive = watch.alive("mid"), watch.alive("high")
+            before = _inputs(cpg)
             if high_alive and (not lockstep or t % HIGH_PERIOD_TICKS == 0):
                 lat = _command_for(high_in, t, "high", watch, lockstep, cfg.level_timeout_s, stop)
                 if lat is not None:
-                    z_norm = float(lat.z_norm)
-                    cpg.set_lateral(np.asarray(lat.delta_m_p)[None], z_norm)
+                    cpg.set_lateral(np.asarray(lat.delta_m_p)[None], float(lat.z_norm))
                     if lat.HasField("omega_m"):
                         cpg.omega_m[:] = lat.omega_m
+            # CpgState(t): the oscillator at tick t and the m_p, ω_m in effect for the step t -> t+1;
+            # the mid level's input at tick t ends with them (the high level reads the one of t-1)
+            out_state.put(_state_msg(cpg), t)
             if not mid_alive:
                 cpg.set_neutral_action()
             elif not lockstep or t % MID_PERIOD_TICKS == 0:
                 cmd = _command_for(mid_in, t, "mid", watch, lockstep, cfg.level_timeout_s, stop)
                 if cmd is not None:
                     cpg.set_action(np.concatenate([cmd.mu, cmd.omega])[None])
-            q = cpg.step()[0]
+            if spec is not None and spec[0] == t and _same(before, _inputs(cpg)):
+                _, cpg.state, q = spec  # computed ahead while the sim stepped (the CPG is open loop)
+            else:
+                q = cpg.step()[0]
             if ramp_from is not None:
                 ramp_k += 1
                 w = min(1.0, ramp_k / ramp_ticks)
@@ -140,12 +153,24 @@ def main(cfg: CpgNodeConfig, bus: BusConfig | None = None) -> int:
                     ramp_from = None
             last_msg = JointTargets(position=q)
             out_q.put(last_msg, t)
-            out_state.put(_state_msg(cpg), t)
             last_tick = t
+            # speculate tick t+1 with the inputs held; used unless a command changes them first
+            saved = cpg.state.copy()
+            q_next = cpg.step()[0]
+            spec = (t + 1, cpg.state, q_next)
+            cpg.state = saved
             node.set_state(ServiceState.SERVICE_STATE_RUNNING if mid_alive else ServiceState.SERVICE_STATE_DEGRADED)
         node.set_state(ServiceState.SERVICE_STATE_STOPPING)
         node.heartbeat(max(last_tick, 0), force=True)
     return 0
+
+
+def _inputs(cpg: Cpg) -> tuple[np.ndarray, ...]:
+    return cpg.mu.copy(), cpg.omega.copy(), cpg.morphology.copy(), cpg.omega_m.copy()
+
+
+def _same(a: tuple[np.ndarray, ...], b: tuple[np.ndarray, ...]) -> bool:
+    return all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
 
 
 def _state_msg(cpg: Cpg) -> CpgState:

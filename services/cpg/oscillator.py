@@ -133,7 +133,7 @@ class OscillatorState:
 def coupling(phase: np.ndarray, r: np.ndarray) -> np.ndarray:
     """Σ_j r_j m_ij sin(phase_j − phase_i − Ψ_ij) for every leg i; inputs (N, 6)."""
     diff = phase[:, None, :] - phase[:, :, None] - PSI  # [n, i, j] = phase_j - phase_i - Ψ_ij
-    return np.einsum("nij,ij,nj->ni", np.sin(diff), COUPLING_M, r)
+    return (np.sin(diff) * (COUPLING_M * r[:, None, :])).sum(axis=2)
 
 
 def derivatives(
@@ -144,20 +144,29 @@ def derivatives(
     variant: CpgVariant = CpgVariant.PAPER,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Eq. (1): (ṙ, v̇, θ̇, α̇) for commands μ, ω ∈ [-1, 1]^(N, 6) and ω_m (N,) [rad/s]."""
+    return _derivatives(s.r, s.v, s.theta, s.alpha, f_mu(mu), f_omega(omega, omega_m), 0.5 * omega_m[:, None], variant)
+
+
+def _derivatives(
+    r: np.ndarray,
+    v: np.ndarray,
+    theta: np.ndarray,
+    alpha: np.ndarray,
+    r_target: np.ndarray,
+    theta_rate: np.ndarray,
+    alpha_rate: np.ndarray,
+    variant: CpgVariant,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. (1) with the input maps f(μ), f(ω), ω_m / 2 already evaluated (they are constant over a tick)."""
     a = A_CONVERGENCE
-    r_dot = s.v
-    v_dot = a * a / 4.0 * (f_mu(mu) - s.r) - a * s.v
-    theta_dot = f_omega(omega, omega_m)
+    v_dot = (a * a / 4.0) * (r_target - r) - a * v
     if variant is CpgVariant.PAPER:
-        alpha_dot = 0.5 * omega_m[:, None] + coupling(s.alpha, s.r)
-    elif variant is CpgVariant.NO_ALPHA:
-        alpha_dot = np.zeros_like(s.alpha)
-    elif variant is CpgVariant.CPG_RL:
-        theta_dot = theta_dot + coupling(s.theta, s.r)
-        alpha_dot = np.zeros_like(s.alpha)
-    else:  # pragma: no cover - Enum is closed
-        raise ValueError(f"unknown CPG variant {variant!r}")
-    return r_dot, v_dot, theta_dot, alpha_dot
+        return v, v_dot, theta_rate, alpha_rate + coupling(alpha, r)
+    if variant is CpgVariant.NO_ALPHA:
+        return v, v_dot, theta_rate, np.zeros_like(alpha)
+    if variant is CpgVariant.CPG_RL:
+        return v, v_dot, theta_rate + coupling(theta, r), np.zeros_like(alpha)
+    raise ValueError(f"unknown CPG variant {variant!r}")  # pragma: no cover - Enum is closed
 
 
 def step(
@@ -169,9 +178,10 @@ def step(
     dt: float = CPG_DT_S,
 ) -> OscillatorState:
     """One tick of eq. (3), inputs held over the tick; returns a new state."""
-    d0 = derivatives(s, mu, omega, omega_m, variant)
-    pred = OscillatorState(s.r + dt * d0[0], s.v + dt * d0[1], s.theta + dt * d0[2], s.alpha + dt * d0[3])
-    d1 = derivatives(pred, mu, omega, omega_m, variant)
+    r_target, theta_rate, alpha_rate = f_mu(mu), f_omega(omega, omega_m), 0.5 * omega_m[:, None]
+    d0 = _derivatives(s.r, s.v, s.theta, s.alpha, r_target, theta_rate, alpha_rate, variant)
+    p = (s.r + dt * d0[0], s.v + dt * d0[1], s.theta + dt * d0[2], s.alpha + dt * d0[3])  # Euler predictor
+    d1 = _derivatives(*p, r_target, theta_rate, alpha_rate, variant)
     h = 0.5 * dt
     return OscillatorState(  # eq. (3): x^t = x^{t-1} + (ẋ^{t-1} + ẋ^t) dt / 2
         s.r + h * (d0[0] + d1[0]),

@@ -89,12 +89,12 @@ class Body:
         sd = self.data.sensordata
         contact = sd[self.sensors.foot_contact].reshape(N_LEGS, 4)
         return Proprioception(
-            joint_pos=sd[self.sensors.joint_pos],
-            imu_quat=sd[self.sensors.quat],
-            imu_gyro=sd[self.sensors.gyro],
-            imu_accel=sd[self.sensors.accel],
+            joint_pos=sd[self.sensors.joint_pos].tolist(),
+            imu_quat=sd[self.sensors.quat].tolist(),
+            imu_gyro=sd[self.sensors.gyro].tolist(),
+            imu_accel=sd[self.sensors.accel].tolist(),
             foot_contact=(contact[:, 0] > 0.5).tolist(),
-            foot_force=(-contact[:, 1:]).reshape(-1),  # ground reaction on the foot, world frame
+            foot_force=(-contact[:, 1:]).reshape(-1).tolist(),  # ground reaction on the foot, world frame
         )
 
     def body_state(self) -> BodyState:
@@ -117,15 +117,16 @@ def main(cfg: SimConfig, bus: BusConfig | None = None) -> int:
     body = Body(cfg)
     mode = ClockMode.CLOCK_MODE_LOCKSTEP if cfg.clock == "lockstep" else ClockMode.CLOCK_MODE_REALTIME
     with Node("sim", bus if bus is not None else BusConfig.from_env(is_hub=True)) as node:
-        out_prop, out_body, out_clock = node.output("proprioception"), node.output("body_state"), node.output("clock")
+        out_clock = node.output("clock")
+        out_prop, out_body = node.output("proprioception", express=False), node.output("body_state", express=False)
         targets = node.input("joint_targets")
         watch = node.watch()
 
         def publish() -> None:
             t = body.tick
+            out_clock.put(Clock(sim_time_s=t * CPG_DT_S, mode=mode, dt_s=CPG_DT_S), t)  # first: it paces the cpg
             out_prop.put(body.proprioception(), t)
             out_body.put(body.body_state(), t)
-            out_clock.put(Clock(sim_time_s=t * CPG_DT_S, mode=mode, dt_s=CPG_DT_S), t)
 
         node.set_state(ServiceState.SERVICE_STATE_RUNNING)
         publish()

@@ -1,0 +1,187 @@
+"""``cns bench bus``: round trips on the bus and the lockstep real-time factor, in one run.
+
+- ``raw_rtt_us``: bare zenoh-python ping-pong between two processes (the pong process answers from
+  its subscriber callback, like zenoh's own z_pong), 160-byte payloads;
+- ``hop_rtt_us``: our sim -> cpg -> sim hop through the bus layer (``services.bus.node``): a Clock
+  out, validated on the other side, JointTargets (18 doubles) back, validated again; the cpg side
+  does no CPG maths, so this is what our message layer costs on top of Zenoh;
+- ``service_hop_rtt_us``: the same hop answered by the real cpg service, i.e. plus one CPG step
+  (oscillator, pose solver, IK) and its CpgState message;
+- ``lockstep_rtf``: sim time over wall time of the real sim (lockstep clock) and cpg services.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import zenoh
+
+from schemas.clock_pb2 import Clock, ClockMode
+from schemas.joint_targets_pb2 import JointTargets
+from services.bus.config import BusConfig
+from services.bus.node import Node
+from services.constants import CPG_DT_S
+
+PAYLOAD_BYTES = 160  # about one JointTargets message
+
+
+def _free_hub() -> str:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+def _spawn(hub: str, *argv: str) -> subprocess.Popen[bytes]:
+    env = {**os.environ, "CNS_ZENOH_HUB": hub}
+    return subprocess.Popen([sys.executable, *argv], env=env, start_new_session=True)
+
+
+def _stop(p: subprocess.Popen[bytes]) -> None:
+    p.terminate()
+    try:
+        p.wait(5)
+    except subprocess.TimeoutExpired:
+        p.kill()
+
+
+def _percentiles(samples_s: list[float]) -> dict[str, float]:
+    us = np.asarray(samples_s) * 1e6
+    return {"p50": round(float(np.percentile(us, 50)), 1), "p99": round(float(np.percentile(us, 99)), 1)}
+
+
+# -- echo sides (run in a child process: python -m services.bench.bus --echo raw|typed) ------------
+def _echo_raw(bus: BusConfig) -> None:
+    with zenoh.open(bus.zenoh_config()) as session:
+        pub = session.declare_publisher("bench/pong", express=True)
+        session.declare_subscriber("bench/ping", lambda s: pub.put(s.payload))
+        session.liveliness().declare_token("bench/alive/raw")
+        while True:
+            time.sleep(1.0)
+
+
+def _echo_typed(bus: BusConfig) -> None:
+    with Node("cpg", bus) as node:
+        clock, out = node.input("clock"), node.output("joint_targets")
+        q = JointTargets(position=np.zeros(18))
+        while True:
+            msg = clock.wait(0.1)
+            node.heartbeat(0)
+            if msg is not None:
+                out.put(q, msg.header.sim_tick)
+
+
+# -- measuring side ---------------------------------------------------------------------------------
+def _raw_rtt(hub: str, n: int) -> list[float]:
+    child = _spawn(hub, "-m", "services.bench.bus", "--echo", "raw")
+    try:
+        with zenoh.open(BusConfig(hub=hub, is_hub=True).zenoh_config()) as session:
+            pub = session.declare_publisher("bench/ping", express=True)
+            sub = session.declare_subscriber("bench/pong", zenoh.handlers.FifoChannel(16))
+            payload = bytes(PAYLOAD_BYTES)
+            end = time.monotonic() + 30
+            while time.monotonic() < end:  # until the echo answers
+                pub.put(payload)
+                if sub.try_recv() is not None:
+                    break
+                time.sleep(0.05)
+            while sub.try_recv() is not None:
+                pass
+            out = []
+            for _ in range(n):
+                t0 = time.perf_counter()
+                pub.put(payload)
+                sub.recv()
+                out.append(time.perf_counter() - t0)
+            return out
+    finally:
+        _stop(child)
+
+
+def _hop_rtt(hub: str, n: int, argv: tuple[str, ...]) -> list[float]:
+    child = _spawn(hub, *argv)
+    try:
+        with Node("sim", BusConfig(hub=hub, is_hub=True)) as node:
+            clock, targets = node.output("clock"), node.input("joint_targets")
+            watch = node.watch()
+            end = time.monotonic() + 30
+            while time.monotonic() < end:
+                watch.poll()
+                node.heartbeat(0)
+                if watch.alive("cpg"):
+                    break
+                time.sleep(0.02)
+            out = []
+            for tick in range(n + 50):
+                t0 = time.perf_counter()
+                clock.put(Clock(sim_time_s=tick * CPG_DT_S, mode=ClockMode.CLOCK_MODE_LOCKSTEP, dt_s=CPG_DT_S), tick)
+                while True:
+                    msg = targets.wait(1.0)
+                    if msg is None:
+                        raise RuntimeError("the cpg side stopped answering")
+                    if msg.header.sim_tick == tick:
+                        break
+                node.heartbeat(tick)
+                if tick >= 50:  # warm-up
+                    out.append(time.perf_counter() - t0)
+            return out
+    finally:
+        _stop(child)
+
+
+def _lockstep_rtf(hub: str, ticks: int) -> float:
+    sim = _spawn(hub, "-m", "services.sim", "--clock", "lockstep", "--max-ticks", str(ticks))
+    cpg = _spawn(hub, "-m", "services.cpg")
+    try:
+        with Node("bench", BusConfig(hub=hub)) as node:
+            clock = node.input("clock")
+            t_first = tick_first = None
+            end = time.monotonic() + 120
+            last = 0
+            while sim.poll() is None and time.monotonic() < end:
+                msg = clock.wait(0.2)
+                if msg is None:
+                    continue
+                last = int(msg.header.sim_tick)
+                if tick_first is None and last >= 10:
+                    t_first, tick_first = time.perf_counter(), last
+            t_last = time.perf_counter()
+        if tick_first is None or last <= tick_first:
+            raise RuntimeError("the lockstep stack did not run")
+        return (last - tick_first) * CPG_DT_S / (t_last - t_first)
+    finally:
+        _stop(cpg)
+        _stop(sim)
+
+
+def bench_bus(n: int = 2000, ticks: int = 2000) -> dict:
+    raw = _raw_rtt(_free_hub(), n)
+    hop = _hop_rtt(_free_hub(), n, ("-m", "services.bench.bus", "--echo", "typed"))
+    service = _hop_rtt(_free_hub(), n, ("-m", "services.cpg"))
+    rtf = _lockstep_rtf(_free_hub(), ticks)
+    r, h = _percentiles(raw), _percentiles(hop)
+    return {
+        "raw_rtt_us": r,
+        "hop_rtt_us": h,
+        "service_hop_rtt_us": _percentiles(service),
+        "ratio_p50": round(h["p50"] / r["p50"], 3),
+        "lockstep_rtf": round(rtf, 2),
+        "round_trips": n,
+        "lockstep_ticks": ticks,
+    }
+
+
+if __name__ == "__main__":
+    p = argparse.ArgumentParser(description="echo side of cns bench bus")
+    p.add_argument("--echo", choices=["raw", "typed"], required=True)
+    args = p.parse_args()
+    cfg = BusConfig.from_env()
+    try:
+        (_echo_raw if args.echo == "raw" else _echo_typed)(cfg)
+    except KeyboardInterrupt:
+        pass

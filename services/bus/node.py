@@ -98,6 +98,8 @@ class Input(Generic[M]):
         self.last_error = ""
         self.latest: M | None = None
         self.latest_time_s = -float("inf")  # monotonic time of the newest valid message
+        self._last_log_s = -float("inf")
+        self._logged = 0
 
     def _on_sample(self, sample: zenoh.Sample) -> None:  # Zenoh thread: store and signal, nothing else
         with self._lock:
@@ -120,7 +122,10 @@ class Input(Generic[M]):
         if reason is not None:
             self.dropped += 1
             self.last_error = f"{sample.key_expr}: {reason}"
-            log.warning("dropped %s", self.last_error)
+            now_s = time.monotonic()
+            if now_s - self._last_log_s >= 1.0:  # at most one line a second per input
+                log.warning("dropped %d message(s) on %s; last: %s", self.dropped - self._logged, self.name, reason)
+                self._last_log_s, self._logged = now_s, self.dropped
             return None
         self.received += 1
         self.latest = msg

@@ -126,7 +126,9 @@ def main(cfg: CpgNodeConfig, bus: BusConfig | None = None) -> int:
                 ramp_from, ramp_k = np.asarray(prop_in.latest.joint_pos, dtype=float), 0
             mid_alive, high_alive = watch.alive("mid"), watch.alive("high")
             before = _inputs(cpg)
-            if high_alive and (not lockstep or t % HIGH_PERIOD_TICKS == 0):
+            if not high_alive:
+                high_in.poll()  # nobody should be talking: drain and count whatever arrives
+            elif not lockstep or t % HIGH_PERIOD_TICKS == 0:
                 lat = _command_for(high_in, t, "high", watch, lockstep, cfg.level_timeout_s, stop)
                 if lat is not None:
                     cpg.set_lateral(np.asarray(lat.delta_m_p)[None], float(lat.z_norm))
@@ -136,6 +138,7 @@ def main(cfg: CpgNodeConfig, bus: BusConfig | None = None) -> int:
             # the mid level's input at tick t ends with them (the high level reads the one of t-1)
             out_state.put(_state_msg(cpg), t)
             if not mid_alive:
+                mid_in.poll()
                 cpg.set_neutral_action()
             elif not lockstep or t % MID_PERIOD_TICKS == 0:
                 cmd = _command_for(mid_in, t, "mid", watch, lockstep, cfg.level_timeout_s, stop)

@@ -96,6 +96,29 @@ def _cmd_bench_bus(args: argparse.Namespace) -> int:
     return 0
 
 
+SERVICES = ("sim", "cpg", "mid", "high", "camera", "recorder")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    import importlib
+
+    try:
+        entry = importlib.import_module(f"services.{args.service}.__main__")
+    except ModuleNotFoundError as e:
+        raise CliError(f"service {args.service!r} is not available in this installation ({e})") from e
+    return int(entry.main(entry.parse(args.args)) or 0)
+
+
+def _cmd_topics(args: argparse.Namespace) -> int:
+    from schemas.topics import load_topics, render_markdown
+
+    if args.json:
+        print(json.dumps([t.__dict__ for t in load_topics()], default=list))
+    else:
+        print(render_markdown(robot=args.robot))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="cns",
@@ -131,6 +154,22 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--video", metavar="OUT.mp4", help="render robot 0 headless (MUJOCO_GL=egl or osmesa)")
     w.add_argument("--gait-plot", metavar="OUT.png", help="stance/swing diagram per leg like Fig. 2b")
     w.set_defaults(func=_cmd_walk)
+
+    r = sub.add_parser(
+        "run",
+        help="run one service in the foreground (same as python -m services.NAME)",
+        description="Run one level of the stack as a process on the bus. Arguments after the name go to the "
+        "service (see `cns run NAME --help`). Bus settings come from CNS_ZENOH_HUB, CNS_ZENOH_LISTEN, "
+        "CNS_ZENOH_CONNECT and CNS_ROBOT (docs/bus.md).",
+    )
+    r.add_argument("service", choices=SERVICES, help="which service")
+    r.add_argument("args", nargs=argparse.REMAINDER, help="arguments of the service")
+    r.set_defaults(func=_cmd_run)
+
+    t = sub.add_parser("topics", help="the bus topic table (keys, messages, rates, publishers)")
+    t.add_argument("--json", action="store_true", help="as JSON")
+    t.add_argument("--robot", default="phage", help="robot name in the keys")
+    t.set_defaults(func=_cmd_topics)
 
     b = sub.add_parser("bench", help="benchmarks (speed is measured here, not in tests)")
     bsub = b.add_subparsers(dest="bench", metavar="WHAT")

@@ -419,3 +419,12 @@ def test_markdown_lists_every_topic():
     assert "| `cns/phage/<service>/heartbeat` |" in md
     assert "`LauncherRequest` → `LauncherReply`" in md
     assert tp.render_markdown(robot="r2").count("cns/r2/") == len(TABLE) + 1
+
+
+def test_docs_bus_md_shows_the_current_topic_table() -> None:
+    from pathlib import Path
+
+    from schemas.topics import render_markdown
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "bus.md").read_text()
+    assert render_markdown() in doc, "docs/bus.md is stale: regenerate its table with `cns topics`"

@@ -23,7 +23,6 @@ measured joint angles to its own targets over ``ramp_s``, so the targets never j
 
 from __future__ import annotations
 
-import signal
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,6 +32,7 @@ from schemas.cpg_state_pb2 import CpgState
 from schemas.heartbeat_pb2 import ServiceState
 from schemas.joint_targets_pb2 import JointTargets
 from services.bus.config import BusConfig
+from services.bus.lifecycle import StopFlag
 from services.bus.node import Input, Node, PeerWatch
 from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
 from services.cpg.cpg import Cpg
@@ -61,17 +61,7 @@ class CpgNodeConfig:
     """noise settings shared with the in-process runtime"""
 
 
-class _Stop:
-    def __init__(self) -> None:
-        self.requested = False
-        signal.signal(signal.SIGTERM, self._set)
-        signal.signal(signal.SIGINT, self._set)
-
-    def _set(self, *_: object) -> None:
-        self.requested = True
-
-
-def _command_for(inp: Input, tick: int, level: str, watch: PeerWatch, lockstep: bool, timeout_s: float, stop: _Stop):
+def _command_for(inp: Input, tick: int, level: str, watch: PeerWatch, lockstep: bool, timeout_s: float, stop: StopFlag):
     """The newest command of a level; in lockstep, the one stamped ``tick`` (waits while it lives)."""
     msg = inp.poll()
     if not lockstep:
@@ -87,7 +77,7 @@ def _command_for(inp: Input, tick: int, level: str, watch: PeerWatch, lockstep: 
 
 
 def main(cfg: CpgNodeConfig, bus: BusConfig | None = None) -> int:
-    stop = _Stop()
+    stop = StopFlag()
     cpg = Cpg(1, default_leg_geometry(), cfg.variant, z_norm=cfg.z_norm)
     _, cpg.state = draw_initial(np.random.default_rng(cfg.seed), 1, RuntimeConfig(variant=cfg.variant))
     with Node("cpg", bus if bus is not None else BusConfig.from_env()) as node:

@@ -17,7 +17,6 @@ The sim is the Zenoh hub by default (it listens on CNS_ZENOH_HUB); see services/
 
 from __future__ import annotations
 
-import signal
 import time
 from dataclasses import dataclass, field
 from typing import Literal
@@ -30,6 +29,7 @@ from schemas.clock_pb2 import Clock, ClockMode
 from schemas.heartbeat_pb2 import ServiceState
 from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
+from services.bus.lifecycle import StopFlag
 from services.bus.node import Node
 from services.constants import CPG_DT_S, N_LEGS
 from services.runtime.vec_runtime import FULL_PHYSICS, RuntimeConfig, draw_initial
@@ -102,18 +102,8 @@ class Body:
         return BodyState(position=q[:3], orientation=q[3:7], linear_velocity=v[:3], angular_velocity=v[3:])
 
 
-class _Stop:
-    def __init__(self) -> None:
-        self.requested = False
-        signal.signal(signal.SIGTERM, self._set)
-        signal.signal(signal.SIGINT, self._set)
-
-    def _set(self, *_: object) -> None:
-        self.requested = True
-
-
 def main(cfg: SimConfig, bus: BusConfig | None = None) -> int:
-    stop = _Stop()
+    stop = StopFlag()
     body = Body(cfg)
     mode = ClockMode.CLOCK_MODE_LOCKSTEP if cfg.clock == "lockstep" else ClockMode.CLOCK_MODE_REALTIME
     with Node("sim", bus if bus is not None else BusConfig.from_env(is_hub=True)) as node:

@@ -88,6 +88,14 @@ def _cmd_bench_physics(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench_camera(args: argparse.Namespace) -> int:
+    from services.bench.camera import bench_camera
+
+    result = bench_camera(seconds=args.seconds, sizes=(1, 64), nthread=args.threads)
+    print(json.dumps(result) if args.json else json.dumps(result, indent=2))
+    return 0
+
+
 def _cmd_bench_bus(args: argparse.Namespace) -> int:
     from services.bench.bus import bench_bus
 
@@ -185,6 +193,15 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--threads", type=_positive_int, default=2, help="physics threads (default 2)")
     bp.add_argument("--layouts", action="store_true", help="also time the one-MjData-per-robot Python loop")
     bp.set_defaults(func=_cmd_bench_physics)
+    bc = bsub.add_parser(
+        "camera",
+        help="depth camera frames/s, ray casting and GL, 1 and 64 robots",
+        description="Frames/s of the head depth camera (docs/camera.md) with both renderers, for 1 and 64 robots.",
+    )
+    bc.add_argument("--json", action="store_true", help="one-line JSON")
+    bc.add_argument("--seconds", type=_positive_float, default=2.0, help="wall time per measurement [s]")
+    bc.add_argument("--threads", type=_positive_int, default=2, help="threads of the threaded ray caster")
+    bc.set_defaults(func=_cmd_bench_camera)
     bb = bsub.add_parser(
         "bus",
         help="Zenoh round trips (raw vs our sim->cpg->sim hop) and the lockstep real-time factor",

@@ -1,0 +1,102 @@
+"""``cns bench camera``: depth frames/s of both renderers (ray casting, OpenGL) for 1 and 64 robots.
+
+A "frame" is one robot's depth image (``CameraConfig`` default: 64 x 64 px), from qpos to the clipped
+float32 image: kinematics + render, through ``DepthRenderer.render_batch`` with one renderer kept across
+calls (as the in-process runtime and the camera service use it). Robots stand at the ``home`` stance,
+spread over the floor, with seeded random yaw and a little roll and pitch, so that rays hit both the
+floor and nothing (the horizon).
+
+GL runs on whatever ``MUJOCO_GL`` selects (this module sets ``egl`` if it is unset and mujoco is not
+imported yet); where GL is unavailable its entries are null and ``gl_error`` says why.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # effective only if mujoco is not imported yet
+
+import platform
+import time
+
+import mujoco
+import numpy as np
+
+from services.camera.depth import CameraConfig, RendererKind, camera_model, make_renderer
+from services.sim.model import model_index
+
+
+def robot_poses(model: mujoco.MjModel, n: int, seed: int = 0) -> np.ndarray:
+    """qpos (n, nq): home stance, xy spread over +-2 m, yaw uniform, roll and pitch within +-0.1 rad."""
+    rng = np.random.default_rng(seed)
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    q = np.tile(data.qpos, (n, 1))
+    root = model_index(model).root_qpos.start
+    q[:, root : root + 2] = rng.uniform(-2.0, 2.0, (n, 2))
+    roll, pitch = rng.uniform(-0.1, 0.1, (2, n))
+    yaw = rng.uniform(-np.pi, np.pi, n)
+    for k in range(n):
+        quat = np.zeros(4)
+        mujoco.mju_euler2Quat(quat, np.array([roll[k], pitch[k], yaw[k]]), "xyz")
+        q[k, root + 3 : root + 7] = quat
+    return q
+
+
+def _frames_s(
+    kind: RendererKind, model: mujoco.MjModel, cfg: CameraConfig, n: int, seconds: float, nthread: int
+) -> float:
+    qpos = robot_poses(model, n)
+    with make_renderer(kind, model, cfg, nthread) as r:
+        r.render_batch(qpos)  # warm-up (GL: first frame compiles shaders)
+        calls, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds or calls == 0:
+            r.render_batch(qpos)
+            calls += 1
+        wall = time.perf_counter() - t0
+    return n * calls / wall
+
+
+def bench_camera(
+    seconds: float = 2.0, sizes: tuple[int, ...] = (1, 64), nthread: int = 2, cfg: CameraConfig | None = None
+) -> dict:
+    """Frames/s per renderer and robot count, e.g. ``{"raycast_frames_s": {"1": .., "64": ..}, ...}``.
+
+    ``raycast`` and ``gl`` run on one thread; ``raycast_threads`` splits each batch over ``nthread``
+    threads (``RaycastDepth(nthread=...)``).
+    """
+    cfg = CameraConfig() if cfg is None else cfg
+    model = camera_model(cfg=cfg)
+    out: dict = {}
+    runs: tuple[tuple[str, RendererKind, int], ...] = (
+        ("raycast", "raycast", 1),
+        ("raycast_threads", "raycast", nthread),
+        ("gl", "gl", 1),
+    )
+    for label, kind, threads in runs:
+        rates: dict[str, float | None] = {}
+        for n in sizes:
+            try:
+                rates[str(n)] = round(_frames_s(kind, model, cfg, n, seconds, threads), 1)
+            except RuntimeError as e:  # GL unavailable on this machine
+                rates[str(n)] = None
+                out[f"{label}_error"] = str(e)
+        out[f"{label}_frames_s"] = rates
+        out[f"{label}_ms_per_frame"] = {k: (round(1e3 / v, 3) if v else None) for k, v in rates.items()}
+    out["nthread"] = nthread
+    out["default_renderer"] = "raycast"
+    out["image_px"] = [cfg.height_px, cfg.width_px]
+    out["seconds_per_measurement"] = seconds
+    out["machine"] = {
+        "cpu": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "mujoco": mujoco.__version__,
+        "mujoco_gl": os.environ.get("MUJOCO_GL", ""),
+    }
+    return out
+
+
+if __name__ == "__main__":
+    import json
+
+    print(json.dumps(bench_camera(), indent=2))

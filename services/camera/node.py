@@ -1,0 +1,193 @@
+"""The camera service: renders the head depth camera of its own copy of the scene at 10 Hz of wall time.
+
+    python -m services.camera [--hz 10] [--renderer raycast|gl] [--width 64 --height 64]
+
+Inputs (latest value, validated by the bus layer): ``body_state`` (torso pose, required) and
+``proprioception`` (joint angles, so legs that swing into view are drawn where they are). Output:
+``depth`` (``DepthImage``, 32FC1, little-endian float32 rows, step = width * 4, frame "head_depth"),
+stamped with the sim tick of the body state it was rendered from.
+
+States: WAITING while there is no fresh body state (before the sim's first message, or when the sim is
+lost: nothing is published); RUNNING while rendering; DEGRADED while rendering without fresh joint
+angles (legs drawn at the ``home`` keyframe). A heartbeat goes out every loop (10 Hz); SIGINT and
+SIGTERM end the loop, and the process exits 0.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from types import FrameType
+
+import mujoco
+import numpy as np
+
+from schemas.body_state_pb2 import BodyState
+from schemas.depth_image_pb2 import DepthImage
+from schemas.heartbeat_pb2 import ServiceState
+from schemas.proprioception_pb2 import Proprioception
+from services.bus.config import BusConfig
+from services.bus.node import Node
+from services.camera.depth import (
+    RENDERERS,
+    CameraConfig,
+    DepthNoise,
+    NoiseConfig,
+    RendererKind,
+    camera_model,
+    make_renderer,
+)
+from services.sim.model import SCENES, model_index
+
+log = logging.getLogger("cns.camera")
+
+SERVICE = "camera"
+ENCODING = "32FC1"
+_LOOP_SLEEP_MAX_S = 0.02  # longest sleep of the loop: inputs are polled and signals seen at >= 50 Hz
+
+
+@dataclass(frozen=True)
+class CameraServiceConfig:
+    """Settings of the camera process."""
+
+    hz: float = 10.0
+    """frame rate [Hz] of wall time (design brief §1)"""
+    renderer: RendererKind = "raycast"
+    """'raycast' (mj_multiRay, no GL; the default, see docs/camera.md) or 'gl' (needs MUJOCO_GL=egl)"""
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    """camera geometry, resolution and range"""
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    """sensor noise on the published image (off by default)"""
+    scene: str = "flat"
+    """scene of services/sim/model.SCENES that the camera's own copy of the world loads"""
+    stale_after_s: float = 1.0
+    """a body state older than this [s] means the sim is lost: stop publishing, state WAITING"""
+    bus: BusConfig | None = None
+    """bus settings; None = from the environment (CNS_ZENOH_HUB, CNS_ROBOT, ...)"""
+    max_frames: int | None = None
+    """stop after this many published frames (tests, benchmarks); None = run until a signal"""
+
+    def __post_init__(self) -> None:
+        if not self.hz > 0.0:
+            raise ValueError(f"hz must be > 0, got {self.hz}")
+        if not self.stale_after_s > 0.0:
+            raise ValueError(f"stale_after_s must be > 0, got {self.stale_after_s}")
+        if self.scene not in SCENES:
+            raise ValueError(f"unknown scene {self.scene!r}; known scenes: {', '.join(SCENES)}")
+        if self.renderer not in RENDERERS:
+            raise ValueError(f"unknown renderer {self.renderer!r}; known: {', '.join(RENDERERS)}")
+        if self.max_frames is not None and self.max_frames < 1:
+            raise ValueError(f"max_frames must be >= 1 or None, got {self.max_frames}")
+
+
+class DepthCamera:
+    """The camera's world: its own model with the head camera, a renderer and the robot's latest pose."""
+
+    def __init__(self, cfg: CameraServiceConfig) -> None:
+        self.cfg = cfg
+        self.model = camera_model(cfg.scene, cfg.camera)
+        self.index = model_index(self.model)
+        self.data = mujoco.MjData(self.model)
+        home = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "home")
+        mujoco.mj_resetDataKeyframe(self.model, self.data, home)  # legs at the neutral stance
+        self.home_joint_pos_rad = self.data.qpos[self.index.joint_qpos].copy()
+        self.renderer = make_renderer(cfg.renderer, self.model, cfg.camera)
+        self.noise = DepthNoise(cfg.noise, cfg.camera)
+
+    def set_pose(self, body: BodyState, joint_pos_rad: np.ndarray | None) -> None:
+        """Torso pose from a body state; joint angles (actuator order) or the home stance if None."""
+        q = self.data.qpos
+        root = self.index.root_qpos
+        q[root.start : root.start + 3] = body.position
+        q[root.start + 3 : root.stop] = body.orientation
+        q[self.index.joint_qpos] = self.home_joint_pos_rad if joint_pos_rad is None else joint_pos_rad
+
+    def render(self) -> np.ndarray:
+        """Depth image (H, W) float32 [m] at the pose set last, noise applied."""
+        return self.noise(self.renderer.render(self.data))
+
+    def message(self, depth_m: np.ndarray, sim_tick: int) -> DepthImage:
+        """A DepthImage of a (H, W) depth image; the header is stamped on put."""
+        h, w = depth_m.shape
+        msg = DepthImage(
+            width=w,
+            height=h,
+            encoding=ENCODING,
+            step=w * 4,
+            data=np.ascontiguousarray(depth_m, dtype="<f4").tobytes(),
+            frame_id=self.cfg.camera.name,
+        )
+        sim_time_ns = sim_tick * round(self.model.opt.timestep * 1e9)
+        msg.timestamp.seconds, msg.timestamp.nanos = divmod(sim_time_ns, 1_000_000_000)
+        return msg
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+def decode_depth(msg: DepthImage) -> np.ndarray:
+    """The (H, W) float32 image [m] of a 32FC1 DepthImage."""
+    if msg.encoding != ENCODING or msg.step != msg.width * 4:
+        raise ValueError(f"expected {ENCODING} with step = width * 4, got {msg.encoding!r}, step {msg.step}")
+    return np.frombuffer(msg.data, dtype="<f4").reshape(msg.height, msg.width).astype(np.float32)
+
+
+def main(cfg: CameraServiceConfig = CameraServiceConfig()) -> None:
+    """Run the camera service until SIGINT / SIGTERM (or ``cfg.max_frames``)."""
+    stop = threading.Event()
+
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
+        log.info("camera: signal %d, stopping", signum)
+        stop.set()
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    camera = DepthCamera(cfg)  # before the session: loading the model and a GL context take a while
+    try:
+        with Node(SERVICE, cfg.bus) as node:
+            _loop(node, camera, cfg, stop)
+    finally:
+        camera.close()
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def _loop(node: Node, camera: DepthCamera, cfg: CameraServiceConfig, stop: threading.Event) -> None:
+    body_in = node.input("body_state")
+    prop_in = node.input("proprioception")
+    depth_out = node.output("depth")
+    node.set_state(ServiceState.SERVICE_STATE_WAITING)
+    node.heartbeat(0, force=True)
+    period_s = 1.0 / cfg.hz
+    next_frame_s = time.monotonic()
+    sim_tick, frames = 0, 0
+    while not stop.is_set():
+        body_in.poll()  # every loop, so that garbage is counted as it comes
+        prop_in.poll()
+        body: BodyState | None = body_in.latest
+        if body is not None:
+            sim_tick = body.header.sim_tick
+        now_s = time.monotonic()
+        if now_s >= next_frame_s:
+            next_frame_s += period_s
+            if next_frame_s < now_s:  # fell behind (slow render, suspended): skip, do not burst
+                next_frame_s = now_s + period_s
+            if body is None or body_in.age_s() > cfg.stale_after_s:
+                node.set_state(ServiceState.SERVICE_STATE_WAITING)
+            else:
+                prop: Proprioception | None = prop_in.latest
+                fresh_joints = prop is not None and prop_in.age_s() <= cfg.stale_after_s
+                camera.set_pose(body, np.asarray(prop.joint_pos) if fresh_joints and prop is not None else None)
+                depth_out.put(camera.message(camera.render(), sim_tick), sim_tick)
+                frames += 1
+                node.set_state(
+                    ServiceState.SERVICE_STATE_RUNNING if fresh_joints else ServiceState.SERVICE_STATE_DEGRADED
+                )
+        node.heartbeat(sim_tick)
+        if cfg.max_frames is not None and frames >= cfg.max_frames:
+            break
+        stop.wait(min(_LOOP_SLEEP_MAX_S, max(0.0, next_frame_s - time.monotonic())))
+    node.set_state(ServiceState.SERVICE_STATE_STOPPING)
+    node.heartbeat(sim_tick, force=True)

@@ -179,6 +179,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--robot", default="phage", help="robot name in the keys")
     t.set_defaults(func=_cmd_topics)
 
+    from services.recorder.cli import add_commands as add_recorder_commands
+
+    add_recorder_commands(sub)
+
     b = sub.add_parser("bench", help="benchmarks (speed is measured here, not in tests)")
     bsub = b.add_subparsers(dest="bench", metavar="WHAT")
     bsub.required = True

@@ -21,7 +21,7 @@ import os
 import socket
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Generic, TypeVar
 
@@ -214,6 +214,9 @@ class Node:
         self._watch: PeerWatch | None = None
         self.state: int = ServiceState.SERVICE_STATE_STARTING
         self.last_error = ""
+        #: extra per-topic (received, dropped) counts for the heartbeat, for services whose inputs are
+        #: not ``Input``s (the recorder's FIFOs)
+        self.extra_counters: Callable[[], tuple[Mapping[str, int], Mapping[str, int]]] | None = None
         self._last_beat_s = -float("inf")
         self._closed = False
 
@@ -258,6 +261,12 @@ class Node:
         for i in self._inputs:
             hb.received[i.name] = i.received
             hb.dropped[i.name] = i.dropped
+        if self.extra_counters is not None:
+            received, dropped = self.extra_counters()
+            for k, n in received.items():
+                hb.received[k] += n
+            for k, n in dropped.items():
+                hb.dropped[k] += n
         self._heartbeat.put(hb, sim_tick)
         return True
 

@@ -100,3 +100,100 @@ def test_sigstop_of_cpg_is_detected_and_sigcont_recovers() -> None:
         st.signal("cpg", signal.SIGCONT)
         wait_for(lambda: st.alive("cpg"), 2.0, "cpg to recover after SIGCONT")
         assert detected_s <= 0.5
+
+
+def test_lockstep_parity_with_a_mid_policy(tmp_path) -> None:
+    """sim + cpg + mid (a randomly initialised, real network) in lockstep vs the in-process runtime."""
+    from services.learning.checkpoint import load_policy, random_policy_checkpoint
+    from services.mid.node import DEFAULT_Z
+    from services.runtime.gym_env import OBS_HIGH, OBS_LOW
+
+    ckpt = tmp_path / "mid.pt"
+    random_policy_checkpoint(ckpt, "mid", seed=5)
+    ticks, seed = 2000, 4
+    with Stack() as st:
+        body = st.probe.input("body_state")
+        sim = st.start("sim", "--clock", "lockstep", "--max-ticks", str(ticks), "--seed", str(seed))
+        st.start("mid", "--checkpoint", str(ckpt))
+        st.start("cpg", "--seed", str(seed), "--expect", "mid")  # waits for mid before tick 0
+        last = None
+        end = time.monotonic() + 180
+        while sim.poll() is None and time.monotonic() < end:
+            m = body.wait(0.2)
+            last = m if m is not None else last
+        assert sim.returncode == 0
+    policy = load_policy(ckpt, "mid")
+    z = np.asarray(DEFAULT_Z)
+    with VecRuntime(RuntimeConfig(n_robots=1, seed=seed)) as rt:
+        blocks, rest = divmod(ticks, 12)
+        for _ in range(blocks + (rest > 0)):
+            o = np.clip(np.concatenate([rt.proprioception()[0], z]), OBS_LOW, OBS_HIGH).astype(np.float32)
+            a = np.asarray(policy(o), dtype=float)
+            if rt.tick + 12 <= ticks:
+                rt.step_mid(a[None])
+            else:
+                rt.cpg.set_action(a[None])
+                rt.step_ticks(ticks - rt.tick)
+        expect = rt.torso_xyz()[0].copy()
+    assert last is not None and last.header.sim_tick == ticks
+    assert np.abs(np.asarray(last.position) - expect).max() < 1e-6
+
+
+def _mid_checkpoint(tmp_path):
+    from services.learning.checkpoint import random_policy_checkpoint
+
+    ckpt = tmp_path / "mid.pt"
+    random_policy_checkpoint(ckpt, "mid", seed=5)
+    return ckpt
+
+
+def test_kill_high_keeps_walking_and_kill_mid_falls_back_to_the_tripod(tmp_path) -> None:
+    with Stack() as st:
+        body, cpg_state = st.probe.input("body_state"), st.probe.input("cpg_state")
+        st.start("sim")
+        st.start("cpg")
+        st.start("mid", "--checkpoint", str(_mid_checkpoint(tmp_path)))
+        st.start("high", "--commander", "--z", "0.9", "0.0")
+        for name in ("cpg", "mid", "high"):
+            st.wait_alive(name)
+        wait_for(lambda: cpg_state.poll() and abs(cpg_state.latest.omega_m - 0.92 * 8 * np.pi) < 1e-6, 20, "‖z‖ = 0.9")
+
+        st.signal("high", signal.SIGKILL)
+        wait_for(lambda: not st.alive("high"), 2.0, "high loss to be seen")
+        time.sleep(1.0)
+        cpg_state.poll()
+        assert abs(cpg_state.latest.omega_m - 0.92 * 8 * np.pi) < 1e-6  # cpg keeps the last ω_m
+        assert st.procs["mid"].poll() is None and st.procs["cpg"].poll() is None
+
+        st.signal("mid", signal.SIGKILL)
+        wait_for(lambda: not st.alive("mid"), 2.0, "mid loss to be seen")
+        wait_for(
+            lambda: (
+                cpg_state.poll() and np.allclose(cpg_state.latest.mu, -0.5) and np.allclose(cpg_state.latest.omega, -1)
+            ),
+            2.0,
+            "neutral μ, ω",
+        )
+        body.poll()
+        x0 = body.latest.position[0]
+        time.sleep(2.0)
+        body.poll()
+        assert body.latest.position[0] - x0 > 0.3  # the tripod from α alone walks forward
+        assert _torso(body)[1] > 0.9
+
+
+def test_sigstop_of_every_level_is_detected_within_half_a_second(tmp_path) -> None:
+    with Stack() as st:
+        st.start("sim")
+        st.start("cpg")
+        st.start("mid", "--checkpoint", str(_mid_checkpoint(tmp_path)))
+        st.start("high", "--commander", "--z", "0.5", "0.0")
+        st.start("camera")
+        for name in ("sim", "cpg", "mid", "high", "camera"):
+            st.wait_alive(name)
+            st.signal(name, signal.SIGSTOP)
+            t0 = time.monotonic()
+            wait_for(lambda n=name: not st.alive(n), 0.5, f"the hang of {name} to be seen within 0.5 s")
+            assert time.monotonic() - t0 <= 0.5
+            st.signal(name, signal.SIGCONT)
+            wait_for(lambda n=name: st.alive(n), 3.0, f"{name} to recover after SIGCONT")

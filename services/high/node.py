@@ -1,0 +1,198 @@
+"""The high-level service (cortex / basal ganglia) in policy mode: the teacher η(a^h | s, s^e), 1.67 Hz.
+
+Methods §3.4, eq. (11)–(18); design brief §1, §4, §7. The other mode, ``commander``, replaces the
+network by commands from the command line or the keyboard.
+
+On each tick with ``sim_tick % 120 == 0`` the service pairs that tick's Proprioception with the
+PrivilegedTerrain of the same tick (the sim publishes it on these ticks only), builds o (v1 layout
+below), computes a^h = η(o) (deterministic) and publishes, stamped with the tick,
+
+- ``LateralCommand(delta_m_p = a^h[0:5], z_norm = ‖z‖)`` (lateral pathway: eq. 5 and ω_m = u(‖z‖) Ω),
+- ``Skill(z)`` (ventromedial pathway, to the mid level),
+
+with z = a^h[5:7] scaled back onto the unit disk when ‖z‖ > 1 (the actor's tanh gives a square).
+
+High observation, layout v1 (``HIGH_OBS_LAYOUT``; the teacher's final layout comes with its trainer,
+and a checkpoint of another layout is refused):
+
+| index     | name           | size    | unit | source                                                       |
+|-----------|----------------|---------|------|--------------------------------------------------------------|
+| 0:34      | s              | 34      | SI   | as the mid level's s (``PROPRIO_LAYOUT``), clipped alike      |
+| 34:34+n   | heights        | n=nx*ny | m    | PrivilegedTerrain.heights: terrain z − torso z, x-major       |
+| 34+n:36+n | target_heading | 2       | rad  | PrivilegedTerrain.target_heading: (-π, π], 0 ahead, + left    |
+
+n is fixed by the checkpoint; a PrivilegedTerrain with another grid size cannot be used (state ERROR).
+
+Degradation (brief §4), documented choice: when no usable PrivilegedTerrain of the decision tick has
+arrived within ``HighConfig.terrain_wait_s``, the service holds its last output: it republishes the
+last z (Skill) and a LateralCommand with the last ‖z‖ and δm_p = 0 (holding the shape: δm_p is applied
+once per message, so resending the last δm_p would keep changing it). Before its first decision
+there is nothing to hold and nothing is published (the levels below keep their own defaults). State
+DEGRADED while holding.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from schemas.cpg_state_pb2 import CpgState
+from schemas.heartbeat_pb2 import ServiceState
+from schemas.lateral_command_pb2 import LateralCommand
+from schemas.privileged_terrain_pb2 import PrivilegedTerrain
+from schemas.proprioception_pb2 import Proprioception
+from schemas.skill_pb2 import Skill
+from services.bus.config import BusConfig
+from services.bus.node import Node, Output
+from services.constants import HIGH_PERIOD_TICKS
+from services.cpg.morphology import N_MORPH
+from services.learning.checkpoint import load_policy
+from services.mid.node import stop_on_signals
+from services.mid.policy_io import DecisionGate, clip_proprio, clip_to_unit_disk, proprio_vector
+from services.runtime.gym_env import Z_DIM
+from services.runtime.observations import PROPRIO_LAYOUT
+
+log = logging.getLogger("cns.high")
+
+N_TARGETS = 2  # target points whose headings the teacher sees
+#: v1 high observation layout (field, size); heights' size (None) is nx * ny, fixed by the checkpoint.
+HIGH_OBS_LAYOUT: tuple[tuple[str, int | None], ...] = (
+    *((f.name, f.size) for f in PROPRIO_LAYOUT),
+    ("heights", None),
+    ("target_heading", N_TARGETS),
+)
+HIGH_ACT_DIM = N_MORPH + Z_DIM  # a^h = [δm_p (5), z (2)] ∈ R^7
+
+
+def high_observation(
+    prop: Proprioception, cpg_state: CpgState | None, terrain: PrivilegedTerrain, n_heights: int
+) -> np.ndarray:
+    """o (34 + n_heights + 2,) float32 of the v1 layout; ValueError if the terrain does not fit."""
+    if len(terrain.heights) != n_heights:
+        raise ValueError(
+            f"PrivilegedTerrain has {len(terrain.heights)} heights ({terrain.nx} x {terrain.ny}), "
+            f"the checkpoint expects {n_heights}"
+        )
+    if len(terrain.target_heading) != N_TARGETS:
+        raise ValueError(f"PrivilegedTerrain has {len(terrain.target_heading)} target headings, expected {N_TARGETS}")
+    s = clip_proprio(proprio_vector(prop, cpg_state))
+    return np.concatenate([s, np.asarray(terrain.heights), np.asarray(terrain.target_heading)]).astype(np.float32)
+
+
+def command_messages(
+    delta_m_p: Sequence[float] | np.ndarray, z: Sequence[float] | np.ndarray
+) -> tuple[LateralCommand, Skill]:
+    """(LateralCommand(δm_p clipped to [-1, 1], ‖z‖), Skill(z on the unit disk)) of one decision."""
+    d = np.clip(np.asarray(delta_m_p, dtype=float).reshape(N_MORPH), -1.0, 1.0)
+    zz = clip_to_unit_disk(z)
+    if not (np.all(np.isfinite(d)) and np.all(np.isfinite(zz))):
+        raise ValueError(f"non-finite high-level command: delta_m_p {d}, z {zz}")
+    z_norm = min(float(np.hypot(zz[0], zz[1])), 1.0)
+    return LateralCommand(delta_m_p=d.tolist(), z_norm=z_norm), Skill(z=zz.tolist())
+
+
+def split_action(action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """a^h (7,) -> (δm_p (5,), z (2,))."""
+    a = np.asarray(action, dtype=float).reshape(HIGH_ACT_DIM)
+    return a[:N_MORPH], a[N_MORPH:]
+
+
+def publish_command(
+    lateral_out: Output, skill_out: Output, delta_m_p: Sequence[float] | np.ndarray, z: np.ndarray, tick: int
+) -> None:
+    """Both pathways of one decision, stamped with ``tick``: lateral first, then the skill."""
+    lateral, skill = command_messages(delta_m_p, z)
+    lateral_out.put(lateral, tick)
+    skill_out.put(skill, tick)
+
+
+@dataclass(frozen=True)
+class HighConfig:
+    """Settings of the high service in policy mode; built by ``services.high.__main__``."""
+
+    checkpoint: Path
+    """policy checkpoint of level "high" (docs/checkpoints.md)"""
+    terrain_wait_s: float = 0.2
+    """longest wait [s] after a decision tick's proprioception for its PrivilegedTerrain, then hold"""
+    poll_period_s: float = 0.002
+    """sleep between two polls of the inputs [s]"""
+    sim_timeout_s: float = 0.5
+    """no proprioception for this long [s]: the sim is absent, state WAITING"""
+    catch_up: bool = True
+    """decide on the first tick read of a period whose first tick was overwritten unread (realtime)"""
+    torch_threads: int = 1
+    """torch intra-op threads"""
+    name: str = "high"
+    """service name: liveliness token and heartbeat key"""
+    bus: BusConfig = field(default_factory=BusConfig.from_env)
+    """where the service sits on the bus"""
+
+    def __post_init__(self) -> None:
+        for name in ("terrain_wait_s", "poll_period_s", "sim_timeout_s"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.torch_threads < 1:
+            raise ValueError(f"torch_threads must be >= 1, got {self.torch_threads}")
+
+
+def main(cfg: HighConfig, stop: threading.Event | None = None) -> None:
+    """Run the teacher policy until SIGINT/SIGTERM (or ``stop``); CheckpointError before touching the bus."""
+    torch.set_num_threads(cfg.torch_threads)
+    policy = load_policy(cfg.checkpoint, "high")
+    n_heights = policy.field("heights").stop - policy.field("heights").start
+    log.info("loaded %s: %d height samples", cfg.checkpoint, n_heights)
+    with stop_on_signals(stop) as stop_event, Node(cfg.name, cfg.bus) as node:
+        prop_in = node.input("proprioception")
+        cpg_in = node.input("cpg_state")
+        terrain_in = node.input("privileged_terrain")
+        lateral_out = node.output("lateral_command")
+        skill_out = node.output("skill")
+        gate = DecisionGate(HIGH_PERIOD_TICKS, catch_up=cfg.catch_up)
+        pending: tuple[Proprioception, float] | None = None
+        last_z: np.ndarray | None = None
+        holding, terrain_error, tick = False, "", 0
+        while not stop_event.is_set():
+            cpg_in.poll()
+            terrain_in.poll()
+            if (prop := prop_in.poll()) is not None:
+                tick = prop.header.sim_tick
+                if gate.due(tick):
+                    pending = (prop, time.monotonic() + cfg.terrain_wait_s)
+            if pending is not None:
+                prop, deadline = pending
+                t = prop.header.sim_tick
+                terrain = terrain_in.latest
+                fresh = terrain is not None and terrain.header.sim_tick // HIGH_PERIOD_TICKS == t // HIGH_PERIOD_TICKS
+                if fresh or time.monotonic() > deadline:
+                    pending = None
+                    decided = False
+                    if fresh and terrain is not None:
+                        try:
+                            delta, z = split_action(policy(high_observation(prop, cpg_in.latest, terrain, n_heights)))
+                            publish_command(lateral_out, skill_out, delta, z, t)
+                            last_z, decided, terrain_error = clip_to_unit_disk(z), True, ""
+                        except ValueError as e:
+                            terrain_error = f"tick {t}: {e}"
+                            log.error("holding: %s", terrain_error)
+                    holding = not decided
+                    if holding and last_z is not None:  # hold: same z, shape kept (δm_p = 0)
+                        publish_command(lateral_out, skill_out, np.zeros(N_MORPH), last_z, t)
+            if terrain_error:
+                node.set_state(ServiceState.SERVICE_STATE_ERROR, terrain_error)
+            elif prop_in.age_s() > cfg.sim_timeout_s:
+                node.set_state(ServiceState.SERVICE_STATE_WAITING)
+            elif holding:
+                node.set_state(ServiceState.SERVICE_STATE_DEGRADED)
+            else:
+                node.set_state(ServiceState.SERVICE_STATE_RUNNING)
+            node.heartbeat(tick)
+            stop_event.wait(cfg.poll_period_s)
+        node.set_state(ServiceState.SERVICE_STATE_STOPPING)
+        node.heartbeat(tick, force=True)

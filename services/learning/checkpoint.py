@@ -1,0 +1,425 @@
+"""The policy checkpoint of cns: one ``torch.save`` of a dict of tensors and plain types, versioned.
+
+Written by the trainers (``save_policy``), read by the services (``load_policy``); the format is
+documented in docs/checkpoints.md. Reading uses ``torch.load(..., weights_only=True)``, so a
+checkpoint can hold nothing but tensors, numbers, strings, lists and dicts, and loading one never
+runs code.
+
+    {
+      "format": "cns-policy",          # FORMAT
+      "version": 1,                    # FORMAT_VERSION; any other version is refused
+      "level": "mid" | "high",
+      "obs_layout": [[name, size], ...],   # must equal the layout of the current code
+      "obs_dim": int, "act_dim": int,
+      "network": {"type": "TanhGaussianActor", "hidden": [256, 256], "activation": "relu",
+                  "log_std_min": -5.0, "log_std_max": 2.0},
+      "obs_norm": None | {"mean": tensor (obs_dim,), "std": tensor (obs_dim,), "clip": float | None},
+      "state_dict": {...},             # TanhGaussianActor weights
+      "meta": {"command": str, "seed": int | None, "created": ISO 8601 UTC, "notes": str, ...},
+    }
+
+Every way a file can be unusable raises ``CheckpointError`` whose message is one line naming the
+file and what is wrong with it (design brief §7, STYLE.md item 10).
+
+As a command (writes plumbing checkpoints and shows what a file holds)::
+
+    python -m services.learning.checkpoint random mid policies/random_mid.pt --seed 0
+    python -m services.learning.checkpoint random high policies/random_high.pt --n-heights 121
+    python -m services.learning.checkpoint show policies/random_mid.pt
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import os
+import pickle
+import shlex
+import sys
+import warnings
+import zipfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal, get_args
+
+import numpy as np
+import torch
+
+from services.learning.networks import TanhGaussianActor
+
+FORMAT = "cns-policy"
+#: Version of the checkpoint format. Bump it when the meaning of a stored field changes (a new
+#: network type, a different normalisation, an action whose meaning changes without a layout change);
+#: a checkpoint of another version is refused with a message, never reinterpreted.
+FORMAT_VERSION = 1
+Level = Literal["mid", "high"]
+LEVELS: tuple[str, ...] = get_args(Level)
+#: One row of an observation layout: field name and size (None in the code's layout = any size >= 1,
+#: fixed by the checkpoint; the high level's terrain grid).
+LayoutRow = tuple[str, int | None]
+RANDOM_INIT_NOTE = "random init, not trained"
+_REQUIRED = ("level", "obs_layout", "obs_dim", "act_dim", "network", "state_dict", "meta")
+
+
+class CheckpointError(Exception):
+    """A checkpoint file that cannot be used; ``str(e)`` is one line: ``<path>: <what is wrong>``."""
+
+    def __init__(self, path: str | Path, reason: str) -> None:
+        self.path = Path(path)
+        self.reason = " ".join(str(reason).split())  # one line, whatever the cause said
+        super().__init__(f"{self.path}: {self.reason}")
+
+
+@dataclass(frozen=True)
+class ObsNorm:
+    """Observation normalisation applied before the network: clip((o − mean) / std, ±clip)."""
+
+    mean: np.ndarray
+    """(obs_dim,) mean of the observation, in its units"""
+    std: np.ndarray
+    """(obs_dim,) standard deviation, > 0"""
+    clip: float | None = None
+    """bound of the normalised observation [-]; None = no clipping"""
+
+
+def expected_obs_layout(level: Level) -> tuple[LayoutRow, ...]:
+    """The observation layout the current code builds for a level (imported from the level)."""
+    if level == "mid":
+        from services.mid.policy_io import MID_OBS_LAYOUT
+
+        return MID_OBS_LAYOUT
+    if level == "high":
+        from services.high.node import HIGH_OBS_LAYOUT
+
+        return HIGH_OBS_LAYOUT
+    raise ValueError(f"unknown level {level!r}; expected one of {LEVELS}")
+
+
+def expected_act_dim(level: Level) -> int:
+    """Action size of a level: 12 for mid (a = [μ, ω]), 7 for high (a^h = [δm_p, z])."""
+    if level == "mid":
+        from services.mid.policy_io import MID_ACT_DIM
+
+        return MID_ACT_DIM
+    if level == "high":
+        from services.high.node import HIGH_ACT_DIM
+
+        return HIGH_ACT_DIM
+    raise ValueError(f"unknown level {level!r}; expected one of {LEVELS}")
+
+
+def format_layout(layout: Sequence[Sequence[Any]]) -> str:
+    """``joint_pos:18 imu_quat:4 ...`` (``?`` for a free size)."""
+    return " ".join(f"{n}:{'?' if s is None else s}" for n, s in layout)
+
+
+def layout_mismatch(stored: Sequence[Sequence[Any]], code: Sequence[LayoutRow]) -> str | None:
+    """None if a stored layout fits the code's, else the first difference (one line)."""
+    rows = [tuple(r) for r in stored]
+    if not all(len(r) == 2 and isinstance(r[0], str) and isinstance(r[1], int) and r[1] >= 1 for r in rows):
+        return f"obs_layout is not a list of [name, size >= 1] pairs: {stored!r}"
+    for k in range(max(len(rows), len(code))):
+        got = rows[k] if k < len(rows) else None
+        want = code[k] if k < len(code) else None
+        fits = got is not None and want is not None and got[0] == want[0] and (want[1] is None or got[1] == want[1])
+        if not fits:
+            g = "nothing" if got is None else f"{got[0]}:{got[1]}"
+            w = "nothing" if want is None else f"{want[0]}:{'?' if want[1] is None else want[1]}"
+            return (
+                f"obs layout does not match the code: field {k} is {g} in the checkpoint but {w} in the code "
+                f"(checkpoint [{format_layout(rows)}], code [{format_layout(code)}])"
+            )
+    return None
+
+
+class Policy:
+    """A loaded policy: ``policy(obs)`` maps (obs_dim,) or (N, obs_dim) to (act_dim,) or (N, act_dim).
+
+    The network runs in float32 (as trained); the returned action is float64, each component in
+    [-1, 1]. Deterministic (tanh(mean)) unless built with ``deterministic=False``.
+
+    ``batch_invariant`` (default): a batch is evaluated row by row, so a robot's action does not
+    depend on how many robots are evaluated with it (float32 matrix products of different batch
+    sizes differ in the last bits). The in-process runtime with N robots and a service with one
+    robot then give bitwise equal actions (parity test). Trainers that need speed call ``actor``.
+    """
+
+    def __init__(
+        self,
+        actor: TanhGaussianActor,
+        level: Level,
+        obs_layout: tuple[tuple[str, int], ...],
+        obs_norm: ObsNorm | None = None,
+        meta: Mapping[str, Any] | None = None,
+        path: Path | None = None,
+        deterministic: bool = True,
+        batch_invariant: bool = True,
+    ) -> None:
+        self.actor = actor.eval()
+        self.batch_invariant = batch_invariant
+        self.level = level
+        self.obs_layout = obs_layout
+        self.obs_dim = actor.obs_dim
+        self.act_dim = actor.act_dim
+        self.obs_norm = obs_norm
+        self.meta: dict[str, Any] = dict(meta or {})
+        self.path = path
+        self.deterministic = deterministic
+        self._mean = None if obs_norm is None else torch.as_tensor(obs_norm.mean, dtype=torch.float32)
+        self._std = None if obs_norm is None else torch.as_tensor(obs_norm.std, dtype=torch.float32)
+
+    def field(self, name: str) -> slice:
+        """Where a field of ``obs_layout`` sits in the observation vector."""
+        k = 0
+        for n, size in self.obs_layout:
+            if n == name:
+                return slice(k, k + size)
+            k += size
+        raise KeyError(f"no field {name!r} in the obs layout [{format_layout(self.obs_layout)}]")
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        x = np.asarray(obs, dtype=np.float32)
+        if x.shape[-1:] != (self.obs_dim,):
+            raise ValueError(f"{self.level} policy expects observations of size {self.obs_dim}, got shape {x.shape}")
+        t = torch.from_numpy(np.ascontiguousarray(x))
+        if self._mean is not None and self._std is not None:
+            t = (t - self._mean) / self._std
+            if self.obs_norm is not None and self.obs_norm.clip is not None:
+                t = t.clamp(-self.obs_norm.clip, self.obs_norm.clip)
+        with torch.inference_mode():
+            if t.ndim == 1 or not self.batch_invariant:
+                a = self.actor.act(t, deterministic=self.deterministic)
+            else:  # one row at a time: float32 GEMM results depend on the batch size (last bits)
+                rows = t.reshape(-1, self.obs_dim)
+                a = torch.stack([self.actor.act(r, deterministic=self.deterministic) for r in rows])
+                a = a.reshape(*t.shape[:-1], self.act_dim)
+        return a.numpy().astype(np.float64)
+
+
+def _plain_meta(path: Path, meta: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in meta.items():
+        if not isinstance(k, str) or not (v is None or isinstance(v, str | int | float | bool | list | dict)):
+            raise ValueError(f"{path}: meta[{k!r}] = {v!r} is not a plain type (str, int, float, bool, list, dict)")
+        out[k] = v
+    return out
+
+
+def save_policy(
+    path: str | Path,
+    actor: TanhGaussianActor,
+    level: Level,
+    obs_layout: Sequence[tuple[str, int]],
+    *,
+    obs_norm: ObsNorm | None = None,
+    command: str | None = None,
+    seed: int | None = None,
+    notes: str = "",
+    extra_meta: Mapping[str, Any] | None = None,
+) -> Path:
+    """Write ``actor`` as a checkpoint of ``level`` (atomically: a temporary file, then a rename).
+
+    ``obs_layout`` must fit the level's layout in the current code (``expected_obs_layout``) and
+    ``actor`` its sizes, so that no checkpoint is written that ``load_policy`` would refuse.
+    ``command`` defaults to this process's command line.
+    """
+    path = Path(path)
+    layout = [[str(n), int(s)] for n, s in obs_layout]
+    why = layout_mismatch(layout, expected_obs_layout(level))
+    if why is not None:
+        raise ValueError(f"{path}: {why}")
+    obs_dim, act_dim = sum(s for _, s in layout), expected_act_dim(level)
+    if (actor.obs_dim, actor.act_dim) != (obs_dim, act_dim):
+        raise ValueError(
+            f"{path}: actor is {actor.obs_dim} -> {actor.act_dim}, the {level} level needs {obs_dim} -> {act_dim}"
+        )
+    norm = None
+    if obs_norm is not None:
+        mean = torch.as_tensor(np.asarray(obs_norm.mean, dtype=np.float32).reshape(obs_dim))
+        std = torch.as_tensor(np.asarray(obs_norm.std, dtype=np.float32).reshape(obs_dim))
+        if not bool(torch.all(std > 0)):
+            raise ValueError(f"{path}: obs_norm.std must be > 0")
+        norm = {"mean": mean, "std": std, "clip": None if obs_norm.clip is None else float(obs_norm.clip)}
+    meta = {
+        "command": shlex.join(sys.argv) if command is None else command,
+        "seed": None if seed is None else int(seed),
+        "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "notes": notes,
+        **_plain_meta(path, extra_meta or {}),
+    }
+    ckpt = {
+        "format": FORMAT,
+        "version": FORMAT_VERSION,
+        "level": level,
+        "obs_layout": layout,
+        "obs_dim": obs_dim,
+        "act_dim": act_dim,
+        "network": actor.network_config(),
+        "obs_norm": norm,
+        "state_dict": {k: v.detach().cpu().clone() for k, v in actor.state_dict().items()},
+        "meta": meta,
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    torch.save(ckpt, tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def _unpickler_detail(message: str) -> str:
+    """The cause in torch's long weights-only error text (``WeightsUnpickler error: <cause>``)."""
+    _, sep, rest = message.partition("WeightsUnpickler error:")
+    text = rest if sep else message
+    first = next((line.strip() for line in text.splitlines() if line.strip()), "")
+    return first.split(" was not an allowed global")[0] or "unreadable pickle"
+
+
+def read_checkpoint(path: str | Path) -> dict[str, Any]:
+    """The raw dict of a checkpoint, after the checks that do not depend on the level: the file
+    exists, is a torch pickle of plain types, has ``format`` FORMAT and ``version`` FORMAT_VERSION."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(path, "no such checkpoint file" if not path.exists() else "not a regular file")
+    if path.stat().st_size == 0:
+        raise CheckpointError(path, "empty file, not a torch checkpoint")
+    try:
+        with warnings.catch_warnings():  # torch warns about foreign pickle protocols; the error says enough
+            warnings.simplefilter("ignore")
+            ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as e:
+        detail = _unpickler_detail(str(e))
+        if "global" in detail.lower():
+            raise CheckpointError(path, f"holds objects other than tensors and plain types ({detail})") from e
+        raise CheckpointError(path, f"not a torch checkpoint file (unpickling failed: {detail})") from e
+    except (RuntimeError, EOFError, OSError, ValueError, zipfile.BadZipFile, AttributeError, ImportError) as e:
+        first = str(e).splitlines()[0].split(". ")[0] if str(e) else type(e).__name__
+        raise CheckpointError(path, f"not a torch checkpoint file ({first})") from e
+    if not isinstance(ckpt, dict):
+        raise CheckpointError(path, f"holds a {type(ckpt).__name__}, not a cns policy checkpoint dict")
+    if ckpt.get("format") != FORMAT:
+        raise CheckpointError(path, f"format is {ckpt.get('format')!r}, expected {FORMAT!r} (not a cns policy)")
+    version = ckpt.get("version")
+    if version != FORMAT_VERSION:
+        if isinstance(version, int) and version > FORMAT_VERSION:
+            why = f"format version {version} is newer than this code reads ({FORMAT_VERSION}); update cns"
+        elif isinstance(version, int):
+            why = f"format version {version} is older than this code reads ({FORMAT_VERSION}); retrain or re-export it"
+        else:
+            why = f"format version {version!r} is not an integer (this code reads version {FORMAT_VERSION})"
+        raise CheckpointError(path, why)
+    missing = [k for k in _REQUIRED if k not in ckpt]
+    if missing:
+        raise CheckpointError(path, f"missing entries {missing}")
+    return ckpt
+
+
+def load_policy(path: str | Path, level: Level, deterministic: bool = True) -> Policy:
+    """The policy of a checkpoint for ``level``; CheckpointError (one line) if it cannot serve it."""
+    if level not in LEVELS:
+        raise ValueError(f"unknown level {level!r}; expected one of {LEVELS}")
+    path = Path(path)
+    ckpt = read_checkpoint(path)
+    if ckpt["level"] != level:
+        raise CheckpointError(path, f"is a {ckpt['level']!r} policy, expected a {level!r} policy")
+    why = layout_mismatch(ckpt["obs_layout"], expected_obs_layout(level))
+    if why is not None:
+        raise CheckpointError(path, why)
+    layout = tuple((str(n), int(s)) for n, s in ckpt["obs_layout"])
+    obs_dim = sum(s for _, s in layout)
+    if ckpt["obs_dim"] != obs_dim:
+        raise CheckpointError(path, f"obs_dim {ckpt['obs_dim']} differs from the sum of obs_layout sizes {obs_dim}")
+    if ckpt["act_dim"] != expected_act_dim(level):
+        raise CheckpointError(path, f"act_dim {ckpt['act_dim']}, the {level} level acts with {expected_act_dim(level)}")
+    net = ckpt["network"]
+    if not isinstance(net, dict) or net.get("type") != TanhGaussianActor.__name__:
+        raise CheckpointError(path, f"network type {net.get('type') if isinstance(net, dict) else net!r} is unknown")
+    try:
+        actor = TanhGaussianActor(
+            obs_dim,
+            ckpt["act_dim"],
+            hidden=tuple(net["hidden"]),
+            act=net["activation"],
+            log_std_min=net["log_std_min"],
+            log_std_max=net["log_std_max"],
+        )
+        actor.load_state_dict(ckpt["state_dict"], strict=True)
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise CheckpointError(path, f"network does not load: {first}") from e
+    bad = [k for k, v in actor.state_dict().items() if not bool(torch.isfinite(v).all())]
+    if bad:
+        raise CheckpointError(path, f"non-finite weights in {', '.join(bad)}")
+    norm = None
+    if ckpt.get("obs_norm") is not None:
+        n = ckpt["obs_norm"]
+        try:
+            mean, std = np.asarray(n["mean"], dtype=np.float32), np.asarray(n["std"], dtype=np.float32)
+        except (KeyError, TypeError) as e:
+            raise CheckpointError(path, f"obs_norm is malformed ({e})") from e
+        if mean.shape != (obs_dim,) or std.shape != (obs_dim,) or not np.all(std > 0):
+            raise CheckpointError(path, f"obs_norm needs mean and std > 0 of shape ({obs_dim},)")
+        norm = ObsNorm(mean, std, n.get("clip"))
+    return Policy(actor, level, layout, norm, ckpt["meta"], path, deterministic)
+
+
+def random_policy_checkpoint(
+    path: str | Path,
+    level: Level,
+    seed: int = 0,
+    *,
+    n_heights: int | None = None,
+    hidden: Sequence[int] = (256, 256),
+) -> Path:
+    """Write a randomly initialised (untrained) actor of ``level``, for plumbing tests and demos.
+
+    ``n_heights``: size of the terrain grid (nx * ny) of a high policy; required for ``high``.
+    The meta notes say ``RANDOM_INIT_NOTE``.
+    """
+    layout = [(n, s) for n, s in expected_obs_layout(level)]
+    if any(s is None for _, s in layout):
+        if n_heights is None or n_heights < 1:
+            raise ValueError(f"a {level} checkpoint needs n_heights >= 1 (nx * ny of the terrain grid)")
+        layout = [(n, n_heights if s is None else s) for n, s in layout]
+    gen_state = torch.random.get_rng_state()
+    try:
+        torch.manual_seed(seed)
+        actor = TanhGaussianActor(sum(int(s) for _, s in layout), expected_act_dim(level), hidden=hidden)
+    finally:
+        torch.random.set_rng_state(gen_state)
+    concrete = [(n, int(s)) for n, s in layout if s is not None]
+    return save_policy(path, actor, level, concrete, seed=seed, notes=RANDOM_INIT_NOTE)
+
+
+def _cli(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m services.learning.checkpoint", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="cmd", required=True)
+    rnd = sub.add_parser("random", help="write a randomly initialised (untrained) policy")
+    rnd.add_argument("level", choices=LEVELS)
+    rnd.add_argument("path", type=Path)
+    rnd.add_argument("--seed", type=int, default=0)
+    rnd.add_argument("--n-heights", type=int, default=None, help="terrain samples nx * ny (high only)")
+    show = sub.add_parser("show", help="print what a checkpoint holds")
+    show.add_argument("path", type=Path)
+    show.add_argument("--level", choices=LEVELS, default=None, help="also check it loads for this level")
+    args = parser.parse_args(argv)
+    try:
+        if args.cmd == "random":
+            print(random_policy_checkpoint(args.path, args.level, args.seed, n_heights=args.n_heights))
+            return 0
+        ckpt = read_checkpoint(args.path)
+        if args.level is not None:
+            load_policy(args.path, args.level)
+        print(f"{args.path}: {ckpt['level']} policy, format {FORMAT} v{ckpt['version']}")
+        print(f"  obs {ckpt['obs_dim']} = [{format_layout(ckpt['obs_layout'])}] -> act {ckpt['act_dim']}")
+        print(f"  network {ckpt['network']}, obs_norm {'yes' if ckpt.get('obs_norm') is not None else 'no'}")
+        for k, v in ckpt["meta"].items():
+            print(f"  {k}: {v}")
+        return 0
+    except (CheckpointError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(_cli())

@@ -1,0 +1,62 @@
+"""``python -m services.mid --checkpoint PATH [--z ZX ZY] [--skill-wait-s S]``: the mid-level service.
+
+Exit codes: 0 after SIGINT/SIGTERM, 2 for bad arguments or a missing/incompatible checkpoint (one
+line on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from services.bus.config import BusConfig
+from services.learning.checkpoint import CheckpointError
+from services.mid.node import DEFAULT_Z, MidConfig, main
+
+
+def parse_args(argv: Sequence[str] | None = None) -> MidConfig:
+    parser = argparse.ArgumentParser(prog="python -m services.mid", description="mid level: skill policy π(a|s, z)")
+    parser.add_argument("--checkpoint", type=Path, required=True, help="policy checkpoint of level mid")
+    parser.add_argument(
+        "--z",
+        type=float,
+        nargs=2,
+        metavar=("ZX", "ZY"),
+        default=DEFAULT_Z,
+        help=f"skill z until the high level sends one, in the unit disk (default {DEFAULT_Z[0]} {DEFAULT_Z[1]})",
+    )
+    parser.add_argument(
+        "--skill-wait-s",
+        type=float,
+        default=MidConfig.__dataclass_fields__["lockstep_skill_wait_s"].default,
+        help="lockstep: longest wait for the Skill of a high-level tick while the high level is alive [s]",
+    )
+    parser.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=args.log_level, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return MidConfig(
+            checkpoint=args.checkpoint,
+            default_z=(args.z[0], args.z[1]),
+            lockstep_skill_wait_s=args.skill_wait_s,
+            bus=BusConfig.from_env(),
+        )
+    except ValueError as e:
+        parser.error(str(e))
+
+
+def run(argv: Sequence[str] | None = None) -> int:
+    cfg = parse_args(argv)
+    try:
+        main(cfg)
+    except CheckpointError as e:
+        print(f"mid: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run())

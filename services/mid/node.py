@@ -1,0 +1,175 @@
+"""The mid-level service (cerebellum / M1): the skill policy π(a|s, z) on the bus, 16.67 Hz on the sim clock.
+
+Methods §3.3, eq. (6)–(10); design brief §1, §3, §4.
+
+Each Proprioception of a tick with ``sim_tick % 12 == 0`` gives one decision: o = [s, z]
+(``policy_io.mid_observation``, s with the latest CpgState's morphology and ω_m), a = π(o)
+(deterministic, tanh(mean)), published as a CpgCommand stamped with that same tick. In lockstep mode
+the cpg waits for this command before it computes the block of ticks 12k..12k+11.
+
+z is the latest Skill of the high level. Before any Skill arrives, ``MidConfig.default_z`` (0.5, 0):
+straight ahead at half speed, which matches the ‖z‖ = 0.5 a freshly started cpg uses for ω_m, so a
+stack without a high level walks forward. When the high level is lost (PeerWatch: liveliness gone or
+heartbeat missed) the last z is kept and the state is DEGRADED (brief §4).
+
+Lockstep parity: every decision waits for the CpgState of its tick, and on high-level ticks (``sim_tick % 120 == 0``), in lockstep mode (Clock.mode) and
+while the high level is alive, the decision waits (at most ``lockstep_skill_wait_s``) for the Skill of
+that tick, since in process the high level decides first and the mid level acts with the new z.
+
+States: WAITING (no proprioception for ``sim_timeout_s``: the sim is absent; idles without error),
+DEGRADED (a high level was seen and is lost), ERROR (the policy gave a non-finite action, nothing
+published), RUNNING otherwise. A malformed input message is dropped and counted by the bus layer
+(Heartbeat.dropped); nothing else happens.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import signal
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from schemas.clock_pb2 import ClockMode
+from schemas.heartbeat_pb2 import ServiceState
+from schemas.proprioception_pb2 import Proprioception
+from services.bus.config import BusConfig
+from services.bus.node import Input, Node
+from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
+from services.learning.checkpoint import load_policy
+from services.mid.policy_io import DecisionGate, action_to_cpg_command, mid_observation, skill_z
+
+log = logging.getLogger("cns.mid")
+
+DEFAULT_Z = (0.5, 0.0)  # [-] forward at half speed; ‖z‖ = 0.5 is the cpg's initial ω_m setting
+
+
+@dataclass(frozen=True)
+class MidConfig:
+    """Settings of the mid service; built by ``services.mid.__main__`` from the command line."""
+
+    checkpoint: Path
+    """policy checkpoint of level "mid" (docs/checkpoints.md)"""
+    default_z: tuple[float, float] = DEFAULT_Z
+    """skill z [-] used until the first Skill message arrives; inside the unit disk"""
+    poll_period_s: float = 0.001
+    """sleep between two polls of the inputs [s]; bounds the added latency of a decision"""
+    sim_timeout_s: float = 0.5
+    """no proprioception for this long [s]: the sim is absent, state WAITING"""
+    catch_up: bool = True
+    """act on the first tick read of a period whose first tick was overwritten unread (realtime)"""
+    lockstep_skill_wait_s: float = 0.5
+    """longest wait [s] for the Skill of a high-level tick in lockstep mode while high is alive"""
+    torch_threads: int = 1
+    """torch intra-op threads; one is fastest for a batch of one and leaves the cores to the sim"""
+    name: str = "mid"
+    """service name: liveliness token and heartbeat key"""
+    bus: BusConfig = field(default_factory=BusConfig.from_env)
+    """where the service sits on the bus (CNS_ZENOH_HUB, CNS_ROBOT, ...)"""
+
+    def __post_init__(self) -> None:
+        zx, zy = self.default_z
+        if not (math.isfinite(zx) and math.isfinite(zy) and math.hypot(zx, zy) <= 1.0):
+            raise ValueError(f"default_z {self.default_z} must lie in the unit disk")
+        for name in ("poll_period_s", "sim_timeout_s", "lockstep_skill_wait_s"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.torch_threads < 1:
+            raise ValueError(f"torch_threads must be >= 1, got {self.torch_threads}")
+
+
+@contextmanager
+def stop_on_signals(stop: threading.Event | None = None) -> Iterator[threading.Event]:
+    """An Event set by SIGINT or SIGTERM while the block runs (handlers only in the main thread)."""
+    stop = threading.Event() if stop is None else stop
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+
+
+def is_lockstep(clock: Input, timeout_s: float) -> bool:
+    """Whether the sim's latest (fresh) Clock says lockstep."""
+    c = clock.latest
+    return c is not None and c.mode == ClockMode.CLOCK_MODE_LOCKSTEP and clock.age_s() < timeout_s
+
+
+def main(cfg: MidConfig, stop: threading.Event | None = None) -> None:
+    """Run the mid service until SIGINT/SIGTERM (or ``stop``); CheckpointError before touching the bus."""
+    torch.set_num_threads(cfg.torch_threads)
+    policy = load_policy(cfg.checkpoint, "mid")
+    log.info("loaded %s (%s)", cfg.checkpoint, policy.meta.get("notes") or policy.meta.get("command", ""))
+    with stop_on_signals(stop) as stop_event, Node(cfg.name, cfg.bus) as node:
+        prop_in = node.input("proprioception")
+        cpg_in = node.input("cpg_state")
+        skill_in = node.input("skill")
+        clock_in = node.input("clock")
+        command_out = node.output("cpg_command")
+        peers = node.watch()
+        gate = DecisionGate(MID_PERIOD_TICKS, catch_up=cfg.catch_up)
+        z = np.asarray(cfg.default_z, dtype=float)
+        skill_seen = False
+        pending: tuple[Proprioception, float] | None = None  # decision waiting for its Skill, deadline
+        action_error = ""
+        tick = 0
+        while not stop_event.is_set():
+            peers.poll()
+            cpg_in.poll()
+            clock_in.poll()
+            if (skill := skill_in.poll()) is not None:
+                z, skill_seen = skill_z(skill), True
+            if (prop := prop_in.poll()) is not None:
+                tick = prop.header.sim_tick
+                if gate.due(tick):
+                    pending = (prop, time.monotonic() + cfg.lockstep_skill_wait_s)
+            high_alive = peers.alive("high")
+            if pending is not None:
+                prop, deadline = pending
+                t = prop.header.sim_tick
+                lockstep = is_lockstep(clock_in, cfg.sim_timeout_s)
+                wait_for_skill = (
+                    t % HIGH_PERIOD_TICKS == 0
+                    and high_alive
+                    and lockstep
+                    and (skill_in.latest is None or skill_in.latest.header.sim_tick != t)
+                )
+                # lockstep: s ends with the m_p, ω_m in effect at tick t, which CpgState(t) carries (the
+                # cpg publishes it before it waits for this command)
+                wait_for_cpg = (
+                    lockstep and peers.alive("cpg") and (cpg_in.latest is None or cpg_in.latest.header.sim_tick != t)
+                )
+                if not (wait_for_skill or wait_for_cpg) or time.monotonic() > deadline:
+                    pending = None
+                    try:
+                        command = action_to_cpg_command(policy(mid_observation(prop, cpg_in.latest, z)))
+                    except ValueError as e:
+                        action_error = f"tick {t}: {e}"
+                        log.error("no command: %s", action_error)
+                    else:
+                        action_error = ""
+                        command_out.put(command, t)
+            if action_error:
+                node.set_state(ServiceState.SERVICE_STATE_ERROR, action_error)
+            elif prop_in.age_s() > cfg.sim_timeout_s:
+                node.set_state(ServiceState.SERVICE_STATE_WAITING)
+            elif skill_seen and not high_alive:
+                node.set_state(ServiceState.SERVICE_STATE_DEGRADED)
+            else:
+                node.set_state(ServiceState.SERVICE_STATE_RUNNING)
+            node.heartbeat(tick)
+            stop_event.wait(cfg.poll_period_s)
+        node.set_state(ServiceState.SERVICE_STATE_STOPPING)
+        node.heartbeat(tick, force=True)
+        log.info("stopping after %d commands (%d late decisions)", command_out.sent, gate.late_decisions)

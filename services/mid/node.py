@@ -12,9 +12,10 @@ straight ahead at half speed, which matches the ‖z‖ = 0.5 a freshly started 
 stack without a high level walks forward. When the high level is lost (PeerWatch: liveliness gone or
 heartbeat missed) the last z is kept and the state is DEGRADED (brief §4).
 
-Lockstep parity: every decision waits for the CpgState of its tick, and on high-level ticks (``sim_tick % 120 == 0``), in lockstep mode (Clock.mode) and
-while the high level is alive, the decision waits (at most ``lockstep_skill_wait_s``) for the Skill of
-that tick, since in process the high level decides first and the mid level acts with the new z.
+Lockstep parity: every decision waits for the CpgState of its tick; on high-level ticks
+(``sim_tick % 120 == 0``), in lockstep mode (Clock.mode) and while the high level is alive, it also
+waits (at most ``lockstep_skill_wait_s``) for the Skill of that tick, since in process the high
+level decides first and the mid level acts with the new z.
 
 States: WAITING (no proprioception for ``sim_timeout_s``: the sim is absent; idles without error),
 DEGRADED (a high level was seen and is lost), ERROR (the policy gave a non-finite action, nothing

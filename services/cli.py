@@ -179,8 +179,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--robot", default="phage", help="robot name in the keys")
     t.set_defaults(func=_cmd_topics)
 
+    from services.launcher.cli import add_commands as add_launcher_commands
     from services.recorder.cli import add_commands as add_recorder_commands
 
+    add_launcher_commands(sub)
     add_recorder_commands(sub)
 
     b = sub.add_parser("bench", help="benchmarks (speed is measured here, not in tests)")

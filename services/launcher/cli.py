@@ -1,0 +1,223 @@
+"""``cns up | ps | kill | restart | down``: argument parsing of the launcher commands.
+
+The main ``cns`` parser calls ``add_commands(subparsers)``; ``python -m services.launcher`` builds a
+parser of its own with the same commands. Bad arguments or launch files raise ``services.cli.CliError``
+(one line on stderr, exit code 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, NoReturn
+
+from services.launcher.config import LOCAL_HOST
+
+if TYPE_CHECKING:
+    from services.launcher.client import LauncherClient, ServiceStatus
+
+
+def _fail(message: str) -> NoReturn:
+    from services.cli import CliError  # imported late: services.cli imports this module
+
+    raise CliError(message)
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid number {text!r}") from None
+    if not v > 0.0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {v:g}")
+    return v
+
+
+def _signal_name(text: str) -> str:
+    from services.launcher.supervisor import parse_signal
+
+    try:
+        return parse_signal(text).name
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+# -- cns up ------------------------------------------------------------------------------------------------
+def cmd_up(args: argparse.Namespace) -> int:
+    from services.launcher.config import LaunchFileError, load_default, load_launch
+    from services.launcher.supervisor import LauncherError, Supervisor, UpOptions
+
+    try:
+        launch = load_launch(args.file) if args.file else load_default()
+    except LaunchFileError as e:
+        _fail(str(e))
+    if args.host != LOCAL_HOST and args.host not in launch.hosts:
+        _fail(f"{launch.path}: no host {args.host!r} in hosts (known: {', '.join([LOCAL_HOST, *launch.hosts])})")
+    options = UpOptions(host=args.host, duration_s=args.duration, record=args.record, json=args.json)
+    try:
+        summary = Supervisor(launch, options).run()
+    except LauncherError as e:
+        _fail(str(e))
+    if args.json:
+        print(json.dumps(summary.to_json()), flush=True)
+    else:
+        print(summary.format(), flush=True)
+    return 0
+
+
+# -- cns ps | kill | restart | down -----------------------------------------------------------------------
+def _client(args: argparse.Namespace) -> LauncherClient:
+    from services.launcher.client import LauncherClient, LauncherUnreachable
+
+    try:
+        return LauncherClient(args.robot, args.hub, args.connect or None, args.host)
+    except LauncherUnreachable as e:
+        _fail(str(e))
+
+
+def _call(args: argparse.Namespace, what: str) -> list[ServiceStatus]:
+    from services.launcher.client import LauncherRefused, LauncherUnreachable
+
+    client = _client(args)
+    try:
+        if what == "ps":
+            return client.ps(args.timeout)
+        if what == "kill":
+            return client.kill(args.name, args.signal, args.timeout)
+        if what == "restart":
+            return client.restart(args.name, max(args.timeout, 60.0))
+        return client.down(max(args.timeout, 120.0))
+    except (LauncherUnreachable, LauncherRefused) as e:
+        _fail(str(e))
+    finally:
+        client.close()
+
+
+def _print_rows(rows: list[ServiceStatus], as_json: bool) -> None:
+    if as_json:
+        print(json.dumps([r.__dict__ for r in rows]))
+        return
+    if not rows:
+        print("no services")
+        return
+    wh = max(4, *(len(r.host) for r in rows))
+    wn = max(7, *(len(r.name) for r in rows))
+    print(f"{'HOST':<{wh}}  {'SERVICE':<{wn}}  {'STATE':<12}  RESTARTS  {'PID':>7}  EXIT")
+    for r in rows:
+        code = "" if r.exit_code is None else str(r.exit_code)
+        pid = str(r.pid) if r.pid else "-"
+        print(f"{r.host:<{wh}}  {r.name:<{wn}}  {r.state:<12}  {r.restarts:>8}  {pid:>7}  {code}")
+
+
+def cmd_ps(args: argparse.Namespace) -> int:
+    _print_rows(_call(args, "ps"), args.json)
+    return 0
+
+
+def cmd_kill(args: argparse.Namespace) -> int:
+    rows = [r for r in _call(args, "kill") if r.name == args.name]
+    print(f"{args.signal} -> {args.name} on {', '.join(r.host for r in rows) or '?'}")
+    return 0
+
+
+def cmd_restart(args: argparse.Namespace) -> int:
+    rows = [r for r in _call(args, "restart") if r.name == args.name]
+    print(f"restarted {args.name} on {', '.join(f'{r.host} (pid {r.pid})' for r in rows) or '?'}")
+    return 0
+
+
+def cmd_down(args: argparse.Namespace) -> int:
+    rows = _call(args, "down")
+    hosts = sorted({r.host for r in rows})
+    print(f"down: stopped {len(rows)} services on {', '.join(hosts) or 'no host'}")
+    return 0
+
+
+def _client_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot", help="robot name in the keys (default: $CNS_ROBOT or phage)")
+    p.add_argument("--hub", help="hub endpoint (default: $CNS_ZENOH_HUB or tcp/127.0.0.1:7447)")
+    p.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="endpoint to connect to, repeatable (default: $CNS_LAUNCHER_CONTROL or tcp/127.0.0.1:7446, "
+        "and $CNS_ZENOH_CONNECT)",
+    )
+    p.add_argument("--host", default="*", help="ask only this host's launcher (default: all)")
+    p.add_argument("--timeout", type=_positive_float, default=5.0, metavar="S", help="wait for answers [s]")
+
+
+def add_commands(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``up``, ``ps``, ``kill``, ``restart`` and ``down`` to a ``cns`` sub-command parser."""
+    up = subparsers.add_parser(
+        "up",
+        help="start the services of a launch file and supervise them",
+        description="Start the services of a launch file (default: services/launcher/default.yaml: sim, cpg, "
+        "and mid, high, camera where their checkpoints exist, plus the recorder) in dependency order, restart "
+        "them by their policy, and stop them all in reverse order on Ctrl-C, `cns down` or --duration. "
+        "Format: docs/launcher.md.",
+    )
+    up.add_argument("file", nargs="?", metavar="LAUNCH.yaml", help="launch file (default: the packaged default)")
+    up.add_argument("--duration", type=_positive_float, metavar="S", help="stop everything after S seconds")
+    up.add_argument("--json", action="store_true", help="print one JSON object at exit; service output to stderr")
+    up.add_argument("--host", default=LOCAL_HOST, help="start the services of this host (default: local)")
+    up.add_argument(
+        "--record",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="run the recorder (default: the launch file's record)",
+    )
+    up.set_defaults(func=cmd_up)
+
+    ps = subparsers.add_parser("ps", help="services of the running launchers (over Zenoh)")
+    ps.add_argument("--json", action="store_true", help="print a JSON list")
+    _client_arguments(ps)
+    ps.set_defaults(func=cmd_ps)
+
+    kill = subparsers.add_parser(
+        "kill",
+        help="send a signal to a service; its restart policy then applies",
+        description="Send a signal to a service's process group. STOP and CONT freeze and thaw it (shown "
+        "unresponsive, not a failure); KILL, TERM and INT end it and its restart policy decides.",
+    )
+    kill.add_argument("name", help="service name from the launch file")
+    kill.add_argument(
+        "--signal", type=_signal_name, default="SIGTERM", help="TERM (default), KILL, INT, STOP, CONT, ..."
+    )
+    _client_arguments(kill)
+    kill.set_defaults(func=cmd_kill)
+
+    restart = subparsers.add_parser("restart", help="stop a service (TERM, then KILL) and start it again")
+    restart.add_argument("name", help="service name from the launch file")
+    _client_arguments(restart)
+    restart.set_defaults(func=cmd_restart)
+
+    down = subparsers.add_parser("down", help="stop every service in reverse dependency order; launchers exit")
+    _client_arguments(down)
+    down.set_defaults(func=cmd_down)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """A stand-alone parser with the launcher commands (``python -m services.launcher``)."""
+    p = argparse.ArgumentParser(prog="cns", description="cns launcher: up, ps, kill, restart, down")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    add_commands(sub)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``python -m services.launcher``; errors as ``cns`` prints them."""
+    from services.cli import CliError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except CliError as e:
+        print(f"cns {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"cns {args.command}: interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,64 @@
+# The stack `cns up` starts when no launch file is given (format: docs/launcher.md).
+#
+# Always: the body (sim, the Zenoh hub) and the spinal cord (cpg). The learned levels only where
+# their checkpoints exist under `root` (default: the repository root): mid needs
+# checkpoints/mid/policy.pt, high needs checkpoints/high/policy.pt and mid, the camera runs only
+# together with high. The recorder writes runs/<run>.mcap (off with `cns up --no-record`); it is
+# optional, so a checkout without services.recorder still starts. Headless: no viewer; the camera
+# renders offscreen with MUJOCO_GL (egl unless set).
+robot: ${CNS_ROBOT:-phage}
+hub: ${CNS_ZENOH_HUB:-tcp/127.0.0.1:7447}
+control: ${CNS_LAUNCHER_CONTROL:-tcp/127.0.0.1:7446}
+record: true
+recording: runs/{run}.mcap
+
+services:
+  recorder:  # first, so it sees the other services' first messages; stopped last
+    module: services.recorder
+    args: ["{recording}"]
+    optional: true
+    enabled_if: {record: true}
+    restart: "no"
+    stop_timeout_s: 10  # time to finish the MCAP file
+
+  sim:
+    module: services.sim
+    restart: on-failure
+    backoff_s: 1
+    max_restarts: 5
+    healthy_timeout_s: 60  # MuJoCo model compile on a slow machine
+
+  cpg:
+    module: services.cpg
+    depends_on: {sim: healthy}
+    restart: on-failure
+    backoff_s: 0.5
+    max_restarts: 10
+
+  mid:
+    module: services.mid
+    args: ["--checkpoint", "{root}/checkpoints/mid/policy.pt"]
+    depends_on: {cpg: healthy}
+    enabled_if: {checkpoint_exists: checkpoints/mid/policy.pt}
+    restart: on-failure
+    backoff_s: 0.5
+    max_restarts: 10
+    healthy_timeout_s: 60  # loads torch and the policy
+
+  high:
+    module: services.high
+    args: ["--checkpoint", "{root}/checkpoints/high/policy.pt"]
+    depends_on: {mid: healthy}
+    enabled_if: {checkpoint_exists: checkpoints/high/policy.pt}
+    restart: on-failure
+    backoff_s: 0.5
+    max_restarts: 10
+    healthy_timeout_s: 60
+
+  camera:
+    module: services.camera
+    depends_on: {sim: healthy, high: started}  # skipped whenever high is
+    restart: on-failure
+    backoff_s: 0.5
+    max_restarts: 10
+    env: {MUJOCO_GL: "${MUJOCO_GL:-egl}"}

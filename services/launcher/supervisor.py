@@ -1,0 +1,760 @@
+"""The launcher: starts one host's services of a launch file and keeps them running (design brief §5).
+
+    summary = Supervisor(load_default(), UpOptions(duration_s=20)).run()
+
+- Start in dependency order: ``started`` waits for the process to be spawned, ``healthy`` for its
+  liveliness token and a heartbeat from its process (``healthy_timeout_s``, then the dependent fails
+  with a line saying what was missing). A dependency on another host's service waits for its token.
+- Each process gets its own session (``start_new_session``): signals go to its process group only,
+  and Ctrl-C in the terminal reaches the launcher alone, which then stops everything in order.
+- Output: every line of a service, prefixed with its name, to the launcher's stdout (stderr with
+  ``--json``) and to ``<run_dir>/<service>.log``.
+- Restart policy (no | on-failure | always) with doubling backoff and ``max_restarts``. SIGSTOP and
+  SIGCONT are delivered and shown (unresponsive), never counted as a failure.
+- The launcher is ``Node("launcher")`` on the bus. Its Zenoh session is opened after the launch file
+  and the run directory are ready; children are started with ``subprocess.Popen`` (fork + exec, so no
+  child inherits the session). It answers ``LauncherRequest`` on ``cns/<robot>/launcher/<host>/control``:
+  queries arrive in a ring channel that the main loop drains, so Zenoh's threads never wait on the
+  launcher, and replies go out from the main loop (replying to a query from another thread than the one
+  it arrived on is supported by zenoh; ``tests/test_launcher.py`` checks it).
+- It listens on the host's ``control`` endpoint; every child connects to it as well as to the hub, so
+  the launcher sees its services, and ``cns ps`` reaches it, also while the hub (the sim) is down.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+from typing import IO, TextIO
+
+import zenoh
+from google.protobuf.message import DecodeError
+
+from schemas.body_state_pb2 import BodyState
+from schemas.heartbeat_pb2 import Heartbeat
+from schemas.launcher_pb2 import LauncherCommand, LauncherReply, LauncherRequest, ProcessState
+from schemas.topics import key as topic_key
+from schemas.topics import liveliness_key
+from services.bus.config import DEFAULT_LISTEN, BusConfig
+from services.bus.node import Node, now_ns
+from services.bus.validate import check
+from services.launcher.config import (
+    LOCAL_HOST,
+    PACKAGE_ROOT,
+    LaunchFile,
+    Planned,
+    ServiceSpec,
+    plan,
+    run_values,
+)
+
+TICK_S = 0.02
+"""period of the main loop [s]"""
+UNRESPONSIVE_AFTER_S = 0.5
+"""a running service whose last heartbeat is older than this is shown unresponsive [s] (5 missed beats)"""
+MAX_BACKOFF_S = 30.0
+"""cap of the doubling restart delay [s]"""
+KILL_WAIT_S = 5.0
+"""how long to wait for a SIGKILLed process to be reaped [s]"""
+#: Torso up-axis z and height [m] below which the robot counts as fallen (as services/runtime/vec_runtime.py).
+FALL_UP_Z, FALL_HEIGHT_M = 0.5, 0.02
+
+PENDING = ProcessState.PROCESS_STATE_PENDING
+STARTING = ProcessState.PROCESS_STATE_STARTING
+HEALTHY = ProcessState.PROCESS_STATE_HEALTHY
+UNRESPONSIVE = ProcessState.PROCESS_STATE_UNRESPONSIVE
+BACKOFF = ProcessState.PROCESS_STATE_BACKOFF
+EXITED = ProcessState.PROCESS_STATE_EXITED
+FAILED = ProcessState.PROCESS_STATE_FAILED
+RUNNING_STATES = (STARTING, HEALTHY, UNRESPONSIVE)
+SKIPPED = "skipped"
+
+
+class LauncherError(RuntimeError):
+    """The launcher cannot run (bus cannot be opened, run directory not writable); one line."""
+
+
+def state_name(state: int) -> str:
+    """``ProcessState`` value -> lower-case name (``healthy``, ``backoff``, ...)."""
+    return ProcessState.Name(state).removeprefix("PROCESS_STATE_").lower()
+
+
+def parse_signal(name: str) -> signal.Signals:
+    """``KILL``, ``sigkill``, ``SIGKILL`` or ``9`` -> the signal; ValueError if unknown."""
+    text = name.strip().upper() or "SIGTERM"
+    if text.isdigit():
+        return signal.Signals(int(text))
+    try:
+        return signal.Signals[text if text.startswith("SIG") else f"SIG{text}"]
+    except KeyError:
+        raise ValueError(f"unknown signal {name!r} (e.g. TERM, KILL, INT, STOP, CONT)") from None
+
+
+def _describe_exit(code: int) -> str:
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exited with code {code}"
+
+
+@dataclass(frozen=True)
+class UpOptions:
+    """Settings of one ``cns up``."""
+
+    host: str = LOCAL_HOST
+    """this launcher's host: it starts only services with this ``host``"""
+    duration_s: float | None = None
+    """stop everything after this many seconds; None: until a signal or ``cns down``"""
+    record: bool | None = None
+    """recording on/off; None: the launch file's ``record``"""
+    json: bool = False
+    """service output and launcher messages go to stderr (stdout is kept for one JSON summary)"""
+    colour: bool | None = None
+    """colour prefixes; None: when the output is a terminal and NO_COLOR is unset"""
+    run: str | None = None
+    """run id (directory name under ``runs``); None: the local time, YYYYmmdd-HHMMSS"""
+
+
+@dataclass
+class BodyTrack:
+    """Distance, forward progress and falls from the sim's ``body_state``."""
+
+    start_xy: tuple[float, float] | None = None
+    start_yaw: float = 0.0
+    xy: tuple[float, float] = (0.0, 0.0)
+    fell: bool = False
+    samples: int = 0
+
+    def update(self, msg: BodyState) -> None:
+        x, y, z = msg.position
+        w, qx, qy, qz = msg.orientation
+        if self.start_xy is None:
+            self.start_xy = (x, y)
+            self.start_yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        self.xy = (x, y)
+        up_z = 1.0 - 2.0 * (qx * qx + qy * qy)
+        self.fell = self.fell or up_z < FALL_UP_Z or z < FALL_HEIGHT_M
+        self.samples += 1
+
+    def metrics(self) -> dict[str, float | bool | None]:
+        """distance_m, forward_m (along the initial heading), fell; None before the first sample."""
+        if self.start_xy is None:
+            return {"distance_m": None, "forward_m": None, "fell": None}
+        dx, dy = self.xy[0] - self.start_xy[0], self.xy[1] - self.start_xy[1]
+        fwd = dx * math.cos(self.start_yaw) + dy * math.sin(self.start_yaw)
+        return {"distance_m": round(math.hypot(dx, dy), 4), "forward_m": round(fwd, 4), "fell": self.fell}
+
+
+@dataclass(frozen=True)
+class ServiceSummary:
+    """How one service ended."""
+
+    state: str
+    """state name (``exited``, ``failed``, ... or ``skipped``)"""
+    restarts: int
+    """restarts during the run [-]"""
+    exit_code: int | None
+    """last exit code; negative: killed by that signal; None: never exited"""
+    reason: str = ""
+    """why it was skipped or failed"""
+
+
+@dataclass(frozen=True)
+class Summary:
+    """What ``cns up`` prints at exit."""
+
+    host: str
+    run_dir: Path
+    services: dict[str, ServiceSummary]
+    body: dict[str, float | bool | None]
+    recording: str | None
+
+    @property
+    def failed(self) -> tuple[str, ...]:
+        return tuple(n for n, s in self.services.items() if s.state == "failed")
+
+    def to_json(self) -> dict[str, object]:
+        """The ``cns up --json`` object."""
+        return {
+            **self.body,
+            "services": {n: {"state": s.state, "restarts": s.restarts} for n, s in self.services.items()},
+            "recording": self.recording,
+        }
+
+    def format(self) -> str:
+        """A table for people."""
+        width = max([len(n) for n in self.services] + [7])
+        rows = [f"{'SERVICE':<{width}}  {'STATE':<12}  RESTARTS  EXIT  NOTE"]
+        for n, s in self.services.items():
+            code = "" if s.exit_code is None else str(s.exit_code)
+            rows.append(f"{n:<{width}}  {s.state:<12}  {s.restarts:>8}  {code:>4}  {s.reason}")
+        b = self.body
+        if b["distance_m"] is None:
+            rows.append("body: no body_state received")
+        else:
+            rows.append(f"body: distance {b['distance_m']} m, forward {b['forward_m']} m, fell {b['fell']}")
+        rows.append(f"recording: {self.recording or 'none'}")
+        rows.append(f"logs: {self.run_dir}")
+        return "\n".join(rows)
+
+
+_COLOURS = (36, 33, 32, 35, 34, 91, 92, 93, 94, 95, 96)
+
+
+class Console:
+    """Prefixed, optionally coloured lines from many threads to one stream."""
+
+    def __init__(self, stream: TextIO, names: list[str], colour: bool | None) -> None:
+        self.stream = stream
+        self.width = max(len(n) for n in [*names, "launcher"])
+        if colour is None:
+            isatty = getattr(stream, "isatty", lambda: False)
+            colour = bool(isatty()) and "NO_COLOR" not in os.environ and os.environ.get("TERM") != "dumb"
+        self.colour = colour
+        self._codes = {n: _COLOURS[i % len(_COLOURS)] for i, n in enumerate(names)}
+        self._codes["launcher"] = 1  # bold
+        self._lock = threading.Lock()
+
+    def line(self, name: str, text: str) -> None:
+        prefix = f"{name:<{self.width}} |"
+        if self.colour:
+            prefix = f"\033[{self._codes.get(name, 0)}m{prefix}\033[0m"
+        with self._lock, contextlib.suppress(OSError, ValueError):
+            self.stream.write(f"{prefix} {text}\n")
+            self.stream.flush()
+
+
+def _copy_output(name: str, pipe: IO[bytes], log: IO[str], console: Console) -> None:
+    """Reader thread: every line of a child to its log file and the console."""
+    with pipe, log:
+        for raw in iter(pipe.readline, b""):
+            text = raw.decode("utf-8", "replace").rstrip("\r\n")
+            with contextlib.suppress(OSError, ValueError):
+                log.write(text + "\n")
+                log.flush()
+            console.line(name, text)
+
+
+@dataclass
+class Service:
+    """The launcher's view of one service of its host."""
+
+    planned: Planned
+    state: int = PENDING
+    proc: subprocess.Popen[bytes] | None = None
+    restarts: int = 0
+    """respawns, automatic and by ``restart NAME``"""
+    auto_restarts: int = 0
+    """respawns by the restart policy (limited by max_restarts)"""
+    exit_code: int | None = None
+    started_once: bool = False
+    spawned_s: float = -math.inf
+    pending_s: float = field(default_factory=time.monotonic)
+    restart_at_s: float = math.inf
+    last_beat_s: float = -math.inf
+    healthy_once: bool = False
+    """healthy since the latest spawn"""
+    reason: str = ""
+    reader: threading.Thread | None = None
+
+    @property
+    def spec(self) -> ServiceSpec:
+        return self.planned.spec
+
+    @property
+    def name(self) -> str:
+        return self.planned.spec.name
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid if self.proc is not None else 0
+
+    def running(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+
+class Supervisor:
+    """One host's launcher; ``run()`` blocks until a signal, ``down``, or the duration, then returns a Summary."""
+
+    def __init__(self, launch: LaunchFile, options: UpOptions | None = None, stream: TextIO | None = None) -> None:
+        self.launch = launch
+        self.opt = options or UpOptions()
+        self.host = self.opt.host
+        self.run_id = self.opt.run or time.strftime("%Y%m%d-%H%M%S")
+        self.run_dir = self._make_run_dir()
+        self.values = run_values(launch, self.host, self.run_id)
+        planned = plan(launch, self.host, self.run_id, self.opt.record)
+        self.skipped = {p.name: p.skip for p in planned if p.skip is not None}
+        self.services = {p.name: Service(p) for p in planned if p.skip is None}
+        order = [s.name for s in launch.start_order()]
+        self.order = [n for n in order if n in self.services]
+        self._out = stream or (sys.stderr if self.opt.json else sys.stdout)
+        self.console = Console(self._out, [p.name for p in planned], self.opt.colour)
+        self._log = (self.run_dir / "launcher.log").open("a", encoding="utf-8")
+        self._recorders = [s for s in self.services.values() if s.spec.enabled_if.record]
+        self.body = BodyTrack()
+        self.sim_tick = 0
+        self._tokens: dict[str, bool] = {}
+        self._beats: dict[str, float] = {}
+        self._signals = 0
+        self._down_requested = False
+        self._node: Node | None = None
+
+    # -- setup -------------------------------------------------------------------------------------------
+    def _make_run_dir(self) -> Path:
+        base = (self.launch.root / self.launch.runs).resolve()
+        name = self.run_id if self.host == LOCAL_HOST else f"{self.run_id}-{self.host}"
+        for i in range(1000):
+            d = base / (name if i == 0 else f"{name}-{i}")
+            try:
+                d.mkdir(parents=True, exist_ok=False)
+            except FileExistsError:
+                continue
+            except OSError as e:
+                raise LauncherError(f"cannot create the run directory {d}: {e.strerror or e}") from None
+            self.run_id = d.name
+            return d
+        raise LauncherError(f"cannot create a run directory under {base}")
+
+    def say(self, text: str) -> None:
+        """A launcher message: console and launcher.log."""
+        self.console.line("launcher", text)
+        with contextlib.suppress(OSError, ValueError):
+            self._log.write(f"{time.strftime('%H:%M:%S')} {text}\n")
+            self._log.flush()
+
+    def bus_config(self) -> BusConfig:
+        """The launcher's own place on the bus: listens on its control endpoint, connects to the hub."""
+        h = self.launch.host_spec(self.host)
+        env_connect = tuple(e.strip() for e in os.environ.get("CNS_ZENOH_CONNECT", "").split(",") if e.strip())
+        return BusConfig(
+            robot=self.launch.robot,
+            hub=self.launch.hub,
+            listen=(self.launch.control_of(self.host), *h.listen),
+            connect=(*h.connect, *env_connect),
+        )
+
+    def child_env(self, s: Service) -> dict[str, str]:
+        """Environment of a child: the launcher's, CNS_* bus settings, then the file's and the service's env."""
+        h = self.launch.host_spec(self.host)
+        bus = self.bus_config()
+        connect = dict.fromkeys((self.launch.control_of(self.host), *bus.connect))
+        # children import the same services package as the launcher, wherever their working directory is
+        paths = [str(PACKAGE_ROOT), *(p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p)]
+        env = {
+            **os.environ,
+            "CNS_ROBOT": self.launch.robot,
+            "CNS_ZENOH_HUB": self.launch.hub,
+            "CNS_ZENOH_LISTEN": ",".join(h.listen) or DEFAULT_LISTEN,
+            "CNS_ZENOH_CONNECT": ",".join(connect),
+            "CNS_HOST": self.host,
+            "CNS_SERVICE": s.name,
+            "CNS_RUN_DIR": str(self.run_dir),
+            "PYTHONUNBUFFERED": "1",
+            "PYTHONPATH": os.pathsep.join(dict.fromkeys(paths)),
+        }
+        env.update(s.planned.env)
+        return env
+
+    # -- bus ----------------------------------------------------------------------------------------------
+    def _open_bus(self) -> None:
+        try:
+            node = Node("launcher", self.bus_config())
+        except zenoh.ZError as e:
+            control = self.launch.control_of(self.host)
+            why = re.sub(r"\s+at /\S+?\.rs:\d+\.?", "", str(e))  # zenoh's source locations
+            raise LauncherError(
+                f"cannot open the bus (listen {control}, hub {self.launch.hub}): {why}; "
+                f"is another launcher running for host {self.host}?"
+            ) from None
+        node.host = self.host
+        self._node = node
+        session = node.session
+        self.control_key = topic_key("launcher_control", self.launch.robot, host=self.host)
+        self._queries = session.declare_queryable(self.control_key, zenoh.handlers.RingChannel(64))
+        self._live = session.liveliness().declare_subscriber(
+            liveliness_key("*", self.launch.robot), zenoh.handlers.RingChannel(1024), history=True
+        )
+        self._hb = session.declare_subscriber(
+            topic_key("heartbeat", self.launch.robot, service="*"), zenoh.handlers.RingChannel(1024)
+        )
+        self._body = session.declare_subscriber(
+            topic_key("body_state", self.launch.robot), zenoh.handlers.RingChannel(256)
+        )
+
+    def _close_bus(self) -> None:
+        if self._node is None:
+            return
+        for q in self._drain_queries():  # arrived while stopping: ps and down are answered, the rest refused
+            req = LauncherRequest()
+            with contextlib.suppress(DecodeError):
+                req.ParseFromString(q.payload.to_bytes() if q.payload is not None else b"")
+            done = req.command in (LauncherCommand.LAUNCHER_COMMAND_PS, LauncherCommand.LAUNCHER_COMMAND_DOWN)
+            self._reply(q, ok=done, error="" if done else f"launcher of host {self.host} is shutting down")
+        for h in (self._queries, self._live, self._hb, self._body):
+            with contextlib.suppress(zenoh.ZError):
+                h.undeclare()
+        self._node.close()
+        self._node = None
+
+    def _pump(self) -> None:
+        """Read liveliness, heartbeats and body state (never blocks)."""
+        while (s := self._live.try_recv()) is not None:
+            self._tokens[str(s.key_expr).rsplit("/", 1)[-1]] = s.kind == zenoh.SampleKind.PUT
+        now = time.monotonic()
+        while (s := self._hb.try_recv()) is not None:
+            hb = Heartbeat()
+            try:
+                hb.ParseFromString(s.payload.to_bytes())
+            except DecodeError:
+                continue
+            name = str(s.key_expr).split("/")[2]
+            self._beats[name] = now
+            for svc in self.services.values():
+                if svc.spec.bus_name == name and svc.proc is not None and _in_group(hb.pid, svc.proc.pid):
+                    svc.last_beat_s = now
+        while (s := self._body.try_recv()) is not None:
+            msg = BodyState()
+            try:
+                msg.ParseFromString(s.payload.to_bytes())
+            except DecodeError:
+                continue
+            if check(msg) is None:
+                self.body.update(msg)
+                self.sim_tick = msg.header.sim_tick
+
+    def _drain_queries(self) -> list[zenoh.Query]:
+        out = []
+        while self._node is not None and (q := self._queries.try_recv()) is not None:
+            out.append(q)
+        return out
+
+    def _reply(self, query: zenoh.Query, ok: bool = True, error: str = "") -> None:
+        reply = LauncherReply(host=self.host, ok=ok, error=error)
+        reply.header.sim_tick = self.sim_tick
+        reply.header.send_time_ns = now_ns()
+        for name in self.launch.names:
+            s = self.services.get(name)
+            if s is None:
+                continue
+            st = reply.services.add(name=name, state=s.state, restarts=s.restarts, pid=s.pid)
+            if s.exit_code is not None:
+                st.exit_code = s.exit_code
+        with contextlib.suppress(zenoh.ZError):
+            query.reply(self.control_key, reply.SerializeToString())
+        query.drop()
+
+    def _serve(self, query: zenoh.Query) -> None:
+        """Carry out one LauncherRequest and reply (main loop)."""
+        req = LauncherRequest()
+        try:
+            req.ParseFromString(query.payload.to_bytes() if query.payload is not None else b"")
+        except DecodeError:
+            return self._reply(query, ok=False, error="cannot decode the LauncherRequest")
+        cmd = req.command
+        if cmd == LauncherCommand.LAUNCHER_COMMAND_PS:
+            return self._reply(query)
+        if cmd == LauncherCommand.LAUNCHER_COMMAND_DOWN:
+            self.say("down requested over the bus")
+            self.down()
+            self._down_requested = True
+            return self._reply(query)
+        if cmd not in (LauncherCommand.LAUNCHER_COMMAND_KILL, LauncherCommand.LAUNCHER_COMMAND_RESTART):
+            return self._reply(query, ok=False, error=f"unknown command {cmd}")
+        s = self.services.get(req.service)
+        if s is None:
+            where = f"skipped here ({self.skipped[req.service]})" if req.service in self.skipped else "not on this host"
+            return self._reply(query, ok=False, error=f"{req.service or '(none)'}: {where} (host {self.host})")
+        if cmd == LauncherCommand.LAUNCHER_COMMAND_RESTART:
+            self.restart(s)
+            return self._reply(query)
+        try:
+            sig = parse_signal(req.signal)
+        except ValueError as e:
+            return self._reply(query, ok=False, error=str(e))
+        if not s.running():
+            return self._reply(query, ok=False, error=f"{s.name} is not running ({state_name(s.state)})")
+        self.say(f"{sig.name} -> {s.name} (pid {s.pid}), requested over the bus")
+        _killpg(s.pid, sig)
+        return self._reply(query)
+
+    # -- processes ---------------------------------------------------------------------------------------
+    def _spawn(self, s: Service) -> None:
+        s.reason = ""
+        log = (self.run_dir / f"{s.name}.log").open("a", encoding="utf-8")
+        log.write(f"--- {time.strftime('%Y-%m-%d %H:%M:%S')} {' '.join(s.planned.argv)}\n")
+        log.flush()
+        try:
+            proc = subprocess.Popen(
+                s.planned.argv,
+                cwd=self.launch.root,
+                env=self.child_env(s),
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )
+        except OSError as e:
+            log.close()
+            s.state, s.proc, s.reason = FAILED, None, f"cannot start: {e.strerror or e}"
+            self.say(f"{s.name} {s.reason} ({s.planned.argv[0]})")
+            return
+        if s.started_once:
+            s.restarts += 1
+        s.started_once = True
+        s.proc, s.state, s.spawned_s = proc, STARTING, time.monotonic()
+        s.last_beat_s, s.healthy_once, s.restart_at_s = -math.inf, False, math.inf
+        assert proc.stdout is not None
+        s.reader = threading.Thread(
+            target=_copy_output, args=(s.name, proc.stdout, log, self.console), name=f"out-{s.name}", daemon=True
+        )
+        s.reader.start()
+        self.say(f"started {s.name} (pid {proc.pid}): {' '.join(s.planned.argv)}")
+
+    def _reaped(self, s: Service, code: int) -> None:
+        """Bookkeeping after a child exited; sweeps what is left of its process group."""
+        _killpg(s.pid, signal.SIGKILL, quiet=True)
+        if s.reader is not None:
+            s.reader.join(timeout=1.0)
+        s.exit_code, s.proc, s.reader = code, None, None
+
+    def _on_exit(self, s: Service, code: int) -> None:
+        """Apply the restart policy to a child that exited by itself (or by ``kill``)."""
+        self._reaped(s, code)
+        policy = s.spec.restart
+        failure = code != 0
+        what = _describe_exit(code)
+        if policy == "always" or (policy == "on-failure" and failure):
+            limit = s.spec.max_restarts
+            if limit is not None and s.auto_restarts >= limit:
+                s.state, s.reason = FAILED, f"{what}; gave up after {limit} restarts"
+                self.say(f"{s.name} {s.reason}")
+                return
+            delay = min(s.spec.backoff_s * 2**s.auto_restarts, MAX_BACKOFF_S)
+            s.state, s.restart_at_s = BACKOFF, time.monotonic() + delay
+            self.say(f"{s.name} {what}; restart {s.auto_restarts + 1} in {delay:g} s (restart: {policy})")
+            return
+        s.state = EXITED
+        self.say(f"{s.name} {what}; restart: {policy}, so it stays down until `cns restart {s.name}`")
+
+    def _stop(self, s: Service, force: bool = False) -> None:
+        """SIGTERM (and SIGCONT, for a stopped one), then SIGKILL after ``stop_timeout_s``; waits."""
+        if s.proc is not None and (code := s.proc.poll()) is not None:  # exited since the last loop
+            self._reaped(s, code)
+            s.state = EXITED
+            self.say(f"{s.name} {_describe_exit(code)}")
+            return
+        if s.proc is None:
+            if s.state in (PENDING, BACKOFF):
+                s.state = EXITED
+            return
+        grace = 0.0 if force else s.spec.stop_timeout_s
+        self.say(f"stopping {s.name} (pid {s.pid})")
+        _killpg(s.pid, signal.SIGTERM)
+        _killpg(s.pid, signal.SIGCONT)
+        if not self._wait_exit(s, grace, interruptible=True):
+            self.say(f"{s.name} still running {grace:g} s after SIGTERM: SIGKILL")
+            _killpg(s.pid, signal.SIGKILL)
+            self._wait_exit(s, KILL_WAIT_S)
+        code = s.proc.poll()
+        if code is None:  # unkillable (uninterruptible sleep); leave it, say so
+            self.say(f"{s.name} (pid {s.pid}) did not exit after SIGKILL")
+            return
+        self._reaped(s, code)
+        s.state = EXITED
+        self.say(f"{s.name} {_describe_exit(code)}")
+
+    def _wait_exit(self, s: Service, timeout_s: float, interruptible: bool = False) -> bool:
+        """Wait for a child to exit, reading the bus meanwhile; a second Ctrl-C cuts an interruptible wait."""
+        deadline = time.monotonic() + timeout_s
+        while s.proc is not None and s.proc.poll() is None:
+            if time.monotonic() >= deadline or (interruptible and self._signals >= 2):
+                return False
+            if self._node is not None:
+                self._pump()
+            time.sleep(0.01)
+        return True
+
+    def restart(self, s: Service) -> None:
+        """Stop (TERM, then KILL after the grace) and start again now, whatever its dependencies."""
+        self.say(f"restart {s.name} requested")
+        self._stop(s)
+        s.auto_restarts = 0
+        self._spawn(s)
+
+    def down(self) -> None:
+        """Stop every service, dependents first (reverse start order)."""
+        for name in reversed(self.order):
+            self._stop(self.services[name], force=self._signals >= 2)
+
+    # -- main loop -------------------------------------------------------------------------------------------
+    def _deps(self, s: Service, now: float) -> str | None:
+        """'' when every dependency holds, None while waiting, else why the service cannot start."""
+        for dep, cond in s.spec.depends_on.items():
+            d = self.services.get(dep)
+            if d is None:  # another host's service: its token (and heartbeat, for healthy) on the bus
+                remote = self.launch.service(dep)
+                token = self._tokens.get(remote.bus_name, False)
+                beat = now - self._beats.get(remote.bus_name, -math.inf) < UNRESPONSIVE_AFTER_S
+                if token and (cond == "started" or beat):
+                    continue
+                if now - s.pending_s > remote.healthy_timeout_s:
+                    return f"{dep} (host {remote.host}) not on the bus within {remote.healthy_timeout_s:g} s"
+                return None
+            if cond == "started" and d.started_once:
+                continue
+            if cond == "healthy" and d.state == HEALTHY:
+                continue
+            if d.state in (FAILED, EXITED):
+                return f"{dep} {state_name(d.state)}" + (f" ({d.reason})" if d.reason else "")
+            if cond == "healthy" and d.state in RUNNING_STATES and now - d.spawned_s > d.spec.healthy_timeout_s:
+                node = d.spec.bus_name
+                if not self._tokens.get(node):
+                    missing = f"no liveliness token {liveliness_key(node, self.launch.robot)}"
+                else:
+                    missing = (
+                        f"no heartbeat from pid {d.pid} on {topic_key('heartbeat', self.launch.robot, service=node)}"
+                    )
+                return f"{dep} not healthy {d.spec.healthy_timeout_s:g} s after its start ({missing})"
+            return None
+        return ""
+
+    def _step(self) -> None:
+        now = time.monotonic()
+        for name in self.order:
+            s = self.services[name]
+            if s.proc is not None:
+                code = s.proc.poll()
+                if code is not None:
+                    self._on_exit(s, code)
+                    continue
+                token = self._tokens.get(s.spec.bus_name, False)
+                fresh = now - s.last_beat_s < UNRESPONSIVE_AFTER_S
+                if token and fresh:
+                    if s.state != HEALTHY:
+                        self.say(f"{s.name} healthy" + ("" if not s.healthy_once else " again"))
+                    s.state, s.healthy_once = HEALTHY, True
+                elif s.healthy_once:
+                    if s.state != UNRESPONSIVE:
+                        self.say(f"{s.name} unresponsive (no heartbeat for {UNRESPONSIVE_AFTER_S:g} s)")
+                    s.state = UNRESPONSIVE
+            elif s.state == BACKOFF and now >= s.restart_at_s:
+                s.auto_restarts += 1
+                self._spawn(s)
+            elif s.state == PENDING:
+                why = self._deps(s, now)
+                if why == "":
+                    self._spawn(s)
+                elif why is not None:
+                    s.state, s.reason = FAILED, f"not started: {why}"
+                    self.say(f"{s.name} {s.reason}")
+
+    def _on_signal(self, signum: int, frame: FrameType | None) -> None:
+        self._signals += 1
+        if self._signals >= 2:
+            self.console.line("launcher", f"{signal.Signals(signum).name} again: killing what is left")
+
+    def run(self) -> Summary:
+        """Start, supervise, stop; returns the summary. Raises LauncherError if the bus cannot be opened."""
+        old: dict[int, Callable | int | None] = {}
+        in_main = threading.current_thread() is threading.main_thread()
+        if in_main:
+            for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+                old[sig] = signal.signal(sig, self._on_signal)
+        try:
+            try:
+                self._open_bus()
+            except LauncherError as e:
+                with contextlib.suppress(OSError, ValueError):
+                    self._log.write(f"{time.strftime('%H:%M:%S')} {e}\n")
+                raise
+            self.say(
+                f"run {self.run_id} on host {self.host}: robot {self.launch.robot}, hub {self.launch.hub}, "
+                f"control {self.launch.control_of(self.host)}, logs {self.run_dir}"
+            )
+            for name, why in self.skipped.items():
+                self.say(f"skipping {name}: {why}")
+            if not self.services:
+                self.say(f"warning: no service of {self.launch.path} runs on host {self.host}")
+            deadline = math.inf if self.opt.duration_s is None else time.monotonic() + self.opt.duration_s
+            while True:
+                self._pump()
+                self._step()
+                for q in self._drain_queries():
+                    self._serve(q)
+                if self._down_requested:
+                    break
+                assert self._node is not None
+                self._node.heartbeat(self.sim_tick)
+                if self._signals:
+                    self.say("signal received: stopping")
+                    break
+                if time.monotonic() >= deadline:
+                    self.say(f"duration {self.opt.duration_s:g} s reached: stopping")
+                    break
+                time.sleep(TICK_S)
+        finally:
+            try:
+                self.down()  # idempotent; also after an exception
+                self._close_bus()
+            finally:
+                for s in self.services.values():
+                    if s.running():  # only when even SIGKILL did not help
+                        _killpg(s.pid, signal.SIGKILL, quiet=True)
+                for sig, handler in old.items():
+                    signal.signal(sig, handler)
+                self._log.close()
+        return self.summary()
+
+    def summary(self) -> Summary:
+        services: dict[str, ServiceSummary] = {}
+        for name in self.launch.names:
+            if name in self.services:
+                s = self.services[name]
+                services[name] = ServiceSummary(state_name(s.state), s.restarts, s.exit_code, s.reason)
+            elif name in self.skipped:
+                services[name] = ServiceSummary(SKIPPED, 0, None, self.skipped[name])
+        recording = Path(self.values["recording"])
+        recorded = any(s.started_once for s in self._recorders) and recording.exists()
+        return Summary(
+            host=self.host,
+            run_dir=self.run_dir,
+            services=services,
+            body=self.body.metrics(),
+            recording=str(recording) if recorded else None,
+        )
+
+
+def _in_group(pid: int, leader: int) -> bool:
+    """True if ``pid`` is ``leader`` or in its process group (a child of a wrapper script)."""
+    if pid == leader:
+        return True
+    try:
+        return pid > 0 and os.getpgid(pid) == leader
+    except (ProcessLookupError, PermissionError):
+        return False
+
+
+def _killpg(pid: int, sig: signal.Signals, quiet: bool = False) -> None:
+    """Signal a child's process group (its session: start_new_session)."""
+    if pid <= 0:
+        return
+    try:
+        os.killpg(pid, sig)
+    except (ProcessLookupError, PermissionError):
+        if not quiet:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.kill(pid, sig)

@@ -63,7 +63,7 @@ def walk(cfg: WalkConfig) -> tuple[dict[str, object], WalkRecord | None, VecRunt
     fell = np.zeros(rt.n, dtype=bool)
     rec = WalkRecord() if cfg.record else None
     t0 = time.perf_counter()
-    for _ in tqdm(range(n_blocks), desc="walk", unit="block", disable=not cfg.progress):
+    for _ in tqdm(range(n_blocks), desc="walk", unit="block", disable=None if cfg.progress else True):
         states, sensors, _ = rt.step_mid(None)
         fell |= rt.fallen()
         yaw = quat_to_rpy(rt.torso_quat())[:, 2]

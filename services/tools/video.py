@@ -41,7 +41,7 @@ def render_video(
             out, fps=round(1.0 / (stride * CPG_DT_S)), codec="libx264", quality=7, macro_block_size=8
         ) as writer,
     ):
-        for k in tqdm(range(0, len(qpos), stride), desc="video", unit="frame", disable=not progress):
+        for k in tqdm(range(0, len(qpos), stride), desc="video", unit="frame", disable=None if progress else True):
             data.qpos[:] = qpos[k]
             mujoco.mj_forward(model, data)
             cam.lookat[:] = [data.qpos[0], data.qpos[1], 0.05]

@@ -92,3 +92,62 @@ def test_sim_and_cpg_on_two_hosts_walk(two_hosts) -> None:
                 p.wait(10)
             except subprocess.TimeoutExpired:
                 p.kill()
+
+
+def test_two_launchers_on_two_hosts(two_hosts, tmp_path) -> None:
+    """The launch-file way: one launcher per namespace; sim + camera on 'body', cpg + mid + high on 'brain'."""
+    from services.learning.checkpoint import random_policy_checkpoint
+
+    ns_a, ns_b = two_hosts
+    mid = tmp_path / "mid.pt"
+    random_policy_checkpoint(mid, "mid", seed=1)
+    two_hosts_yaml = (ROOT / "services" / "launcher" / "two_hosts.yaml").read_text()
+    head = two_hosts_yaml.split("services:")[0]  # robot, hub, hosts of the shipped file
+    launch = tmp_path / "stack.yaml"
+    launch.write_text(
+        head
+        + textwrap.dedent(
+            f"""
+            services:
+              sim: {{module: services.sim, host: body}}
+              camera: {{module: services.camera, host: body, depends_on: {{sim: healthy}}}}
+              cpg: {{module: services.cpg, host: brain, depends_on: {{sim: healthy}}}}
+              mid: {{module: services.mid, args: [--checkpoint, "{mid}"], host: brain, depends_on: {{cpg: healthy}}}}
+              high: {{module: services.high, args: [--commander, --z, "0.6", "0.0"], host: brain,
+                      depends_on: {{mid: healthy}}}}
+            """
+        )
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    up = [sys.executable, "-m", "services.launcher", "up", str(launch), "--json", "--no-record"]
+    netns = ["ip", "netns", "exec"]
+    body = subprocess.Popen(
+        [*netns, ns_a, *up, "--host", "body", "--duration", "25"],
+        env=env,
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    brain = subprocess.Popen(
+        [*netns, ns_b, *up, "--host", "brain", "--duration", "20"],
+        env=env,
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        out_brain, _ = brain.communicate(timeout=120)
+        out_body, _ = body.communicate(timeout=120)
+    finally:
+        for p in (brain, body):
+            if p.poll() is None:
+                p.kill()
+    assert body.returncode == 0 and brain.returncode == 0
+    r_body, r_brain = json.loads(out_body.strip().splitlines()[-1]), json.loads(out_brain.strip().splitlines()[-1])
+    assert set(r_body["services"]) >= {"sim", "camera"} and set(r_brain["services"]) >= {"cpg", "mid", "high"}
+    for r in (r_body, r_brain):
+        for name, s in r["services"].items():
+            if name in ("sim", "camera", "cpg", "mid", "high"):
+                assert s["restarts"] == 0, (name, s)
+    # driven from the other host by a randomly initialised mid policy: it moves, it need not walk well
+    assert r_body["distance_m"] is not None and r_body["distance_m"] > 0.1, r_body

@@ -125,8 +125,12 @@ def main(cfg: CpgNodeConfig, bus: BusConfig | None = None) -> int:
                     if lat.HasField("omega_m"):
                         cpg.omega_m[:] = lat.omega_m
             # CpgState(t): the oscillator at tick t and the m_p, ω_m in effect for the step t -> t+1;
-            # the mid level's input at tick t ends with them (the high level reads the one of t-1)
-            out_state.put(_state_msg(cpg), t)
+            # the mid level's input at tick t ends with them (the high level reads the one of t-1).
+            # A mid decision in lockstep waits for it, so then it goes out first; else after the targets.
+            state_msg = _state_msg(cpg)
+            mid_decides = mid_alive and lockstep and t % MID_PERIOD_TICKS == 0
+            if mid_decides:
+                out_state.put(state_msg, t)
             if not mid_alive:
                 mid_in.poll()
                 cpg.set_neutral_action()
@@ -144,8 +148,10 @@ def main(cfg: CpgNodeConfig, bus: BusConfig | None = None) -> int:
                 q = (1.0 - w) * ramp_from + w * q
                 if w >= 1.0:
                     ramp_from = None
-            last_msg = JointTargets(position=q)
+            last_msg = JointTargets(position=q.tolist())
             out_q.put(last_msg, t)
+            if not mid_decides:
+                out_state.put(state_msg, t)
             last_tick = t
             # speculate tick t+1 with the inputs held; used unless a command changes them first
             saved = cpg.state.copy()
@@ -169,13 +175,13 @@ def _same(a: tuple[np.ndarray, ...], b: tuple[np.ndarray, ...]) -> bool:
 def _state_msg(cpg: Cpg) -> CpgState:
     s = cpg.state
     return CpgState(
-        morphology=cpg.morphology[0],
+        morphology=cpg.morphology[0].tolist(),
         omega_m=float(cpg.omega_m[0]),
-        mu=cpg.mu[0],
-        omega=cpg.omega[0],
-        r=s.r[0],
-        r_dot=s.v[0],
-        theta=s.theta[0],
-        alpha=s.alpha[0],
-        phase=cpg.phase()[0],
+        mu=cpg.mu[0].tolist(),
+        omega=cpg.omega[0].tolist(),
+        r=s.r[0].tolist(),
+        r_dot=s.v[0].tolist(),
+        theta=s.theta[0].tolist(),
+        alpha=s.alpha[0].tolist(),
+        phase=cpg.phase()[0].tolist(),
     )

@@ -99,7 +99,12 @@ class Body:
 
     def body_state(self) -> BodyState:
         q, v = self.data.qpos[self.index.root_qpos], self.data.qvel[self.index.root_qvel]
-        return BodyState(position=q[:3], orientation=q[3:7], linear_velocity=v[:3], angular_velocity=v[3:])
+        return BodyState(
+            position=q[:3].tolist(),
+            orientation=q[3:7].tolist(),
+            linear_velocity=v[:3].tolist(),
+            angular_velocity=v[3:].tolist(),
+        )
 
 
 def main(cfg: SimConfig, bus: BusConfig | None = None) -> int:

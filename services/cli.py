@@ -80,28 +80,27 @@ def _cmd_walk(args: argparse.Namespace) -> int:
 
 
 # -- cns bench ---------------------------------------------------------------------------------------
+def _print_result(result: dict, one_line: bool) -> int:
+    print(json.dumps(result) if one_line else json.dumps(result, indent=2))
+    return 0
+
+
 def _cmd_bench_physics(args: argparse.Namespace) -> int:
     from services.bench.physics import bench_physics
 
-    result = bench_physics(seconds=args.seconds, nthread=args.threads, layouts=args.layouts)
-    print(json.dumps(result) if args.json else json.dumps(result, indent=2))
-    return 0
+    return _print_result(bench_physics(seconds=args.seconds, nthread=args.threads, layouts=args.layouts), args.json)
 
 
 def _cmd_bench_camera(args: argparse.Namespace) -> int:
     from services.bench.camera import bench_camera
 
-    result = bench_camera(seconds=args.seconds, sizes=(1, 64), nthread=args.threads)
-    print(json.dumps(result) if args.json else json.dumps(result, indent=2))
-    return 0
+    return _print_result(bench_camera(seconds=args.seconds, sizes=(1, 64), nthread=args.threads), args.json)
 
 
 def _cmd_bench_bus(args: argparse.Namespace) -> int:
     from services.bench.bus import bench_bus
 
-    result = bench_bus(n=args.round_trips, ticks=args.ticks)
-    print(json.dumps(result) if args.json else json.dumps(result, indent=2))
-    return 0
+    return _print_result(bench_bus(n=args.round_trips, ticks=args.ticks), args.json)
 
 
 SERVICES = ("sim", "cpg", "mid", "high", "camera", "recorder")

@@ -148,9 +148,11 @@ class Input(Generic[M]):
 @dataclass
 class PeerStatus:
     alive_token: bool = False
-    last_beat_s: float = -float("inf")
+    last_beat_s: float = -float("inf")  # monotonic time the last heartbeat arrived
     state: int = ServiceState.SERVICE_STATE_UNSPECIFIED
     beats: int = 0
+    pid: int = 0  # of the last heartbeat: tells a restarted process from a leftover one
+    host: str = ""
 
 
 @dataclass
@@ -186,7 +188,7 @@ class PeerWatch:
                 continue
             name = str(s.key_expr).split("/")[2]
             p = self.peers.setdefault(name, PeerStatus())
-            p.last_beat_s, p.state, p.beats = time.monotonic(), hb.state, p.beats + 1
+            p.last_beat_s, p.state, p.beats, p.pid, p.host = time.monotonic(), hb.state, p.beats + 1, hb.pid, hb.host
 
     def alive(self, name: str) -> bool:
         """Up and not hung; call ``poll`` first."""

@@ -42,12 +42,11 @@ import zenoh
 from google.protobuf.message import DecodeError
 
 from schemas.body_state_pb2 import BodyState
-from schemas.heartbeat_pb2 import Heartbeat
 from schemas.launcher_pb2 import LauncherCommand, LauncherReply, LauncherRequest, ProcessState
 from schemas.topics import key as topic_key
 from schemas.topics import liveliness_key
 from services.bus.config import DEFAULT_LISTEN, BusConfig
-from services.bus.node import Node, now_ns
+from services.bus.node import Node, PeerWatch, now_ns
 from services.bus.validate import check
 from services.launcher.config import (
     LOCAL_HOST,
@@ -385,12 +384,7 @@ class Supervisor:
         session = node.session
         self.control_key = topic_key("launcher_control", self.launch.robot, host=self.host)
         self._queries = session.declare_queryable(self.control_key, zenoh.handlers.RingChannel(64))
-        self._live = session.liveliness().declare_subscriber(
-            liveliness_key("*", self.launch.robot), zenoh.handlers.RingChannel(1024), history=True
-        )
-        self._hb = session.declare_subscriber(
-            topic_key("heartbeat", self.launch.robot, service="*"), zenoh.handlers.RingChannel(1024)
-        )
+        self._watch = PeerWatch(session, self.launch.robot)
         self._body = session.declare_subscriber(
             topic_key("body_state", self.launch.robot), zenoh.handlers.RingChannel(256)
         )
@@ -404,7 +398,8 @@ class Supervisor:
                 req.ParseFromString(q.payload.to_bytes() if q.payload is not None else b"")
             done = req.command in (LauncherCommand.LAUNCHER_COMMAND_PS, LauncherCommand.LAUNCHER_COMMAND_DOWN)
             self._reply(q, ok=done, error="" if done else f"launcher of host {self.host} is shutting down")
-        for h in (self._queries, self._live, self._hb, self._body):
+        self._watch.close()
+        for h in (self._queries, self._body):
             with contextlib.suppress(zenoh.ZError):
                 h.undeclare()
         self._node.close()
@@ -412,20 +407,13 @@ class Supervisor:
 
     def _pump(self) -> None:
         """Read liveliness, heartbeats and body state (never blocks)."""
-        while (s := self._live.try_recv()) is not None:
-            self._tokens[str(s.key_expr).rsplit("/", 1)[-1]] = s.kind == zenoh.SampleKind.PUT
-        now = time.monotonic()
-        while (s := self._hb.try_recv()) is not None:
-            hb = Heartbeat()
-            try:
-                hb.ParseFromString(s.payload.to_bytes())
-            except DecodeError:
-                continue
-            name = str(s.key_expr).split("/")[2]
-            self._beats[name] = now
-            for svc in self.services.values():
-                if svc.spec.bus_name == name and svc.proc is not None and _in_group(hb.pid, svc.proc.pid):
-                    svc.last_beat_s = now
+        self._watch.poll()
+        for name, p in self._watch.peers.items():
+            self._tokens[name], self._beats[name] = p.alive_token, p.last_beat_s
+        for svc in self.services.values():
+            p = self._watch.peers.get(svc.spec.bus_name)
+            if p is not None and svc.proc is not None and _in_group(p.pid, svc.proc.pid):
+                svc.last_beat_s = p.last_beat_s
         while (s := self._body.try_recv()) is not None:
             msg = BodyState()
             try:

@@ -9,8 +9,9 @@ inputs, a liveliness token and a heartbeat (design brief §3–4).
             ...
             node.heartbeat(sim_tick)   # from the main loop, so a hung loop stops beating
 
-Inputs keep the latest value only (a ring of one): Zenoh's thread stores the newest sample;
-decoding and validation happen in the caller's loop. A message that does not decode or fails
+Inputs keep the latest value: Zenoh's thread puts samples in a small Rust-side ring, the loop takes
+the newest (``poll``) or blocks on it (``wait``, woken straight from Rust); decoding and validation
+happen in the caller's loop. A message that does not decode or fails
 ``validate.check`` is dropped, counted (``Heartbeat.dropped``) and logged with its key.
 """
 
@@ -78,21 +79,80 @@ class Output(Generic[M]):
         self._pub.undeclare()
 
 
+WAKE_ATTACHMENT = b"cns-wake"  # marks the session-local samples that end an ``Input.wait`` timeout
+WAKE_PERIOD_S = 0.01  # how often a waiting input is woken to check its deadline
+
+
+class _Waker:
+    """Ends ``Input.wait`` timeouts without a Python callback on Zenoh's thread.
+
+    A blocking ``recv`` on a Zenoh ring wakes the main thread straight from Rust, the fastest way a
+    Python loop can learn of a sample (no GIL hand-over to a callback thread). It has no timeout, so
+    one daemon thread per node puts an empty, marked, session-local sample on the key of every input
+    that is waiting, every ``WAKE_PERIOD_S``; the input then checks its deadline.
+    """
+
+    def __init__(self, session: zenoh.Session) -> None:
+        self._session = session
+        self._lock = threading.Lock()
+        self._waiting: dict[str, zenoh.Publisher] = {}
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._closed = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="cns-waker", daemon=True)
+        self._thread.start()
+
+    def arm(self, key_expr: str) -> None:
+        with self._lock:
+            pub = self._publishers.get(key_expr)
+            if pub is None:
+                pub = self._session.declare_publisher(key_expr, allowed_destination=zenoh.Locality.SESSION_LOCAL)
+                self._publishers[key_expr] = pub
+            self._waiting[key_expr] = pub
+
+    def disarm(self, key_expr: str) -> None:
+        with self._lock:
+            self._waiting.pop(key_expr, None)
+
+    def _run(self) -> None:
+        while not self._closed.wait(WAKE_PERIOD_S):
+            with self._lock:
+                pubs = list(self._waiting.values())
+            for pub in pubs:
+                try:
+                    pub.put(b"", attachment=WAKE_ATTACHMENT)
+                except zenoh.ZError:  # closing
+                    return
+
+    def close(self) -> None:
+        self._closed.set()
+        self._thread.join(timeout=1.0)
+        with self._lock:
+            for pub in self._publishers.values():
+                pub.undeclare()
+            self._publishers.clear()
+            self._waiting.clear()
+
+
+def _is_wake(sample: zenoh.Sample) -> bool:
+    a = sample.attachment
+    return a is not None and a.to_bytes() == WAKE_ATTACHMENT
+
+
 class Input(Generic[M]):
     """A latest-value input with validation and drop counting.
 
-    Zenoh's thread only stores the newest raw sample (a ring of size 1) and sets an event, so
-    ``wait`` wakes the main loop at once; decoding and validation run in the caller's thread.
+    Zenoh's thread puts samples into a small Rust-side ring; ``poll`` takes the newest, ``wait``
+    blocks on it (woken straight from Rust). Decoding and validation run in the caller's thread.
     """
 
-    def __init__(self, session: zenoh.Session, key_expr: str, cls: type[M], name: str) -> None:
+    RING = 8  # room for the newest value next to a few wake samples; the newest real sample wins
+
+    def __init__(self, session: zenoh.Session, key_expr: str, cls: type[M], name: str, waker: _Waker) -> None:
         self.key = key_expr
         self.cls = cls
         self.name = name
-        self._lock = threading.Lock()
-        self._event = threading.Event()
-        self._sample: zenoh.Sample | None = None
-        self._sub = session.declare_subscriber(key_expr, self._on_sample)
+        self._waker = waker
+        self._sub = session.declare_subscriber(key_expr, zenoh.handlers.RingChannel(self.RING))
         self.received = 0
         self.dropped = 0
         self.last_error = ""
@@ -101,16 +161,32 @@ class Input(Generic[M]):
         self._last_log_s = -float("inf")
         self._logged = 0
 
-    def _on_sample(self, sample: zenoh.Sample) -> None:  # Zenoh thread: store and signal, nothing else
-        with self._lock:
-            self._sample = sample
-        self._event.set()
+    def _newest(self, first: zenoh.Sample | None) -> zenoh.Sample | None:
+        """The newest non-wake sample among ``first`` and what the ring holds now."""
+        newest = None if first is None or _is_wake(first) else first
+        while (s := self._sub.try_recv()) is not None:
+            if not _is_wake(s):
+                newest = s
+        return newest
 
     def poll(self) -> M | None:
         """The newest valid message that arrived since the last poll, or None."""
-        with self._lock:
-            sample, self._sample = self._sample, None
-            self._event.clear()
+        return self._accept(self._newest(None))
+
+    def wait(self, timeout_s: float) -> M | None:
+        """Block up to ``timeout_s`` (to within ``WAKE_PERIOD_S``) for a sample, then as ``poll``."""
+        sample = self._newest(None)
+        if sample is None and timeout_s > 0.0:
+            deadline = time.monotonic() + timeout_s
+            self._waker.arm(self.key)
+            try:
+                while sample is None and time.monotonic() < deadline:
+                    sample = self._newest(self._sub.recv())
+            finally:
+                self._waker.disarm(self.key)
+        return self._accept(sample)
+
+    def _accept(self, sample: zenoh.Sample | None) -> M | None:
         if sample is None:
             return None
         msg = self.cls()
@@ -131,11 +207,6 @@ class Input(Generic[M]):
         self.latest = msg
         self.latest_time_s = time.monotonic()
         return msg
-
-    def wait(self, timeout_s: float) -> M | None:
-        """Block up to ``timeout_s`` for a sample, then ``poll``."""
-        self._event.wait(timeout_s)
-        return self.poll()
 
     def age_s(self) -> float:
         """Seconds since the newest valid message (inf before the first)."""
@@ -210,6 +281,7 @@ class Node:
         self.host = os.environ.get("CNS_HOST", socket.gethostname())
         self.session = zenoh.open(self.bus.zenoh_config())
         self._token = self.session.liveliness().declare_token(liveliness_key(name, self.robot))
+        self._waker = _Waker(self.session)
         self._heartbeat = Output(self.session, topic_key("heartbeat", self.robot, service=name), Heartbeat)
         self._inputs: list[Input] = []
         self._outputs: list[Output] = [self._heartbeat]
@@ -235,7 +307,7 @@ class Node:
     def input(self, topic: str, **params: str) -> Input:
         """Latest-value input of a topic of the table, validated and counted."""
         t = load_topics()[topic]
-        inp = Input(self.session, topic_key(topic, self.robot, **params), message_class(t.message), topic)
+        inp = Input(self.session, topic_key(topic, self.robot, **params), message_class(t.message), topic, self._waker)
         self._inputs.append(inp)
         return inp
 
@@ -282,6 +354,7 @@ class Node:
         if self._closed:
             return
         self._closed = True
+        self._waker.close()
         for x in self._inputs:
             x.close()
         for o in self._outputs:

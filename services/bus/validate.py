@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cache
 
-from google.protobuf.descriptor import FieldDescriptor
+import numpy as np
+from google.protobuf.descriptor import Descriptor, FieldDescriptor
 from google.protobuf.message import Message
 
 from services.constants import LEG_NAMES, N_JOINTS, N_LEGS
@@ -72,29 +74,49 @@ RULES: dict[str, dict[str, Rule]] = {
 }
 
 
-def _bounds(b: float | tuple[float, ...], k: int) -> float:
-    return b[k] if isinstance(b, tuple) else b
+@dataclass(frozen=True)
+class _Plan:
+    """What ``check`` does for one message type, worked out once."""
+
+    has_header: bool
+    float_fields: tuple[tuple[str, bool], ...]  # (name, repeated) of every double/float field
+    ranged: tuple[tuple[str, bool, Rule, np.ndarray, np.ndarray], ...]  # name, repeated, rule, low, high
+
+
+@cache
+def _plan(desc: Descriptor) -> _Plan:
+    floats = tuple((fd.name, bool(fd.is_repeated)) for fd in desc.fields if fd.type in _FLOATS)
+    ranged = []
+    for field, rule in RULES.get(desc.name, {}).items():
+        fd = desc.fields_by_name[field]
+        n = rule.size or 1
+        low = np.broadcast_to(np.asarray(rule.low, dtype=float), (n,))
+        high = np.broadcast_to(np.asarray(rule.high, dtype=float), (n,))
+        ranged.append((field, bool(fd.is_repeated), rule, low, high))
+    return _Plan("header" in desc.fields_by_name, floats, tuple(ranged))
 
 
 def check(msg: Message) -> str | None:
     """None if ``msg`` is acceptable, else why not (one line)."""
-    name = msg.DESCRIPTOR.name
-    if "header" in msg.DESCRIPTOR.fields_by_name and not msg.HasField("header"):
+    desc = msg.DESCRIPTOR
+    plan = _plan(desc)
+    name = desc.name
+    if plan.has_header and not msg.HasField("header"):
         return f"{name}: no header"
-    for fd in msg.DESCRIPTOR.fields:  # every float anywhere at the top level must be finite
-        if fd.type in _FLOATS:
-            values = list(getattr(msg, fd.name)) if _is_repeated(fd) else [getattr(msg, fd.name)]
-            if not all(math.isfinite(v) for v in values):
-                return f"{name}.{fd.name}: non-finite value"
-    for field, rule in RULES.get(name, {}).items():
-        fd = msg.DESCRIPTOR.fields_by_name[field]
-        values = list(getattr(msg, field)) if _is_repeated(fd) else [getattr(msg, field)]
-        if rule.size is not None and len(values) != rule.size and not (rule.optional and not values):
-            return f"{name}.{field}: {len(values)} values, expected {rule.size}"
-        for k, v in enumerate(values):
-            lo, hi = _bounds(rule.low, k), _bounds(rule.high, k)
-            if not lo <= float(v) <= hi:
-                return f"{name}.{field}[{k}] = {v} outside [{lo}, {hi}]"
+    for field, repeated in plan.float_fields:  # every float at the top level must be finite
+        v = getattr(msg, field)
+        if not (np.isfinite(v).all() if repeated else math.isfinite(v)):
+            return f"{name}.{field}: non-finite value"
+    for field, repeated, rule, low, high in plan.ranged:
+        values = np.asarray(getattr(msg, field), dtype=float) if repeated else np.asarray([getattr(msg, field)])
+        if rule.size is not None and values.size != rule.size:
+            if rule.optional and values.size == 0:
+                continue
+            return f"{name}.{field}: {values.size} values, expected {rule.size}"
+        bad = np.flatnonzero((values < low) | (values > high))
+        if bad.size:
+            k = int(bad[0])
+            return f"{name}.{field}[{k}] = {values[k]} outside [{low[k]}, {high[k]}]"
     return _extra(msg)
 
 

@@ -29,6 +29,7 @@ def test_lockstep_reproduces_the_inprocess_runtime() -> None:
     with Stack() as st:
         body = st.probe.input("body_state")
         sim = st.start("sim", "--clock", "lockstep", "--max-ticks", str(ticks), "--seed", str(seed))
+        st.wait_alive("sim")  # the probe is on the bus before the run starts (the sim waits for the cpg)
         st.start("cpg", "--seed", str(seed))
         last = None
         end = time.monotonic() + 120
@@ -114,6 +115,7 @@ def test_lockstep_parity_with_a_mid_policy(tmp_path) -> None:
     with Stack() as st:
         body = st.probe.input("body_state")
         sim = st.start("sim", "--clock", "lockstep", "--max-ticks", str(ticks), "--seed", str(seed))
+        st.wait_alive("sim")
         st.start("mid", "--checkpoint", str(ckpt))
         st.start("cpg", "--seed", str(seed), "--expect", "mid")  # waits for mid before tick 0
         last = None

@@ -136,10 +136,18 @@ def _hop_rtt(hub: str, n: int, argv: tuple[str, ...]) -> list[float]:
 
 def _lockstep_rtf(hub: str, ticks: int) -> float:
     sim = _spawn(hub, "-m", "services.sim", "--clock", "lockstep", "--max-ticks", str(ticks))
-    cpg = _spawn(hub, "-m", "services.cpg")
+    cpg = None
     try:
         with Node("bench", BusConfig(hub=hub)) as node:
-            clock = node.input("clock")
+            clock, watch = node.input("clock"), node.watch()
+            end = time.monotonic() + 60
+            while time.monotonic() < end:  # the sim waits for the cpg: be on the bus before it starts
+                watch.poll()
+                if watch.alive("sim"):
+                    break
+                node.heartbeat(0)
+                time.sleep(0.02)
+            cpg = _spawn(hub, "-m", "services.cpg")
             t_first = tick_first = None
             end = time.monotonic() + 120
             last = 0
@@ -155,7 +163,8 @@ def _lockstep_rtf(hub: str, ticks: int) -> float:
             raise RuntimeError("the lockstep stack did not run")
         return (last - tick_first) * CPG_DT_S / (t_last - t_first)
     finally:
-        _stop(cpg)
+        if cpg is not None:
+            _stop(cpg)
         _stop(sim)
 
 

@@ -1,29 +1,60 @@
-"""The shape every service shares (STYLE 6): a stop flag set by SIGINT/SIGTERM, checked by the loop."""
+"""The shape every service shares (STYLE 6): a stop flag set by SIGINT/SIGTERM, checked by the loop.
+
+The flag is a plain attribute, safe to set from a signal handler (a ``threading.Event`` is not: its
+lock may be held by the interrupted main thread) and from another thread (tests, replay workers).
+"""
 
 from __future__ import annotations
 
 import signal
 import threading
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from types import FrameType
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
-class StopFlag:
-    """Set by SIGINT or SIGTERM (installed on construction, main thread only); ``wait`` sleeps
-    until the flag is set or the timeout passes."""
+class Stop:
+    """Set once, by a signal (its name is kept) or by ``set()`` from any thread."""
 
-    def __init__(self, signals: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM)) -> None:
-        self._event = threading.Event()
-        for s in signals:
-            signal.signal(s, self._on_signal)
+    def __init__(self) -> None:
+        self.requested = False
+        self.signal_name = ""
 
-    def _on_signal(self, *_: object) -> None:
-        self._event.set()
+    def set(self, signal_name: str = "") -> None:
+        self.signal_name = self.signal_name or signal_name
+        self.requested = True
 
-    def set(self) -> None:
-        self._event.set()
-
-    @property
-    def requested(self) -> bool:
-        return self._event.is_set()
+    def is_set(self) -> bool:
+        return self.requested
 
     def wait(self, timeout_s: float) -> bool:
-        return self._event.wait(timeout_s)
+        """Sleep ``timeout_s`` (signals interrupt it), then report the flag."""
+        if not self.requested and timeout_s > 0.0:
+            time.sleep(timeout_s)
+        return self.requested
+
+    def __bool__(self) -> bool:
+        return self.requested
+
+
+@contextmanager
+def stop_on_signals(stop: Stop | None = None, signals: Sequence[signal.Signals] = STOP_SIGNALS) -> Iterator[Stop]:
+    """A ``Stop`` set by SIGINT/SIGTERM while the block runs; the previous handlers come back after it.
+    Off the main thread (where Python allows no handlers) the flag is only set by ``set()``."""
+    stop = Stop() if stop is None else stop
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+
+    def handler(signum: int, _frame: FrameType | None) -> None:
+        stop.set(signal.Signals(signum).name)
+
+    previous = {s: signal.signal(s, handler) for s in signals}
+    try:
+        yield stop
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)

@@ -16,11 +16,8 @@ SIGTERM end the loop, and the process exits 0.
 from __future__ import annotations
 
 import logging
-import signal
-import threading
 import time
 from dataclasses import dataclass, field
-from types import FrameType
 
 import mujoco
 import numpy as np
@@ -30,6 +27,7 @@ from schemas.depth_image_pb2 import DepthImage
 from schemas.heartbeat_pb2 import ServiceState
 from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
+from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Node
 from services.camera.depth import (
     RENDERERS,
@@ -137,24 +135,15 @@ def decode_depth(msg: DepthImage) -> np.ndarray:
 
 def main(cfg: CameraServiceConfig = CameraServiceConfig()) -> None:
     """Run the camera service until SIGINT / SIGTERM (or ``cfg.max_frames``)."""
-    stop = threading.Event()
-
-    def on_signal(signum: int, _frame: FrameType | None) -> None:
-        log.info("camera: signal %d, stopping", signum)
-        stop.set()
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     camera = DepthCamera(cfg)  # before the session: loading the model and a GL context take a while
     try:
-        with Node(SERVICE, cfg.bus) as node:
+        with stop_on_signals() as stop, Node(SERVICE, cfg.bus) as node:
             _loop(node, camera, cfg, stop)
     finally:
         camera.close()
-        for s, h in previous.items():
-            signal.signal(s, h)
 
 
-def _loop(node: Node, camera: DepthCamera, cfg: CameraServiceConfig, stop: threading.Event) -> None:
+def _loop(node: Node, camera: DepthCamera, cfg: CameraServiceConfig, stop: Stop) -> None:
     body_in = node.input("body_state")
     prop_in = node.input("proprioception")
     depth_out = node.output("depth")

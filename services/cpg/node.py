@@ -32,7 +32,7 @@ from schemas.cpg_state_pb2 import CpgState
 from schemas.heartbeat_pb2 import ServiceState
 from schemas.joint_targets_pb2 import JointTargets
 from services.bus.config import BusConfig
-from services.bus.lifecycle import StopFlag
+from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Input, Node, PeerWatch
 from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
 from services.cpg.cpg import Cpg
@@ -61,7 +61,7 @@ class CpgNodeConfig:
     """noise settings shared with the in-process runtime"""
 
 
-def _command_for(inp: Input, tick: int, level: str, watch: PeerWatch, lockstep: bool, timeout_s: float, stop: StopFlag):
+def _command_for(inp: Input, tick: int, level: str, watch: PeerWatch, lockstep: bool, timeout_s: float, stop: Stop):
     """The newest command of a level; in lockstep, the one stamped ``tick`` (waits while it lives)."""
     msg = inp.poll()
     if not lockstep:
@@ -77,10 +77,9 @@ def _command_for(inp: Input, tick: int, level: str, watch: PeerWatch, lockstep: 
 
 
 def main(cfg: CpgNodeConfig, bus: BusConfig | None = None) -> int:
-    stop = StopFlag()
     cpg = Cpg(1, default_leg_geometry(), cfg.variant, z_norm=cfg.z_norm)
     _, cpg.state = draw_initial(np.random.default_rng(cfg.seed), 1, RuntimeConfig(variant=cfg.variant))
-    with Node("cpg", bus if bus is not None else BusConfig.from_env()) as node:
+    with stop_on_signals() as stop, Node("cpg", bus if bus is not None else BusConfig.from_env()) as node:
         clock_in, prop_in = node.input("clock"), node.input("proprioception")
         mid_in, high_in = node.input("cpg_command"), node.input("lateral_command")
         out_q, out_state = node.output("joint_targets"), node.output("cpg_state", express=False)

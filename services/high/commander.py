@@ -30,7 +30,6 @@ import os
 import select
 import sys
 import termios
-import threading
 import tty
 from collections.abc import Iterator
 from contextlib import contextmanager, nullcontext
@@ -40,11 +39,11 @@ import numpy as np
 
 from schemas.heartbeat_pb2 import ServiceState
 from services.bus.config import BusConfig
+from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Node
 from services.constants import HIGH_PERIOD_TICKS
 from services.cpg.morphology import MORPH_NAMES, N_MORPH
 from services.high.node import publish_command
-from services.mid.node import stop_on_signals
 from services.mid.policy_io import DecisionGate
 
 log = logging.getLogger("cns.high.commander")
@@ -171,7 +170,7 @@ def _read_keys(fd: int) -> list[str]:
     return split_keys(os.read(fd, 64).decode(errors="ignore"))
 
 
-def main(cfg: CommanderConfig, stop: threading.Event | None = None) -> None:
+def main(cfg: CommanderConfig, stop: Stop | None = None) -> None:
     """Run the commander until SIGINT/SIGTERM, ``stop`` or the q key."""
     if cfg.keyboard and not sys.stdin.isatty():
         raise ValueError("keyboard teleop needs a terminal on stdin")

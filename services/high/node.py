@@ -34,7 +34,6 @@ DEGRADED while holding.
 from __future__ import annotations
 
 import logging
-import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -50,11 +49,11 @@ from schemas.privileged_terrain_pb2 import PrivilegedTerrain
 from schemas.proprioception_pb2 import Proprioception
 from schemas.skill_pb2 import Skill
 from services.bus.config import BusConfig
+from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Node, Output
 from services.constants import HIGH_PERIOD_TICKS
 from services.cpg.morphology import N_MORPH
 from services.learning.checkpoint import load_policy
-from services.mid.node import stop_on_signals
 from services.mid.policy_io import DecisionGate, clip_proprio, clip_to_unit_disk, proprio_vector
 from services.runtime.gym_env import Z_DIM
 from services.runtime.observations import PROPRIO_LAYOUT
@@ -142,7 +141,7 @@ class HighConfig:
             raise ValueError(f"torch_threads must be >= 1, got {self.torch_threads}")
 
 
-def main(cfg: HighConfig, stop: threading.Event | None = None) -> None:
+def main(cfg: HighConfig, stop: Stop | None = None) -> None:
     """Run the teacher policy until SIGINT/SIGTERM (or ``stop``); CheckpointError before touching the bus."""
     torch.set_num_threads(cfg.torch_threads)
     policy = load_policy(cfg.checkpoint, "high")

@@ -27,11 +27,7 @@ from __future__ import annotations
 
 import logging
 import math
-import signal
-import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -42,6 +38,7 @@ from schemas.clock_pb2 import ClockMode
 from schemas.heartbeat_pb2 import ServiceState
 from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
+from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Input, Node
 from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
 from services.learning.checkpoint import load_policy
@@ -86,28 +83,13 @@ class MidConfig:
             raise ValueError(f"torch_threads must be >= 1, got {self.torch_threads}")
 
 
-@contextmanager
-def stop_on_signals(stop: threading.Event | None = None) -> Iterator[threading.Event]:
-    """An Event set by SIGINT or SIGTERM while the block runs (handlers only in the main thread)."""
-    stop = threading.Event() if stop is None else stop
-    if threading.current_thread() is not threading.main_thread():
-        yield stop
-        return
-    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield stop
-    finally:
-        for s, handler in old.items():
-            signal.signal(s, handler)
-
-
 def is_lockstep(clock: Input, timeout_s: float) -> bool:
     """Whether the sim's latest (fresh) Clock says lockstep."""
     c = clock.latest
     return c is not None and c.mode == ClockMode.CLOCK_MODE_LOCKSTEP and clock.age_s() < timeout_s
 
 
-def main(cfg: MidConfig, stop: threading.Event | None = None) -> None:
+def main(cfg: MidConfig, stop: Stop | None = None) -> None:
     """Run the mid service until SIGINT/SIGTERM (or ``stop``); CheckpointError before touching the bus."""
     torch.set_num_threads(cfg.torch_threads)
     policy = load_policy(cfg.checkpoint, "mid")

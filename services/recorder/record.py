@@ -18,16 +18,12 @@ message type are counted and skipped.
 from __future__ import annotations
 
 import re
-import signal
 import struct
 import sys
-import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import FrameType
 from typing import BinaryIO
 
 import zenoh
@@ -44,6 +40,7 @@ from schemas.topics import Topic, TopicTable, load_topics
 from schemas.topics import key as topic_key
 from services import __version__
 from services.bus.config import BusConfig
+from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Node
 
 SERVICE = "recorder"
@@ -59,41 +56,6 @@ _IDLE_S = 0.001  # sleep when every FIFO is empty: bounds the error of the recei
 
 class RecorderError(ValueError):
     """A user-facing error (bad topic name, unreadable file): one line, exit code 2."""
-
-
-# -- stopping ----------------------------------------------------------------------------------------
-class Stop:
-    """A stop flag, set by a signal handler or another thread (plain attribute: safe in a handler)."""
-
-    def __init__(self) -> None:
-        self.requested = False
-        self.signal_name = ""
-
-    def set(self, signal_name: str = "") -> None:
-        self.signal_name = self.signal_name or signal_name
-        self.requested = True
-
-    def __bool__(self) -> bool:
-        return self.requested
-
-
-@contextmanager
-def stop_on_signals(signals: Sequence[signal.Signals] = (signal.SIGINT, signal.SIGTERM)) -> Iterator[Stop]:
-    """A ``Stop`` set by SIGINT/SIGTERM while the block runs (main thread only; previous handlers restored)."""
-    stop = Stop()
-    if threading.current_thread() is not threading.main_thread():
-        yield stop
-        return
-
-    def handler(signum: int, _frame: FrameType | None) -> None:
-        stop.set(signal.Signals(signum).name)
-
-    previous = {s: signal.signal(s, handler) for s in signals}
-    try:
-        yield stop
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
 
 
 # -- the topic table ---------------------------------------------------------------------------------

@@ -29,7 +29,7 @@ from schemas.clock_pb2 import Clock, ClockMode
 from schemas.heartbeat_pb2 import ServiceState
 from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
-from services.bus.lifecycle import StopFlag
+from services.bus.lifecycle import stop_on_signals
 from services.bus.node import Node
 from services.constants import CPG_DT_S, N_LEGS
 from services.runtime.vec_runtime import FULL_PHYSICS, RuntimeConfig, draw_initial
@@ -108,10 +108,9 @@ class Body:
 
 
 def main(cfg: SimConfig, bus: BusConfig | None = None) -> int:
-    stop = StopFlag()
     body = Body(cfg)
     mode = ClockMode.CLOCK_MODE_LOCKSTEP if cfg.clock == "lockstep" else ClockMode.CLOCK_MODE_REALTIME
-    with Node("sim", bus if bus is not None else BusConfig.from_env(is_hub=True)) as node:
+    with stop_on_signals() as stop, Node("sim", bus if bus is not None else BusConfig.from_env(is_hub=True)) as node:
         out_clock = node.output("clock")
         out_prop, out_body = node.output("proprioception", express=False), node.output("body_state", express=False)
         targets = node.input("joint_targets")

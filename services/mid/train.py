@@ -1,0 +1,587 @@
+"""``cns train mid``: train the mid-level skill policy with LSD + SAC (``services.mid.lsd``), Methods §3.3.
+
+A run lives in ``runs/mid/<name>/``:
+
+| file                          | what                                                                      |
+|-------------------------------|---------------------------------------------------------------------------|
+| ``config.json``               | the ``TrainMidConfig`` of the run (every hyperparameter)                  |
+| ``policy.pt``                 | latest policy, ``services.learning.checkpoint`` format, level "mid"       |
+| ``checkpoints/policy_<steps>.pt`` | a snapshot at every checkpoint                                        |
+| ``train_state.pt``            | resumable state: networks, optimisers, φ, obs_norm, counters, RNG states  |
+| ``replay.pt``                 | the replay buffer (``save_replay``; without it a resume refills it first) |
+| ``log.csv``                   | one row per ``log_every_env_steps``: ``LOG_COLUMNS``                      |
+| ``curves.png``                | learning curves from ``log.csv``                                          |
+
+The policy meta holds the exact command, the seed, the wall time, the step counts and the LSD config.
+``--resume`` continues a run from its ``train_state.pt`` (and ``replay.pt``) with the stored config;
+only the budget and bookkeeping fields (``RESUME_OVERRIDABLE``) may change. Ctrl-C saves a checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import datetime as dt
+import json
+import math
+import os
+import shlex
+import sys
+import time
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from services.mid.lsd import EpisodeStats, LsdConfig, LsdTrainer
+
+# torch, mujoco, matplotlib and the trainer are imported where they are used, so that registering the
+# command (``add_commands``) keeps ``cns --help`` fast.
+
+STATE_FORMAT = "cns-mid-train-state"
+STATE_VERSION = 1
+#: Fields of TrainMidConfig that a resumed run may change (everything in ``lsd`` must stay).
+RESUME_OVERRIDABLE = (
+    "runs_dir",
+    "total_env_steps",
+    "max_wall_s",
+    "checkpoint_every_s",
+    "log_every_env_steps",
+    "stats_window_episodes",
+    "save_replay",
+    "torch_threads",
+    "progress",
+    "resume",
+)
+LOG_COLUMNS: tuple[str, ...] = (
+    "env_steps",  # transitions collected (robot x mid step)
+    "updates",  # gradient updates of φ and SAC
+    "episodes",  # episodes finished
+    "wall_s",  # training wall time so far, over resumes [s]
+    "env_steps_per_s",  # transitions per wall second since the last row
+    "updates_per_s",  # updates per wall second since the last row
+    "ep_lsd_return",  # mean (φ(s_T) − φ(s_0))ᵀ z of the window's episodes, = Σ r^lsd [-]
+    "ep_phi_dist",  # mean ‖φ(s_T) − φ(s_0)‖
+    "ep_phi_align",  # mean cos(φ(s_T) − φ(s_0), z) over ‖z‖ >= 0.5
+    "ep_motion_return",  # mean Σ −w_z v_z² (eq. 7)
+    "ep_xy_dist_m",  # mean torso displacement over an episode [m]
+    "ep_len",  # mean episode length [mid steps]
+    "fall_rate",  # fraction of the window's episodes that ended by a fall
+    "dir_coverage_deg",  # 360 − largest gap of the mean-displacement headings of 8 z sectors (‖z‖ >= 0.5)
+    "norm_ratio",  # mean displacement at ‖z‖ >= 0.8 over that at ‖z‖ <= 0.45
+    "critic_loss",
+    "actor_loss",
+    "alpha",
+    "entropy",
+    "q_mean",
+    "phi_loss",
+    "reward_lsd",  # mean r^lsd of the last minibatch [-]
+    "reward_motion",  # mean r^m of the last minibatch [-]
+)
+#: Columns taken from the last update's metrics (``LsdTrainer.update``).
+UPDATE_COLUMNS: tuple[str, ...] = LOG_COLUMNS[LOG_COLUMNS.index("critic_loss") :]
+
+
+@dataclass(frozen=True)
+class TrainMidConfig:
+    """A training run: the algorithm's hyperparameters (``lsd``) and the run's budget and bookkeeping."""
+
+    name: str = ""
+    """run name, the folder under ``runs_dir``; empty: the start time, YYYYmmdd-HHMMSS"""
+    runs_dir: str = "runs/mid"
+    """where runs live"""
+    total_env_steps: int = 4_000_000
+    """budget [transitions = robots x mid steps]; the default takes about 1.8 h on the 2-core machine"""
+    max_wall_s: float = 0.0
+    """stop after this much wall time in this invocation [s] (checkpoint first); 0 = no limit"""
+    lsd: LsdConfig = field(default_factory=lambda: _default_lsd())
+    """the algorithm's hyperparameters"""
+    torch_threads: int = 1
+    """torch intra-op threads; 1 measured fastest here (``cns bench train``)"""
+    checkpoint_every_s: float = 600.0
+    """wall time between checkpoints [s] (also at the end and on Ctrl-C)"""
+    log_every_env_steps: int = 20_000
+    """transitions between two rows of log.csv"""
+    stats_window_episodes: int = 256
+    """episode statistics of a log row are over the last this many finished episodes"""
+    save_replay: bool = True
+    """store the replay buffer with each checkpoint (~370 MB at 1M transitions with the xy φ input)"""
+    resume: bool = False
+    """continue the run ``name`` from its train_state.pt"""
+    progress: bool = True
+    """show a tqdm progress bar"""
+
+    def __post_init__(self) -> None:
+        if self.total_env_steps < 1 or self.log_every_env_steps < 1 or self.stats_window_episodes < 1:
+            raise ValueError("total_env_steps, log_every_env_steps and stats_window_episodes must be >= 1")
+        if self.torch_threads < 1 or self.checkpoint_every_s <= 0 or self.max_wall_s < 0:
+            raise ValueError("torch_threads >= 1, checkpoint_every_s > 0 and max_wall_s >= 0 required")
+        if self.resume and not self.name:
+            raise ValueError("--resume needs the --name of the run to continue")
+
+
+def _default_lsd() -> LsdConfig:
+    from services.mid.lsd import LsdConfig
+
+    return LsdConfig()
+
+
+# -- config <-> plain dicts ----------------------------------------------------------------------------
+def config_to_dict(cfg: TrainMidConfig) -> dict[str, Any]:
+    """Plain types only (tuples as lists), for config.json, the train state and the policy meta."""
+
+    def plain(v: Any) -> Any:
+        if isinstance(v, dict):
+            return {k: plain(x) for k, x in v.items()}
+        if isinstance(v, list | tuple):
+            return [plain(x) for x in v]
+        return v
+
+    return plain(asdict(cfg))
+
+
+def _build(cls: type, d: dict[str, Any]) -> Any:
+    from services.learning.sac import SacConfig
+    from services.mid.lsd import LsdConfig
+
+    names = {f.name: f for f in fields(cls)}
+    unknown = sorted(set(d) - set(names))
+    if unknown:
+        raise ValueError(f"unknown {cls.__name__} keys {unknown}")
+    kw: dict[str, Any] = {}
+    for k, v in d.items():
+        if k == "lsd":
+            v = _build(LsdConfig, v)
+        elif k == "sac":
+            v = _build(SacConfig, v)
+        elif isinstance(v, list):
+            v = tuple(v)
+        kw[k] = v
+    return cls(**kw)
+
+
+def config_from_dict(d: dict[str, Any]) -> TrainMidConfig:
+    """Inverse of ``config_to_dict``; an unknown key is an error (STYLE.md item 5)."""
+    return _build(TrainMidConfig, d)
+
+
+def _diff(a: Any, b: Any, prefix: str = "") -> list[str]:
+    """Dotted names of the fields where two config dataclasses differ."""
+    out = []
+    for f in fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if dataclasses.is_dataclass(x) and dataclasses.is_dataclass(y):
+            out += _diff(x, y, f"{prefix}{f.name}.")
+        elif x != y:
+            out.append(f"{prefix}{f.name} ({y!r} stored, {x!r} given)")
+    return out
+
+
+# -- statistics ------------------------------------------------------------------------------------------
+def episode_metrics(window: Sequence[EpisodeStats]) -> dict[str, float]:
+    """The ``ep_*`` and skill columns of a log row from finished episodes."""
+    from services.mid.lsd import direction_coverage_deg
+
+    nan = float("nan")
+    if not window:
+        return {
+            k: nan for k in LOG_COLUMNS if k.startswith("ep_") or k in ("fall_rate", "dir_coverage_deg", "norm_ratio")
+        }
+    z = np.array([e.z for e in window])
+    dphi = np.array([e.dphi for e in window])
+    xy = np.array([e.xy_m for e in window])
+    zn = np.linalg.norm(z, axis=1)
+    xy_dist = np.linalg.norm(xy, axis=1)
+    big = zn >= 0.5
+    cos = (dphi * z).sum(1) / np.maximum(np.linalg.norm(dphi, axis=1) * zn, 1e-9)
+    sector = np.floor(np.mod(np.arctan2(z[:, 1], z[:, 0]), 2 * math.pi) / (math.pi / 4)).astype(int) % 8
+    headings = []
+    for s in range(8):
+        m = big & (sector == s)
+        if m.any():
+            mean_xy = xy[m].mean(0)
+            headings.append(math.atan2(mean_xy[1], mean_xy[0]))
+    lo, hi = zn <= 0.45, zn >= 0.8
+    ratio = xy_dist[hi].mean() / max(xy_dist[lo].mean(), 1e-9) if lo.any() and hi.any() else nan
+    return {
+        "ep_lsd_return": float((dphi * z).sum(1).mean()),
+        "ep_phi_dist": float(np.linalg.norm(dphi, axis=1).mean()),
+        "ep_phi_align": float(cos[big].mean()) if big.any() else nan,
+        "ep_motion_return": float(np.mean([e.motion_return for e in window])),
+        "ep_xy_dist_m": float(xy_dist.mean()),
+        "ep_len": float(np.mean([e.steps for e in window])),
+        "fall_rate": float(np.mean([e.fell for e in window])),
+        "dir_coverage_deg": direction_coverage_deg(np.array(headings)),
+        "norm_ratio": float(ratio),
+    }
+
+
+def plot_curves(log_csv: Path, out: Path) -> Path | None:
+    """Learning curves of a run from its log.csv (x: transitions); None if the log has no rows."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not log_csv.is_file():
+        return None
+    with log_csv.open() as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return None
+    col = {k: np.array([float(r[k]) if r[k] not in ("", "nan") else np.nan for r in rows]) for k in rows[0]}
+    x = col["env_steps"] / 1e6
+    panels = [
+        ("LSD return (φ_T − φ_0)ᵀz", ["ep_lsd_return"]),
+        ("‖φ_T − φ_0‖ and xy distance [m]", ["ep_phi_dist", "ep_xy_dist_m"]),
+        ("alignment cos(Δφ, z)", ["ep_phi_align"]),
+        ("direction coverage [deg]", ["dir_coverage_deg"]),
+        ("norm ratio (‖z‖≥0.8 / ≤0.45)", ["norm_ratio"]),
+        ("fall rate", ["fall_rate"]),
+        ("motion return Σ −w_z v_z²", ["ep_motion_return"]),
+        ("losses", ["critic_loss", "actor_loss", "phi_loss"]),
+        ("α and entropy/12", ["alpha", "entropy"]),
+    ]
+    fig, axes = plt.subplots(3, 3, figsize=(13, 9), sharex=True)
+    for ax, (title, keys) in zip(axes.flat, panels, strict=True):
+        for k in keys:
+            y = col[k] / 12.0 if k == "entropy" else col[k]
+            ax.plot(x, y, label=k, lw=1.2)
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3)
+        if len(keys) > 1:
+            ax.legend(fontsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel("transitions [M]")
+    fig.suptitle(f"mid-level LSD + SAC: {log_csv.parent.name}")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+# -- checkpoints -------------------------------------------------------------------------------------
+def _atomic_save(obj: object, path: Path) -> None:
+    import torch
+
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def _save(run_dir: Path, cfg: TrainMidConfig, tr: LsdTrainer, wall_s: float, commands: list[str], started: str) -> Path:
+    """Policy (latest + snapshot), train state and (optionally) the replay buffer."""
+    from services.learning.checkpoint import save_policy
+    from services.mid.policy_io import MID_OBS_LAYOUT
+
+    meta = {
+        "commands": commands,
+        "started": started,
+        "wall_s": round(wall_s, 1),
+        "env_steps": tr.env_steps,
+        "updates": tr.sac.updates,
+        "episodes": tr.episodes,
+        "phi_input": cfg.lsd.phi_input,
+        "lsd_config": config_to_dict(cfg)["lsd"],
+    }
+    note = f"LSD + SAC skill policy (services/mid/train.py), run {run_dir.name}"
+    path = save_policy(
+        run_dir / "policy.pt",
+        tr.sac.actor,
+        "mid",
+        MID_OBS_LAYOUT,
+        obs_norm=tr.obs_norm(),
+        command=commands[-1],
+        seed=cfg.lsd.seed,
+        notes=note,
+        extra_meta=meta,
+    )
+    snap = run_dir / "checkpoints" / f"policy_{tr.env_steps:010d}.pt"
+    snap.parent.mkdir(exist_ok=True)
+    snap.write_bytes(path.read_bytes())
+    state = {
+        "format": STATE_FORMAT,
+        "version": STATE_VERSION,
+        "config": config_to_dict(cfg),
+        "trainer": tr.state_dict(),
+        "wall_s": wall_s,
+        "commands": commands,
+        "started": started,
+        "has_replay": cfg.save_replay,
+    }
+    if cfg.save_replay:
+        _atomic_save(tr.buffer.state_dict(), run_dir / "replay.pt")
+    _atomic_save(state, run_dir / "train_state.pt")
+    plot_curves(run_dir / "log.csv", run_dir / "curves.png")
+    return path
+
+
+def load_train_state(run_dir: Path) -> dict[str, Any]:
+    import torch
+
+    path = Path(run_dir) / "train_state.pt"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no train state to resume from")
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    if state.get("format") != STATE_FORMAT or state.get("version") != STATE_VERSION:
+        raise ValueError(f"{path}: not a {STATE_FORMAT} v{STATE_VERSION} file")
+    return state
+
+
+def stored_config(run_dir: Path) -> TrainMidConfig:
+    """The config a run was started with (from its train state)."""
+    return config_from_dict(load_train_state(run_dir)["config"])
+
+
+# -- the run -----------------------------------------------------------------------------------------
+def train_mid(cfg: TrainMidConfig, command: str | None = None) -> dict[str, Any]:
+    """Run (or resume) a training run; returns a summary (paths, counters, last log row)."""
+    import torch
+    from tqdm import tqdm
+
+    from services.mid.lsd import LsdTrainer
+
+    command = shlex.join(sys.argv) if command is None else command
+    name = cfg.name or dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    cfg = replace(cfg, name=name)
+    run_dir = Path(cfg.runs_dir) / name
+    torch.set_num_threads(cfg.torch_threads)
+    commands, wall_before, started = [command], 0.0, dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+    state = None
+    if cfg.resume:
+        state = load_train_state(run_dir)
+        old = config_from_dict(state["config"])
+        diffs = [d for d in _diff(replace(cfg, **{k: getattr(old, k) for k in RESUME_OVERRIDABLE}), old)]
+        if diffs:
+            raise ValueError(f"{run_dir}: --resume with a different config: {'; '.join(diffs)}")
+        commands = [*state["commands"], command]
+        wall_before, started = float(state["wall_s"]), state["started"]
+    elif (run_dir / "train_state.pt").exists():
+        raise FileExistsError(f"{run_dir} already holds a run; pass --resume to continue it or another --name")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.json").write_text(json.dumps(config_to_dict(cfg), indent=2) + "\n")
+
+    tr = LsdTrainer(cfg.lsd)
+    if state is not None:
+        tr.load_state_dict(state["trainer"])
+        replay = run_dir / "replay.pt"
+        if state.get("has_replay") and replay.is_file():
+            tr.buffer.load_state_dict(torch.load(replay, map_location="cpu", weights_only=True))
+    log_csv = run_dir / "log.csv"
+    new_log = not log_csv.is_file() or state is None
+    log_f = log_csv.open("w" if new_log else "a", newline="")
+    writer = csv.DictWriter(log_f, fieldnames=LOG_COLUMNS)
+    if new_log:
+        writer.writeheader()
+
+    window: deque[EpisodeStats] = deque(maxlen=cfg.stats_window_episodes)
+    t_start = time.perf_counter()
+    last_ckpt = t_start
+    last_row = {"t": t_start, "env_steps": tr.env_steps, "updates": tr.sac.updates}
+    next_log = (tr.env_steps // cfg.log_every_env_steps + 1) * cfg.log_every_env_steps
+    row: dict[str, float] = {}
+    bar = tqdm(
+        total=cfg.total_env_steps,
+        initial=min(tr.env_steps, cfg.total_env_steps),
+        unit="step",
+        unit_scale=True,
+        desc=f"train mid {name}",
+        disable=not cfg.progress,
+        dynamic_ncols=True,
+    )
+
+    def wall_s() -> float:
+        return wall_before + time.perf_counter() - t_start
+
+    stopped = "budget"
+    try:
+        while tr.env_steps < cfg.total_env_steps:
+            window.extend(tr.step())
+            bar.update(cfg.lsd.n_robots)
+            now = time.perf_counter()
+            if tr.env_steps >= next_log:
+                next_log += cfg.log_every_env_steps
+                dt_s = max(now - last_row["t"], 1e-9)
+                row = {
+                    "env_steps": tr.env_steps,
+                    "updates": tr.sac.updates,
+                    "episodes": tr.episodes,
+                    "wall_s": round(wall_s(), 2),
+                    "env_steps_per_s": round((tr.env_steps - last_row["env_steps"]) / dt_s, 1),
+                    "updates_per_s": round((tr.sac.updates - last_row["updates"]) / dt_s, 1),
+                    **episode_metrics(list(window)),
+                    **{k: tr.last_metrics.get(k, float("nan")) for k in UPDATE_COLUMNS},
+                }
+                writer.writerow({k: row.get(k, float("nan")) for k in LOG_COLUMNS})
+                log_f.flush()
+                last_row = {"t": now, "env_steps": tr.env_steps, "updates": tr.sac.updates}
+                bar.set_postfix(
+                    ret=f"{row['ep_lsd_return']:.3f}",
+                    xy=f"{row['ep_xy_dist_m']:.2f}m",
+                    cov=f"{row['dir_coverage_deg']:.0f}",
+                    fall=f"{row['fall_rate']:.2f}",
+                    ups=f"{row['updates_per_s']:.0f}",
+                )
+            if now - last_ckpt >= cfg.checkpoint_every_s:
+                _save(run_dir, cfg, tr, wall_s(), commands, started)
+                last_ckpt = time.perf_counter()
+            if cfg.max_wall_s and now - t_start >= cfg.max_wall_s:
+                stopped = "max_wall_s"
+                break
+    except KeyboardInterrupt:
+        stopped = "interrupted"
+        raise
+    finally:
+        bar.close()
+        log_f.close()
+        policy = _save(run_dir, cfg, tr, wall_s(), commands, started)
+        tr.close()
+    return {
+        "run_dir": str(run_dir),
+        "policy": str(policy),
+        "stopped": stopped,
+        "env_steps": tr.env_steps,
+        "updates": tr.sac.updates,
+        "episodes": tr.episodes,
+        "wall_s": round(wall_s(), 1),
+        "last_log": row,
+    }
+
+
+# -- command line ------------------------------------------------------------------------------------
+#: flag -> (dotted config field, type, help); defaults come from the config (or the run, with --resume).
+_FLAGS: tuple[tuple[str, str, Any, str], ...] = (
+    ("--name", "name", str, "run name (folder under --runs-dir); default: the start time"),
+    ("--runs-dir", "runs_dir", str, "where runs live (default runs/mid)"),
+    ("--total-steps", "total_env_steps", int, "budget in transitions (robots x mid steps)"),
+    ("--max-wall-s", "max_wall_s", float, "stop after this many wall seconds in this invocation (0: no limit)"),
+    ("--robots", "lsd.n_robots", int, "robots stepped together"),
+    ("--episode-steps", "lsd.episode_steps", int, "episode length [mid steps of 0.06 s]"),
+    ("--phi-input", "lsd.phi_input", str, "φ input subset of s^d: xy, xyz, body, full (lsd.PHI_INPUTS)"),
+    ("--phi-hidden", "lsd.phi_hidden", int, "hidden widths of φ (several values)"),
+    ("--phi-lr", "lsd.phi_lr", float, "learning rate of φ"),
+    ("--reward-scale", "lsd.reward_scale", float, "factor on the reward of eq. (8) before SAC"),
+    ("--w-z", "lsd.w_z", float, "w_z of eq. (7)"),
+    ("--fall-penalty", "lsd.fall_penalty", float, "reward added once at a fall, units of eq. (8) (0: eq. 8 alone)"),
+    ("--batch-size", "lsd.batch_size", int, "minibatch size"),
+    ("--updates-per-step", "lsd.updates_per_step", int, "gradient updates per vector step of all robots"),
+    ("--buffer", "lsd.buffer_capacity", int, "replay buffer capacity [transitions]"),
+    ("--learning-starts", "lsd.learning_starts", int, "transitions collected before the first update"),
+    ("--warmup-actions", "lsd.warmup_actions", str, "actions before the first update: policy or uniform"),
+    ("--init-mu", "lsd.init_mu", float, "initial mean μ command of the actor, in (-1, 1)"),
+    ("--init-omega", "lsd.init_omega", float, "initial mean ω command of the actor, in (-1, 1)"),
+    ("--episode-stagger", "lsd.stagger_start", int, "1: stagger the first episodes' lengths, 0: not"),
+    ("--physics-threads", "lsd.nthread", int, "mujoco.rollout threads"),
+    ("--seed", "lsd.seed", int, "seed"),
+    ("--hidden", "lsd.sac.hidden", int, "hidden widths of actor and critics (several values)"),
+    ("--lr", None, float, "learning rate of actor and critics"),
+    ("--gamma", "lsd.sac.gamma", float, "discount γ"),
+    ("--tau", "lsd.sac.tau", float, "target critic Polyak factor"),
+    ("--alpha", "lsd.sac.init_alpha", float, "initial SAC temperature α"),
+    ("--fixed-alpha", "lsd.sac.autotune_alpha", None, "keep α fixed (LSD's choice) instead of tuning it"),
+    ("--torch-threads", "torch_threads", int, "torch threads"),
+    ("--checkpoint-every-s", "checkpoint_every_s", float, "wall seconds between checkpoints"),
+    ("--log-every", "log_every_env_steps", int, "transitions between log rows"),
+)
+
+
+def _set(cfg: TrainMidConfig, dotted: str, value: Any) -> TrainMidConfig:
+    head, _, rest = dotted.partition(".")
+    if not rest:
+        return replace(cfg, **{head: value})
+    return replace(cfg, **{head: _set(getattr(cfg, head), rest, value)})  # type: ignore[arg-type]
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    for flag, dest, typ, help_ in _FLAGS:
+        key = flag[2:].replace("-", "_")
+        if typ is None:
+            p.add_argument(flag, dest=key, action="store_true", default=argparse.SUPPRESS, help=help_)
+        elif dest in ("lsd.phi_hidden", "lsd.sac.hidden"):
+            p.add_argument(flag, dest=key, type=typ, nargs="+", default=argparse.SUPPRESS, help=help_)
+        else:
+            p.add_argument(flag, dest=key, type=typ, default=argparse.SUPPRESS, help=help_)
+    p.add_argument("--resume", action="store_true", help="continue run --name from its train state")
+    p.add_argument("--no-replay-save", action="store_true", help="do not store the replay buffer at checkpoints")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON line")
+
+
+def config_from_args(args: argparse.Namespace) -> TrainMidConfig:
+    """The run's config: the stored one with --resume (else the defaults), with the given flags applied."""
+    ns = vars(args)
+    cfg = TrainMidConfig()
+    if args.resume:
+        if "name" not in ns:
+            raise ValueError("--resume needs --name")
+        cfg = stored_config(Path(ns.get("runs_dir", cfg.runs_dir)) / ns["name"])
+    for flag, dest, _typ, _ in _FLAGS:
+        key = flag[2:].replace("-", "_")
+        if key not in ns:
+            continue
+        v = ns[key]
+        if flag == "--lr":
+            cfg = _set(cfg, "lsd.sac.actor_lr", v)
+            cfg = _set(cfg, "lsd.sac.critic_lr", v)
+        elif flag == "--fixed-alpha":
+            cfg = _set(cfg, "lsd.sac.autotune_alpha", not v)
+        elif flag == "--episode-stagger":
+            cfg = _set(cfg, "lsd.stagger_start", bool(v))
+        else:
+            cfg = _set(cfg, dest, tuple(v) if isinstance(v, list) else v)
+    return replace(
+        cfg,
+        resume=bool(args.resume),
+        progress=not args.no_progress and not args.json,
+        save_replay=cfg.save_replay and not args.no_replay_save,
+    )
+
+
+def run_train_mid(args: argparse.Namespace) -> int:
+    """``cns train mid`` entry: returns the exit code (2 with one line on stderr for a bad config)."""
+    try:
+        cfg = config_from_args(args)
+        summary = train_mid(cfg)
+    except (ValueError, FileExistsError, FileNotFoundError) as e:
+        print(f"cns train mid: error: {e}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        for k, v in summary.items():
+            if k != "last_log":
+                print(f"{k:<10}  {v}")
+    return 0
+
+
+def add_commands(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``mid`` to the sub-commands of ``cns train`` (sets ``func``)."""
+    p = subparsers.add_parser(
+        "mid",
+        help="train the mid-level skill policy (LSD + SAC, Methods §3.3) on N robots in process",
+        description="LSD + SAC skill discovery of the mid level on the vectorised runtime: eq. (10) skills, Table 1 "
+        "morphologies, reward eq. (8). Writes runs/mid/<name>/ (policy.pt for `python -m services.mid`, "
+        "train_state.pt for --resume, log.csv, curves.png). Flags not given keep the defaults of "
+        "services/mid/lsd.py and services/mid/train.py (docs/mid_training.md), or the run's own with --resume.",
+    )
+    add_arguments(p)
+    p.set_defaults(func=run_train_mid)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m services.mid.train", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="level", metavar="LEVEL")
+    sub.required = True
+    add_commands(sub)
+    args = parser.parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -185,6 +185,18 @@ def build_parser() -> argparse.ArgumentParser:
     add_launcher_commands(sub)
     add_recorder_commands(sub)
 
+    from services.mid.eval import add_commands as add_eval_skills
+    from services.mid.train import add_commands as add_train_mid
+
+    tr = sub.add_parser("train", help="train a level's policy (mid: LSD + SAC skill discovery)")
+    trs = tr.add_subparsers(dest="train", metavar="LEVEL")
+    trs.required = True
+    add_train_mid(trs)
+    ev = sub.add_parser("eval", help="evaluate trained policies (skills: the protocol of Fig. 3b)")
+    evs = ev.add_subparsers(dest="eval", metavar="WHAT")
+    evs.required = True
+    add_eval_skills(evs)
+
     b = sub.add_parser("bench", help="benchmarks (speed is measured here, not in tests)")
     bsub = b.add_subparsers(dest="bench", metavar="WHAT")
     bsub.required = True
@@ -199,6 +211,9 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--threads", type=_positive_int, default=2, help="physics threads (default 2)")
     bp.add_argument("--layouts", action="store_true", help="also time the one-MjData-per-robot Python loop")
     bp.set_defaults(func=_cmd_bench_physics)
+    from services.bench.train import add_commands as add_bench_train
+
+    add_bench_train(bsub)
     bc = bsub.add_parser(
         "camera",
         help="depth camera frames/s, ray casting and GL, 1 and 64 robots",

@@ -162,7 +162,8 @@ def eval_skills(cfg: EvalSkillsConfig) -> dict[str, Any]:
     }
     result["trajectories_png"] = str(plot_trajectories(xy[:n_main], skill_of[:n_main], fell_at[:n_main], out_dir))
     gait = np.concatenate(contacts, axis=1) if contacts else np.zeros((n_gait, 0, 6), dtype=bool)
-    result["gaits_png"] = str(plot_gaits(gait, steps * MID_PERIOD_TICKS * CPG_DT_S, out_dir))
+    fell_s = np.where(fell_at[n_main:] >= 0, fell_at[n_main:] * MID_PERIOD_TICKS * CPG_DT_S, np.nan)
+    result["gaits_png"] = str(plot_gaits(gait, steps * MID_PERIOD_TICKS * CPG_DT_S, fell_s, out_dir))
     (out_dir / "skills.json").write_text(json.dumps(result, indent=2) + "\n")
     result["json"] = str(out_dir / "skills.json")
     return result
@@ -210,16 +211,18 @@ def plot_trajectories(xy: np.ndarray, skill_of: np.ndarray, fell_at: np.ndarray,
     return out
 
 
-def plot_gaits(contact: np.ndarray, end_s: float, out_dir: Path) -> Path:
-    """Fig. 3c: measured stance (4, ticks, 6) of the four unit skills at 0°, 90°, 180°, 270°."""
+def plot_gaits(contact: np.ndarray, end_s: float, fell_s: np.ndarray, out_dir: Path) -> Path:
+    """Fig. 3c: measured stance (4, ticks, 6) of the four unit skills at 0°, 90°, 180°, 270°; ``fell_s`` (4,)
+    the time of a fall [s] (NaN: none), named in the panel title."""
     from services.tools.gait_plot import _bars as gait_bars  # the stance-bar drawing of Fig. 2b
 
     plt = _pyplot()
     fig, axes = plt.subplots(len(GAIT_DIRECTIONS), 1, figsize=(9, 1.9 * len(GAIT_DIRECTIONS)), sharex=True)
     t0_s = end_s - contact.shape[1] * CPG_DT_S
-    for ax, j, c in zip(np.atleast_1d(axes), GAIT_DIRECTIONS, contact, strict=True):
+    for ax, j, c, f in zip(np.atleast_1d(axes), GAIT_DIRECTIONS, contact, fell_s, strict=True):
+        fall = "" if np.isnan(f) else f", fell at {f:.1f} s"
         if c.shape[0]:
-            gait_bars(ax, c, f"z{j + 1}: ‖z‖ = 1, β = {SKILL_DIRECTIONS_DEG[j]:.0f}° (dark = stance)", t0_s)
+            gait_bars(ax, c, f"z{j + 1}: ‖z‖ = 1, β = {SKILL_DIRECTIONS_DEG[j]:.0f}° (dark = stance{fall})", t0_s)
     np.atleast_1d(axes)[-1].set_xlabel("time [s]")
     fig.suptitle("gaits of four unit skills, default morphology")
     fig.tight_layout()

@@ -7,9 +7,9 @@ The algorithm, top to bottom (``LsdTrainer.step``):
    the lateral pathway sets ω_m = u(‖z‖) Ω from ‖z‖.
 2. The policy π(a | s, z) acts on o = [s, z] (``MID_OBS_LAYOUT``: clipped to the skill environment's
    bounds, float32, exactly what the mid service feeds it), a = [μ, ω] ∈ [-1, 1]^12 held for 12 ticks.
-   The actor starts near μ = ``init_mu``, ω = ``init_omega`` (``init_action_prior``: where the CPG's gait
-   is safe on every Table 1 morphology); the first ``learning_starts`` transitions are collected before
-   any update.
+   The actor starts near μ = ``init_mu``, ω = ``init_omega`` with a small std (``init_action_prior``: where
+   the CPG's gait is safe on Table 1 morphologies); the first ``learning_starts`` transitions, collected
+   before any update, use that mean with noise (``warmup_actions``).
 3. Each transition stores o, a, o', the φ input of s^d and s'^d, z, the motion reward
    r^m = −w_z v_z² (eq. 7, v_z the torso's world vertical velocity at the end of the step, as in
    ``cns/HexapodSkill-v0``) and ``not_done``: 0 after a fall (termination), 1 otherwise, so a
@@ -106,11 +106,15 @@ class LsdConfig:
     fall_penalty: float = 1.0
     """reward added once at a fall (the terminal transition), in the units of eq. (8) [m of φ progress].
     Deviation from the paper, which is silent on falls: with termination alone an early fall pays (it ends
-    the −w_z v_z² penalties, and a fall moves the torso along z); 0 = eq. (8) alone"""
+    the −w_z v_z² penalties, and a fall moves the torso along z); 0 = eq. (8) alone. 3 cut falls a little
+    but stalled the LSD return in two 10-min trials (docs/mid_training.md)"""
     reward_scale: float = 10.0
     """factor on r of eq. (8) before SAC (per-step displacements are ~1 cm; this brings r to ~0.1)"""
-    sac: SacConfig = field(default_factory=SacConfig)
-    """SAC hyperparameters (networks, γ, τ, learning rates, temperature)"""
+    sac: SacConfig = field(default_factory=lambda: SacConfig(init_alpha=0.01, actor_delay_updates=2000))
+    """SAC hyperparameters (networks, γ, τ, learning rates, temperature). α starts at LSD's 0.01: at 0.1 the
+    entropy bonus outweighs r (~0.1 per step after ``reward_scale``) and widens the policy out of the safe
+    gait before any reward is learnt (trial C of docs/mid_training.md). The critics learn alone for the first
+    2000 updates: following a random critic, the actor left the prior within 600 updates (falls 5 % -> 58 %)"""
     batch_size: int = 512
     """minibatch size of every update (φ and SAC share it); 512 costs about what 256 does here"""
     updates_per_step: int = 4
@@ -119,14 +123,21 @@ class LsdConfig:
     """replay buffer size [transitions]"""
     learning_starts: int = 10_000
     """transitions collected before the first update (they also fix obs_norm)"""
-    warmup_actions: str = "policy"
-    """actions before the first update: "policy" (the initial actor, sampled) or "uniform" in [-1, 1]"""
+    warmup_actions: str = "prior"
+    """actions before the first update: "prior" (tanh(atanh(a_init) + ``warmup_noise`` ε), around the actor's
+    initial mean), "policy" (the initial actor sampled on unnormalised o) or "uniform" in [-1, 1]"""
+    warmup_noise: float = 0.1
+    """std of the pre-tanh Gaussian noise of the "prior" warm-up; 0.1 falls in ~6 % of 12 s episodes"""
     init_mu: float = -0.75
     """initial mean command μ of the actor (its mean-head bias is atanh of it). f(μ) maps [-1, 1] to r ∈ [1, 4]
     and eq. (4) strides grow with r − 1; over 12 s on Table 1 morphologies constant μ = −1, −0.75, −0.5 (the
     CPG's neutral) and 0 fall in 0 %, ≤ 1 %, 13–16 % and ~34 % of robots: start where the gait is safe"""
     init_omega: float = 0.0
     """initial mean command ω (equal on all legs keeps the tripod of eq. 2: θ̇ = ω_m / 2 everywhere)"""
+    init_std: float = 0.1
+    """initial pre-tanh std of the actor. ω is a phase-rate command, so white exploration noise on it is
+    integrated into the phases θ and breaks the tripod: around the initial mean, pre-tanh noise of 0, 0.03,
+    0.1 and 0.2 makes 0.4 %, 2 %, 6 % and 16 % of robots fall within 12 s"""
     obs_norm_clip: float = 10.0
     """bound of the normalised observation [-]"""
     stagger_start: bool = True
@@ -138,10 +149,12 @@ class LsdConfig:
 
     def __post_init__(self) -> None:
         phi_input_index(self.phi_input)
-        if self.warmup_actions not in ("policy", "uniform"):
-            raise ValueError(f'warmup_actions must be "policy" or "uniform", got {self.warmup_actions!r}')
+        if self.warmup_actions not in ("prior", "policy", "uniform"):
+            raise ValueError(f'warmup_actions must be "prior", "policy" or "uniform", got {self.warmup_actions!r}')
         if not (abs(self.init_mu) < 1.0 and abs(self.init_omega) < 1.0):
             raise ValueError("init_mu and init_omega must lie in (-1, 1)")
+        if not (self.init_std > 0 and self.warmup_noise >= 0):
+            raise ValueError("init_std must be > 0 and warmup_noise >= 0")
         for name in ("n_robots", "episode_steps", "batch_size", "buffer_capacity", "nthread"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -168,13 +181,22 @@ def lsd_reward(
     return (dphi * z).sum(-1), dphi
 
 
+def prior_action(mu: float, omega: float) -> np.ndarray:
+    """a = [μ × 6, ω × 6] (12,)."""
+    return np.array([mu] * (N_ACTION // 2) + [omega] * (N_ACTION // 2))
+
+
 @torch.no_grad()
-def init_action_prior(actor: TanhGaussianActor, mu: float, omega: float, weight_gain: float = 0.1) -> None:
-    """Start the actor's mean action near a = [μ, ..., ω, ...]: mean-head bias atanh(a), weights scaled by
-    ``weight_gain`` (the mean then depends little on o at first). Only the initialisation; SAC moves it."""
-    target = torch.tensor([mu] * (N_ACTION // 2) + [omega] * (N_ACTION // 2))
-    actor.mean.bias.copy_(torch.atanh(target))
-    actor.mean.weight.mul_(weight_gain)
+def init_action_prior(actor: TanhGaussianActor, mu: float, omega: float, std: float, gain: float = 0.1) -> None:
+    """Start the actor at mean action a = [μ, ..., ω, ...] with pre-tanh std ``std``: the mean head's bias is
+    atanh(a), the log-std head's bias gives log σ = ln std, and both heads' weights are scaled by ``gain``
+    (the outputs then depend little on o at first). Only the initialisation; SAC moves it."""
+    actor.mean.bias.copy_(torch.atanh(torch.as_tensor(prior_action(mu, omega), dtype=torch.float32)))
+    actor.mean.weight.mul_(gain)
+    lo, hi = actor.log_std_min, actor.log_std_max  # log σ = lo + (hi − lo)(tanh(x) + 1) / 2
+    x = math.atanh(2.0 * (math.log(std) - lo) / (hi - lo) - 1.0)
+    actor.log_std.bias.fill_(x)
+    actor.log_std.weight.mul_(gain)
 
 
 def policy_observation(rt: VecRuntime, z: np.ndarray) -> np.ndarray:
@@ -272,7 +294,8 @@ class LsdTrainer:
             },
         )
         self.sac = Sac(MID_OBS_DIM, N_ACTION, cfg.sac)
-        init_action_prior(self.sac.actor, cfg.init_mu, cfg.init_omega)
+        init_action_prior(self.sac.actor, cfg.init_mu, cfg.init_omega, cfg.init_std)
+        self._prior_u = np.arctanh(prior_action(cfg.init_mu, cfg.init_omega))  # pre-tanh prior mean
         self.phi = make_phi(d, cfg.phi_hidden)
         self.phi_opt = torch.optim.Adam(self.phi.parameters(), lr=cfg.phi_lr)
         self.obs_mean = torch.zeros(MID_OBS_DIM)
@@ -335,8 +358,12 @@ class LsdTrainer:
 
         Returns the episodes that finished in this step."""
         cfg, env = self.cfg, self.env
-        if self.env_steps < cfg.learning_starts and cfg.warmup_actions == "uniform":
+        warmup = self.env_steps < cfg.learning_starts and cfg.warmup_actions != "policy"
+        if warmup and cfg.warmup_actions == "uniform":
             action = self.rng.uniform(-1.0, 1.0, size=(cfg.n_robots, N_ACTION)).astype(np.float32)
+        elif warmup:  # "prior": noise around the actor's initial mean
+            noise = cfg.warmup_noise * self.rng.standard_normal((cfg.n_robots, N_ACTION))
+            action = np.tanh(self._prior_u + noise).astype(np.float32)
         else:
             with torch.no_grad():
                 action = self.sac.actor.sample(self.normalise(torch.from_numpy(self._obs)))[0].numpy()

@@ -95,10 +95,11 @@ class TrainMidConfig:
     """run name, the folder under ``runs_dir``; empty: the start time, YYYYmmdd-HHMMSS"""
     runs_dir: str = "runs/mid"
     """where runs live"""
-    total_env_steps: int = 4_000_000
-    """budget [transitions = robots x mid steps]; the default takes about 1.8 h on the 2-core machine"""
-    max_wall_s: float = 0.0
-    """stop after this much wall time in this invocation [s] (checkpoint first); 0 = no limit"""
+    total_env_steps: int = 6_000_000
+    """budget [transitions = robots x mid steps]; ~1.7 h at the ~970/s measured on the quiet 2-core machine"""
+    max_wall_s: float = 7000.0
+    """stop after this much wall time in this invocation [s] (checkpoint first), so a default run ends within
+    2 h even on a busy machine (~550/s); 0 = no limit. A --resume gets its own allowance"""
     lsd: LsdConfig = field(default_factory=lambda: _default_lsd())
     """the algorithm's hyperparameters"""
     torch_threads: int = 1
@@ -473,7 +474,9 @@ _FLAGS: tuple[tuple[str, str, Any, str], ...] = (
     ("--updates-per-step", "lsd.updates_per_step", int, "gradient updates per vector step of all robots"),
     ("--buffer", "lsd.buffer_capacity", int, "replay buffer capacity [transitions]"),
     ("--learning-starts", "lsd.learning_starts", int, "transitions collected before the first update"),
-    ("--warmup-actions", "lsd.warmup_actions", str, "actions before the first update: policy or uniform"),
+    ("--warmup-actions", "lsd.warmup_actions", str, "actions before the first update: prior, policy or uniform"),
+    ("--warmup-noise", "lsd.warmup_noise", float, "pre-tanh noise std of the prior warm-up"),
+    ("--init-std", "lsd.init_std", float, "initial pre-tanh std of the actor"),
     ("--init-mu", "lsd.init_mu", float, "initial mean μ command of the actor, in (-1, 1)"),
     ("--init-omega", "lsd.init_omega", float, "initial mean ω command of the actor, in (-1, 1)"),
     ("--episode-stagger", "lsd.stagger_start", int, "1: stagger the first episodes' lengths, 0: not"),

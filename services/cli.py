@@ -11,6 +11,9 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 
+# Headless by default: MuJoCo picks its GL backend when first imported, so this must come first.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 from services import __version__
 
 
@@ -184,6 +187,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_launcher_commands(sub)
     add_recorder_commands(sub)
+
+    from services.sim.terrain_cli import add_commands as add_terrain_commands
+
+    add_terrain_commands(sub)
 
     from services.mid.eval import add_commands as add_eval_skills
     from services.mid.train import add_commands as add_train_mid

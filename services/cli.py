@@ -43,6 +43,25 @@ def _positive_float(text: str) -> float:
 
 
 # -- cns walk --------------------------------------------------------------------------------------
+def _scene_from_args(args: argparse.Namespace):
+    """The task course of --task/--level, --env or --terrain (None: flat ground)."""
+    from services.sim import tasks
+
+    chosen = [x for x in (args.task, args.env, args.terrain) if x]
+    if len(chosen) > 1:
+        raise CliError("choose one of --task, --env and --terrain")
+    try:
+        if args.task:  # the CPG alone cannot steer: both targets on the course axis (docs/terrain.md)
+            return tasks.build_task(args.task, args.level, args.seed, ranges=tasks.ON_AXIS)
+        if args.env:
+            return tasks.build_environment(args.env, args.seed, ranges=tasks.ON_AXIS)
+        if args.terrain:
+            return tasks.build_user(args.terrain, args.scale_xy, args.scale_z, seed=args.seed, ranges=tasks.ON_AXIS)
+    except ValueError as e:
+        raise CliError(str(e)) from e
+    return None
+
+
 def _cmd_walk(args: argparse.Namespace) -> int:
     from services.cpg.morphology import morphology_from_kwargs
     from services.cpg.oscillator import CpgVariant
@@ -52,7 +71,9 @@ def _cmd_walk(args: argparse.Namespace) -> int:
         morph = morphology_from_kwargs(l=args.l, h=args.h, gp=args.gp, gc=args.gc, wy=args.wy)
     except ValueError as e:
         raise CliError(str(e)) from e
+    scene = _scene_from_args(args)
     cfg = WalkConfig(
+        scene=scene,
         seconds=args.seconds,
         morphology=morph,
         z_norm=args.z_norm,
@@ -162,6 +183,14 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument(
         "--variant", choices=["paper", "no_alpha", "cpg_rl"], default="paper", help="CPG variant (baselines of Fig. 4c)"
     )
+    w.add_argument("--task", choices=["stairs", "gap", "alley", "slope"], help="walk a task course (docs/terrain.md)")
+    w.add_argument("--level", type=int, choices=range(1, 6), default=1, metavar="1..5", help="task level (default 1)")
+    w.add_argument(
+        "--env", choices=["rough", "curb", "cave", "bridge", "course"], help="an unknown environment (Fig. 6)"
+    )
+    w.add_argument("--terrain", metavar="FILE", help="your height map (grayscale PNG or .npy)")
+    w.add_argument("--scale-xy", type=_positive_float, default=0.02, help="--terrain: metres per pixel")
+    w.add_argument("--scale-z", type=_positive_float, default=0.1, help="--terrain: metres for full white")
     w.add_argument("--video", metavar="OUT.mp4", help="render robot 0 headless (MUJOCO_GL=egl or osmesa)")
     w.add_argument("--gait-plot", metavar="OUT.png", help="stance/swing diagram per leg like Fig. 2b")
     w.set_defaults(func=_cmd_walk)

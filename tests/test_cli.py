@@ -45,6 +45,8 @@ def test_walk_json() -> None:
         (["walk", "--z-norm", "2"], "must be in [0, 1]"),
         (["walk", "--robots", "0"], "must be >= 1"),
         (["walk", "--seconds", "abc"], "invalid"),
+        (["walk", "--task", "gap", "--level", "9"], "invalid choice"),
+        (["walk", "--terrain", "missing.png"], "missing.png"),
         (["fly"], "invalid choice"),
     ],
 )
@@ -75,3 +77,22 @@ def test_bench_physics_reports_both_layouts() -> None:
     for key in ("runtime_steps_s", "rollout_steps_s"):
         assert set(r[key]) == {"1", "64"} and all(v > 0 for v in r[key].values())
     assert r["ratio_64"] == pytest.approx(r["runtime_steps_s"]["64"] / r["rollout_steps_s"]["64"], rel=1e-2)
+
+
+@pytest.mark.parametrize("task", ["slope", "stairs", "gap", "alley"])
+def test_walk_crosses_every_level_1_task_with_the_cpg_alone(task: str) -> None:
+    out = cns("walk", "--task", task, "--level", "1", "--seconds", "60", "--json")
+    assert out.returncode == 0, out.stderr
+    m = json.loads(out.stdout)
+    assert m["success"] is True and m["fell"] is False
+    assert 0 < m["time_to_goal_s"] <= 60
+
+
+def test_walk_into_the_level_5_gap_fails() -> None:
+    m = json.loads(cns("walk", "--task", "gap", "--level", "5", "--seconds", "60", "--json").stdout)
+    assert m["success"] is False and m["time_to_goal_s"] is None
+
+
+def test_walk_refuses_two_worlds() -> None:
+    out = cns("walk", "--task", "gap", "--env", "rough")
+    assert out.returncode == 2 and "choose one of" in out.stderr

@@ -72,12 +72,19 @@ def draw_initial(rng: np.random.Generator, k: int, cfg: RuntimeConfig) -> tuple[
 class VecRuntime:
     """N hexapods in one process; see the module docstring."""
 
-    def __init__(self, cfg: RuntimeConfig = RuntimeConfig(), morphology: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        cfg: RuntimeConfig = RuntimeConfig(),
+        morphology: np.ndarray | None = None,
+        model: mujoco.MjModel | None = None,
+    ) -> None:
+        """``model``: a compiled scene that includes the hexapod (a task course of services.sim.tasks,
+        its ``home`` keyframe at the start) instead of the named ``cfg.scene``."""
         if cfg.n_robots < 1:
             raise ValueError(f"n_robots must be >= 1, got {cfg.n_robots}")
         self.cfg = cfg
         self.n = cfg.n_robots
-        self.model = load_model(cfg.scene)
+        self.model = load_model(cfg.scene) if model is None else model
         self.index = model_index(self.model)
         self.sensors = sensor_layout(self.model)
         self.geometry = leg_geometry(self.model)

@@ -3,7 +3,8 @@
 Metrics are measured in the robot's initial frame: ``forward_m`` along its initial heading,
 ``lateral_m`` to its left, ``heading_change_deg`` the unwrapped yaw change. With several robots
 the numbers are means over robots, ``fell`` is true if any robot fell, and ``fall_rate`` says how
-many did.
+many did. On a task course ``success`` says whether the final target was reached (the fraction of
+robots with several) and ``time_to_goal_s`` when (mean over the robots that did).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from services.constants import CPG_DT_S, MID_PERIOD_TICKS
 from services.cpg.oscillator import CpgVariant
 from services.runtime.observations import quat_to_rpy
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
+from services.sim.tasks import TaskScene, episode_outcome
 
 
 @dataclass(frozen=True)
@@ -34,6 +36,8 @@ class WalkConfig:
     record: bool = False
     """keep the per-tick states of robot 0 (for --video and --gait-plot)"""
     progress: bool = False
+    scene: TaskScene | None = None
+    """a task course with its targets (services.sim.tasks); None: flat ground, no targets"""
 
 
 @dataclass
@@ -55,7 +59,9 @@ def walk(cfg: WalkConfig) -> tuple[dict[str, object], WalkRecord | None, VecRunt
     rt = VecRuntime(
         RuntimeConfig(n_robots=cfg.robots, seed=cfg.seed, variant=cfg.variant, z_norm=cfg.z_norm),
         morphology=cfg.morphology,
+        model=None if cfg.scene is None else cfg.scene.model(),
     )
+    goal_s = np.full(rt.n, np.nan)  # sim time the final target was reached [s]
     n_blocks = int(np.ceil(cfg.seconds / (MID_PERIOD_TICKS * CPG_DT_S)))
     xy0 = rt.torso_xyz()[:, :2].copy()
     yaw0 = quat_to_rpy(rt.torso_quat())[:, 2].copy()
@@ -65,7 +71,12 @@ def walk(cfg: WalkConfig) -> tuple[dict[str, object], WalkRecord | None, VecRunt
     t0 = time.perf_counter()
     for _ in tqdm(range(n_blocks), desc="walk", unit="block", disable=None if cfg.progress else True):
         states, sensors, _ = rt.step_mid(None)
-        fell |= rt.fallen()
+        if cfg.scene is None:
+            fell |= rt.fallen()
+        else:  # an episode ends at success, a fall or time-out (docs/terrain.md); later falls don't count
+            out = episode_outcome(rt.time_s, cfg.scene.start_xy_m, rt.torso_xyz(), rt.torso_quat(), cfg.scene.targets_m)
+            fell |= out.fell & np.isnan(goal_s)
+            goal_s[np.isnan(goal_s) & out.success & ~fell] = rt.time_s
         yaw = quat_to_rpy(rt.torso_quat())[:, 2]
         yaw_unwrapped += (yaw - yaw_prev + np.pi) % (2 * np.pi) - np.pi
         yaw_prev = yaw
@@ -73,6 +84,8 @@ def walk(cfg: WalkConfig) -> tuple[dict[str, object], WalkRecord | None, VecRunt
             rec.qpos.append(rt.qpos(states[0]).copy())
             rec.contact.append(rt.foot_contact(sensors[0]))
             rec.phase.append(rt.last_phase[0].copy())
+        if cfg.scene is not None and np.all(~np.isnan(goal_s) | fell):
+            break  # every robot's episode is over
     wall = time.perf_counter() - t0
     d = rt.torso_xyz()[:, :2] - xy0
     fwd = d[:, 0] * np.cos(yaw0) + d[:, 1] * np.sin(yaw0)
@@ -92,4 +105,10 @@ def walk(cfg: WalkConfig) -> tuple[dict[str, object], WalkRecord | None, VecRunt
     if cfg.robots > 1:
         metrics["robots"] = cfg.robots
         metrics["fall_rate"] = round(float(fell.mean()), 4)
+    if cfg.scene is not None:  # success: within the radius of the final target before 60 s (docs/terrain.md)
+        reached = ~np.isnan(goal_s)
+        metrics["task"] = cfg.scene.name
+        metrics["level"] = cfg.scene.level
+        metrics["success"] = bool(reached.all()) if cfg.robots == 1 else round(float(reached.mean()), 4)
+        metrics["time_to_goal_s"] = round(float(np.nanmean(goal_s)), 3) if reached.any() else None
     return metrics, rec, rt

@@ -72,8 +72,16 @@ def _cmd_walk(args: argparse.Namespace) -> int:
     except ValueError as e:
         raise CliError(str(e)) from e
     scene = _scene_from_args(args)
+    from services.sim.damage import leg_index
+
+    for leg in args.broken_leg:
+        try:
+            leg_index(leg)
+        except ValueError as e:
+            raise CliError(str(e)) from e
     cfg = WalkConfig(
         scene=scene,
+        broken_legs=tuple(args.broken_leg),
         seconds=args.seconds,
         morphology=morph,
         z_norm=args.z_norm,
@@ -141,6 +149,33 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return int(entry.main(entry.parse(args.args)) or 0)
 
 
+def _cmd_damage(args: argparse.Namespace) -> int:
+    import time
+
+    from schemas.leg_damage_pb2 import LegDamage
+    from services.bus.config import BusConfig
+    from services.bus.node import Node
+    from services.sim.damage import leg_index
+
+    try:
+        k = leg_index(args.leg)
+    except ValueError as e:
+        raise CliError(str(e)) from e
+    with Node("cli", BusConfig.from_env()) as node:
+        out, watch = node.output("leg_damage"), node.watch()
+        end = time.monotonic() + args.timeout
+        while not watch.alive("sim"):
+            if time.monotonic() > end:
+                raise CliError(f"no sim on the bus after {args.timeout} s (CNS_ZENOH_HUB={node.bus.hub})")
+            watch.poll()
+            time.sleep(0.05)
+        time.sleep(0.2)  # let the subscription meet the sim
+        out.put(LegDamage(leg_index=k, broken=not args.repair), 0)
+        time.sleep(0.2)
+    print(f"{'repaired' if args.repair else 'broke'} leg {args.leg.upper()}")
+    return 0
+
+
 def _cmd_topics(args: argparse.Namespace) -> int:
     from schemas.topics import load_topics, render_markdown
 
@@ -191,6 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--terrain", metavar="FILE", help="your height map (grayscale PNG or .npy)")
     w.add_argument("--scale-xy", type=_positive_float, default=0.02, help="--terrain: metres per pixel")
     w.add_argument("--scale-z", type=_positive_float, default=0.1, help="--terrain: metres for full white")
+    w.add_argument("--broken-leg", action="append", default=[], metavar="LEG", help="break a leg (Fig. 5): LF..RH")
     w.add_argument("--video", metavar="OUT.mp4", help="render robot 0 headless (MUJOCO_GL=egl or osmesa)")
     w.add_argument("--gait-plot", metavar="OUT.png", help="stance/swing diagram per leg like Fig. 2b")
     w.set_defaults(func=_cmd_walk)
@@ -205,6 +241,17 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("service", choices=SERVICES, help="which service")
     r.add_argument("args", nargs=argparse.REMAINDER, help="arguments of the service")
     r.set_defaults(func=_cmd_run)
+
+    d = sub.add_parser(
+        "damage",
+        help="break (or --repair) one leg of the running sim (Fig. 5)",
+        description="Send a LegDamage command to the sim on the bus: the leg's joints are held folded and its "
+        "encoders read constants until repaired.",
+    )
+    d.add_argument("leg", help="LF, LM, LH, RF, RM or RH")
+    d.add_argument("--repair", action="store_true", help="repair instead of break")
+    d.add_argument("--timeout", type=_positive_float, default=10.0, help="how long to look for the sim [s]")
+    d.set_defaults(func=_cmd_damage)
 
     t = sub.add_parser("topics", help="the bus topic table (keys, messages, rates, publishers)")
     t.add_argument("--json", action="store_true", help="as JSON")

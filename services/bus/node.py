@@ -173,6 +173,15 @@ class Input(Generic[M]):
         """The newest valid message that arrived since the last poll, or None."""
         return self._accept(self._newest(None))
 
+    def poll_all(self) -> list[M]:
+        """Every valid message waiting in the ring, oldest first (for on-demand commands, where the
+        one before the newest matters too)."""
+        out = []
+        while (s := self._sub.try_recv()) is not None:
+            if not _is_wake(s) and (msg := self._accept(s)) is not None:
+                out.append(msg)
+        return out
+
     def wait(self, timeout_s: float) -> M | None:
         """Block up to ``timeout_s`` (to within ``WAKE_PERIOD_S``) for a sample, then as ``poll``."""
         sample = self._newest(None)

@@ -31,6 +31,7 @@ from services.constants import CPG_DT_S, MID_PERIOD_TICKS, N_JOINTS, N_LEGS
 from services.cpg.cpg import Cpg
 from services.cpg.oscillator import CpgVariant, OscillatorState
 from services.runtime import observations as obs
+from services.sim.damage import LegDamage
 from services.sim.model import leg_geometry, load_model, model_index, sensor_layout
 
 FULL_PHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -101,6 +102,7 @@ class VecRuntime:
         mujoco.mj_getState(self.model, home, self._home_state, FULL_PHYSICS)
         self._home_ctrl = home.ctrl.copy()
         self.cpg = Cpg(self.n, self.geometry, cfg.variant, morphology, cfg.z_norm)
+        self.damage = LegDamage(self.n)  # Fig. 5: broken legs (none by default)
         self.rng = np.random.default_rng(cfg.seed)
         self.state = np.empty((self.n, self.nstate))
         self.sensordata = np.empty((self.n, self.model.nsensordata))
@@ -151,6 +153,7 @@ class VecRuntime:
         (N, n_ticks, nsensordata) and joint targets (N, n_ticks, 18) of the block.
         """
         targets, self.last_phase = self.cpg.targets(n_ticks)
+        targets = self.damage.targets(targets)
         if n_ticks == MID_PERIOD_TICKS:
             st, sd = self._block_state, self._block_sensor
         else:
@@ -211,7 +214,7 @@ class VecRuntime:
     def proprioception(self) -> np.ndarray:
         sd = self.sensordata
         return obs.proprioception(
-            sd[:, self.sensors.joint_pos],
+            self.damage.feedback(sd[:, self.sensors.joint_pos]),
             sd[:, self.sensors.quat],
             sd[:, self.sensors.gyro],
             sd[:, self.sensors.accel],

@@ -38,6 +38,8 @@ class WalkConfig:
     progress: bool = False
     scene: TaskScene | None = None
     """a task course with its targets (services.sim.tasks); None: flat ground, no targets"""
+    broken_legs: tuple[str, ...] = ()
+    """legs broken from the start (Fig. 5): joints held folded, feedback fixed"""
 
 
 @dataclass
@@ -61,6 +63,8 @@ def walk(cfg: WalkConfig) -> tuple[dict[str, object], WalkRecord | None, VecRunt
         morphology=cfg.morphology,
         model=None if cfg.scene is None else cfg.scene.model(),
     )
+    for leg in cfg.broken_legs:
+        rt.damage.set(leg)
     goal_s = np.full(rt.n, np.nan)  # sim time the final target was reached [s]
     n_blocks = int(np.ceil(cfg.seconds / (MID_PERIOD_TICKS * CPG_DT_S)))
     xy0 = rt.torso_xyz()[:, :2].copy()

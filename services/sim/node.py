@@ -33,6 +33,7 @@ from services.bus.lifecycle import stop_on_signals
 from services.bus.node import Node
 from services.constants import CPG_DT_S, N_LEGS
 from services.runtime.vec_runtime import FULL_PHYSICS, RuntimeConfig, draw_initial
+from services.sim.damage import LegDamage
 from services.sim.model import load_model, model_index, sensor_layout
 
 ClockName = Literal["realtime", "lockstep"]
@@ -52,6 +53,8 @@ class SimConfig:
     """lockstep: with the cpg lost, step on held targets this often [s]"""
     max_ticks: int = 0
     """stop after this many ticks (0: run until a signal)"""
+    broken_legs: tuple[str, ...] = ()
+    """legs broken from the start (Fig. 5), e.g. ("LM",)"""
     runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
     """noise settings shared with the in-process runtime (n_robots and nthread are ignored)"""
 
@@ -72,9 +75,12 @@ class Body:
         self.data.ctrl[self.index.actuator] = self.data.qpos[self.index.joint_qpos]  # hold the reset pose
         mujoco.mj_forward(self.model, self.data)
         self.tick = 0
+        self.damage = LegDamage(1)
+        for leg in cfg.broken_legs:
+            self.damage.set(leg)
 
     def apply(self, position_rad: np.ndarray) -> None:
-        self.data.ctrl[self.index.actuator] = position_rad
+        self.data.ctrl[self.index.actuator] = self.damage.targets(position_rad[None])[0]
 
     def step(self) -> None:
         mujoco.mj_step(self.model, self.data)
@@ -89,7 +95,7 @@ class Body:
         sd = self.data.sensordata
         contact = sd[self.sensors.foot_contact].reshape(N_LEGS, 4)
         return Proprioception(
-            joint_pos=sd[self.sensors.joint_pos].tolist(),
+            joint_pos=self.damage.feedback(sd[self.sensors.joint_pos][None])[0].tolist(),
             imu_quat=sd[self.sensors.quat].tolist(),
             imu_gyro=sd[self.sensors.gyro].tolist(),
             imu_accel=sd[self.sensors.accel].tolist(),
@@ -114,6 +120,7 @@ def main(cfg: SimConfig, bus: BusConfig | None = None) -> int:
         out_clock = node.output("clock")
         out_prop, out_body = node.output("proprioception", express=False), node.output("body_state", express=False)
         targets = node.input("joint_targets")
+        damage_in = node.input("leg_damage")
         watch = node.watch()
 
         def publish() -> None:
@@ -129,6 +136,10 @@ def main(cfg: SimConfig, bus: BusConfig | None = None) -> int:
         last_publish_s = time.monotonic()
         while not stop.requested and (cfg.max_ticks <= 0 or body.tick < cfg.max_ticks):
             node.heartbeat(body.tick)
+            for cmd in damage_in.poll_all():  # Fig. 5: break or repair a leg
+                leg = cmd.leg_name if cmd.WhichOneof("leg") == "leg_name" else int(cmd.leg_index)
+                body.damage.set(leg, cmd.broken, np.asarray(cmd.fixed_joint_pos) if cmd.fixed_joint_pos else None)
+                body.apply(body.data.ctrl[body.index.actuator].copy())  # at once, also on held targets
             watch.poll()
             cpg_alive = watch.alive("cpg")
             cpg_seen |= cpg_alive

@@ -199,3 +199,16 @@ def test_sigstop_of_every_level_is_detected_within_half_a_second(tmp_path) -> No
             assert time.monotonic() - t0 <= 0.5
             st.signal(name, signal.SIGCONT)
             wait_for(lambda n=name: st.alive(n), 3.0, f"{name} to recover after SIGCONT")
+
+
+def test_sim_publishes_privileged_terrain_on_a_task() -> None:
+    with Stack() as st:
+        terrain = st.probe.input("privileged_terrain")
+        st.start("sim", "--task", "stairs", "--level", "3")
+        st.start("cpg")
+        m = wait_for(lambda: terrain.poll(), 30, "privileged terrain")
+        assert m.header.sim_tick % 120 == 0
+        assert m.nx * m.ny == len(m.heights) == 121
+        h = np.asarray(m.heights)
+        assert np.ptp(h) < 0.01 and np.all((-0.15 < h) & (h < -0.03))  # flat ground at the start, below the torso
+        assert len(m.target_heading) == 2 and np.all(np.abs(m.target_heading) < 0.5)  # both targets ahead

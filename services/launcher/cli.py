@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, NoReturn
@@ -55,6 +56,10 @@ def cmd_up(args: argparse.Namespace) -> int:
         _fail(str(e))
     if args.host != LOCAL_HOST and args.host not in launch.hosts:
         _fail(f"{launch.path}: no host {args.host!r} in hosts (known: {', '.join([LOCAL_HOST, *launch.hosts])})")
+    if args.task:  # the sim builds the course from these (services/sim/__main__.py)
+        os.environ.update({"CNS_TASK": args.task, "CNS_TASK_LEVEL": str(args.level), "CNS_TASK_SEED": str(args.seed)})
+    if args.broken_leg:
+        os.environ["CNS_BROKEN_LEGS"] = ",".join(args.broken_leg)
     options = UpOptions(host=args.host, duration_s=args.duration, record=args.record, json=args.json)
     try:
         summary = Supervisor(launch, options).run()
@@ -163,6 +168,10 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     up.add_argument("--duration", type=_positive_float, metavar="S", help="stop everything after S seconds")
     up.add_argument("--json", action="store_true", help="print one JSON object at exit; service output to stderr")
     up.add_argument("--host", default=LOCAL_HOST, help="start the services of this host (default: local)")
+    up.add_argument("--task", choices=["stairs", "gap", "alley", "slope"], help="the sim plays a task course")
+    up.add_argument("--level", type=int, choices=range(1, 6), default=1, metavar="1..5", help="task level")
+    up.add_argument("--seed", type=int, default=0, help="seed of the task's targets")
+    up.add_argument("--broken-leg", action="append", default=[], metavar="LEG", help="the sim breaks a leg (Fig. 5)")
     up.add_argument(
         "--record",
         action=argparse.BooleanOptionalAction,

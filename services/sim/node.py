@@ -27,14 +27,17 @@ import numpy as np
 from schemas.body_state_pb2 import BodyState
 from schemas.clock_pb2 import Clock, ClockMode
 from schemas.heartbeat_pb2 import ServiceState
+from schemas.privileged_terrain_pb2 import PrivilegedTerrain
 from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
 from services.bus.lifecycle import stop_on_signals
 from services.bus.node import Node
-from services.constants import CPG_DT_S, N_LEGS
+from services.constants import CPG_DT_S, HIGH_PERIOD_TICKS, N_LEGS
 from services.runtime.vec_runtime import FULL_PHYSICS, RuntimeConfig, draw_initial
 from services.sim.damage import LegDamage
 from services.sim.model import load_model, model_index, sensor_layout
+from services.sim.tasks import build_task, target_headings
+from services.sim.terrain import HeightScanner, yaw_from_quat
 
 ClockName = Literal["realtime", "lockstep"]
 
@@ -55,6 +58,12 @@ class SimConfig:
     """stop after this many ticks (0: run until a signal)"""
     broken_legs: tuple[str, ...] = ()
     """legs broken from the start (Fig. 5), e.g. ("LM",)"""
+    task: str | None = None
+    """task course of services.sim.tasks (stairs, gap, alley, slope) instead of ``scene``"""
+    level: int = 1
+    """task level 1..5"""
+    task_seed: int = 0
+    """seed of the task's targets"""
     runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
     """noise settings shared with the in-process runtime (n_robots and nthread are ignored)"""
 
@@ -63,7 +72,9 @@ class Body:
     """One MuJoCo hexapod with the initial state of the in-process runtime's robot 0."""
 
     def __init__(self, cfg: SimConfig) -> None:
-        self.model = load_model(cfg.scene)
+        self.scene = None if cfg.task is None else build_task(cfg.task, cfg.level, cfg.task_seed)
+        self.model = load_model(cfg.scene) if self.scene is None else self.scene.model()
+        self.scanner = None if self.scene is None else HeightScanner(self.model)
         self.data = mujoco.MjData(self.model)
         self.index = model_index(self.model)
         self.sensors = sensor_layout(self.model)
@@ -103,6 +114,25 @@ class Body:
             foot_force=(-contact[:, 1:]).reshape(-1).tolist(),  # ground reaction on the foot, world frame
         )
 
+    def privileged_terrain(self) -> PrivilegedTerrain | None:
+        """Height samples around the torso (yaw frame) and headings to the two targets (teacher input)."""
+        if self.scanner is None or self.scene is None:
+            return None
+        q = self.data.qpos[self.index.root_qpos]
+        xyz, yaw = q[None, :3], yaw_from_quat(q[None, 3:7])
+        scan = self.scanner.heights(xyz, yaw)[0]  # (ny, nx): row along y, column along x
+        d = target_headings(xyz[:, :2], yaw, self.scene.targets_m[None])[0]  # (2 targets, (forward, left))
+        c = self.scanner.cfg
+        return PrivilegedTerrain(
+            nx=c.nx,
+            ny=c.ny,
+            spacing_m=c.spacing_m,
+            center_x_m=c.center_ahead_m,
+            center_y_m=0.0,
+            heights=scan.T.reshape(-1).tolist(),  # x-major, as the message lays it out
+            target_heading=np.arctan2(d[:, 1], d[:, 0]).tolist(),  # eq. (13) as angles in the yaw frame
+        )
+
     def body_state(self) -> BodyState:
         q, v = self.data.qpos[self.index.root_qpos], self.data.qvel[self.index.root_qvel]
         return BodyState(
@@ -121,6 +151,7 @@ def main(cfg: SimConfig, bus: BusConfig | None = None) -> int:
         out_prop, out_body = node.output("proprioception", express=False), node.output("body_state", express=False)
         targets = node.input("joint_targets")
         damage_in = node.input("leg_damage")
+        out_terrain = node.output("privileged_terrain")
         watch = node.watch()
 
         def publish() -> None:
@@ -128,6 +159,8 @@ def main(cfg: SimConfig, bus: BusConfig | None = None) -> int:
             out_clock.put(Clock(sim_time_s=t * CPG_DT_S, mode=mode, dt_s=CPG_DT_S), t)  # first: it paces the cpg
             out_prop.put(body.proprioception(), t)
             out_body.put(body.body_state(), t)
+            if t % HIGH_PERIOD_TICKS == 0 and (terrain := body.privileged_terrain()) is not None:
+                out_terrain.put(terrain, t)
 
         node.set_state(ServiceState.SERVICE_STATE_RUNNING)
         publish()

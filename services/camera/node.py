@@ -39,6 +39,8 @@ from services.camera.depth import (
     make_renderer,
 )
 from services.sim.model import SCENES, model_index
+from services.sim.tasks import scene_from_env
+from services.sim.terrain import build_spec
 
 log = logging.getLogger("cns.camera")
 
@@ -86,7 +88,9 @@ class DepthCamera:
 
     def __init__(self, cfg: CameraServiceConfig) -> None:
         self.cfg = cfg
-        self.model = camera_model(cfg.scene, cfg.camera)
+        world = scene_from_env()  # the course the sim plays (cns up --task/--terrain), else flat ground
+        spec = None if world is None else build_spec(world.terrain)
+        self.model = camera_model(cfg.scene, cfg.camera, spec=spec)
         self.index = model_index(self.model)
         self.data = mujoco.MjData(self.model)
         home = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "home")

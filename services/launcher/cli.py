@@ -58,6 +58,14 @@ def cmd_up(args: argparse.Namespace) -> int:
         _fail(f"{launch.path}: no host {args.host!r} in hosts (known: {', '.join([LOCAL_HOST, *launch.hosts])})")
     if args.task:  # the sim builds the course from these (services/sim/__main__.py)
         os.environ.update({"CNS_TASK": args.task, "CNS_TASK_LEVEL": str(args.level), "CNS_TASK_SEED": str(args.seed)})
+    if args.terrain:
+        os.environ.update(
+            {
+                "CNS_TERRAIN": str(args.terrain),
+                "CNS_TERRAIN_SCALE_XY": str(args.scale_xy),
+                "CNS_TERRAIN_SCALE_Z": str(args.scale_z),
+            }
+        )
     if args.broken_leg:
         os.environ["CNS_BROKEN_LEGS"] = ",".join(args.broken_leg)
     options = UpOptions(host=args.host, duration_s=args.duration, record=args.record, json=args.json)
@@ -171,6 +179,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     up.add_argument("--task", choices=["stairs", "gap", "alley", "slope"], help="the sim plays a task course")
     up.add_argument("--level", type=int, choices=range(1, 6), default=1, metavar="1..5", help="task level")
     up.add_argument("--seed", type=int, default=0, help="seed of the task's targets")
+    up.add_argument("--terrain", metavar="FILE", help="the sim plays your height map (grayscale PNG or .npy)")
+    up.add_argument("--scale-xy", type=_positive_float, default=0.02, help="--terrain: metres per pixel")
+    up.add_argument("--scale-z", type=_positive_float, default=0.1, help="--terrain: metres for full white")
     up.add_argument("--broken-leg", action="append", default=[], metavar="LEG", help="the sim breaks a leg (Fig. 5)")
     up.add_argument(
         "--record",

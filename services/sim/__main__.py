@@ -8,6 +8,7 @@ import sys
 
 from services.sim.damage import leg_index
 from services.sim.node import SimConfig, main
+from services.sim.tasks import build_task, scene_from_env
 
 
 def parse(argv: list[str] | None = None) -> SimConfig:
@@ -19,43 +20,25 @@ def parse(argv: list[str] | None = None) -> SimConfig:
     p.add_argument("--scene", default="flat", help="scene name")
     p.add_argument("--max-ticks", type=int, default=0, help="stop after N ticks (0: run until SIGINT/SIGTERM)")
     p.add_argument("--broken-leg", action="append", default=[], metavar="LEG", help="break a leg from the start")
-    env = os.environ
-    p.add_argument(
-        "--task",
-        choices=["stairs", "gap", "alley", "slope"],
-        default=env.get("CNS_TASK") or None,
-        help="task course instead of flat ground (default $CNS_TASK)",
-    )
-    p.add_argument(
-        "--level",
-        type=int,
-        choices=range(1, 6),
-        default=int(env.get("CNS_TASK_LEVEL", "1")),
-        metavar="1..5",
-        help="task level (default $CNS_TASK_LEVEL or 1)",
-    )
-    p.add_argument(
-        "--task-seed",
-        type=int,
-        default=int(env.get("CNS_TASK_SEED", "0")),
-        help="seed of the task's targets (default $CNS_TASK_SEED or 0)",
-    )
+    p.add_argument("--task", choices=["stairs", "gap", "alley", "slope"], help="task course instead of flat ground")
+    p.add_argument("--level", type=int, choices=range(1, 6), default=1, metavar="1..5", help="task level")
+    p.add_argument("--task-seed", type=int, default=0, help="seed of the task's targets")
     a = p.parse_args(argv)
-    a.broken_leg += [x for x in env.get("CNS_BROKEN_LEGS", "").split(",") if x]
-    for leg in a.broken_leg:
-        try:
+    a.broken_leg += [x for x in os.environ.get("CNS_BROKEN_LEGS", "").split(",") if x]  # cns up --broken-leg
+    try:
+        for leg in a.broken_leg:
             leg_index(leg)
-        except ValueError as e:
-            p.error(str(e))
+        # without --task: the world the launcher asked for (CNS_TASK, CNS_TERRAIN, ...), else flat ground
+        world = build_task(a.task, a.level, a.task_seed) if a.task else scene_from_env()
+    except ValueError as e:
+        p.error(str(e))
     return SimConfig(
         clock=a.clock,
         seed=a.seed,
         scene=a.scene,
         max_ticks=a.max_ticks,
         broken_legs=tuple(a.broken_leg),
-        task=a.task,
-        level=a.level,
-        task_seed=a.task_seed,
+        world=world,
     )
 
 

@@ -36,7 +36,7 @@ from services.constants import CPG_DT_S, HIGH_PERIOD_TICKS, N_LEGS
 from services.runtime.vec_runtime import FULL_PHYSICS, RuntimeConfig, draw_initial
 from services.sim.damage import LegDamage
 from services.sim.model import load_model, model_index, sensor_layout
-from services.sim.tasks import build_task, target_headings
+from services.sim.tasks import TaskScene, target_headings
 from services.sim.terrain import HeightScanner, yaw_from_quat
 
 ClockName = Literal["realtime", "lockstep"]
@@ -58,12 +58,8 @@ class SimConfig:
     """stop after this many ticks (0: run until a signal)"""
     broken_legs: tuple[str, ...] = ()
     """legs broken from the start (Fig. 5), e.g. ("LM",)"""
-    task: str | None = None
-    """task course of services.sim.tasks (stairs, gap, alley, slope) instead of ``scene``"""
-    level: int = 1
-    """task level 1..5"""
-    task_seed: int = 0
-    """seed of the task's targets"""
+    world: TaskScene | None = None
+    """a course of services.sim.tasks (task, environment or user map) instead of ``scene``"""
     runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
     """noise settings shared with the in-process runtime (n_robots and nthread are ignored)"""
 
@@ -72,7 +68,7 @@ class Body:
     """One MuJoCo hexapod with the initial state of the in-process runtime's robot 0."""
 
     def __init__(self, cfg: SimConfig) -> None:
-        self.scene = None if cfg.task is None else build_task(cfg.task, cfg.level, cfg.task_seed)
+        self.scene = cfg.world
         self.model = load_model(cfg.scene) if self.scene is None else self.scene.model()
         self.scanner = None if self.scene is None else HeightScanner(self.model)
         self.data = mujoco.MjData(self.model)

@@ -19,7 +19,9 @@ the CPG alone at the default morphology; level 5 needs a shape the default morph
 from __future__ import annotations
 
 import math
+import os
 import zlib
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from enum import StrEnum
 from pathlib import Path
@@ -759,3 +761,17 @@ if __name__ == "__main__":
     import sys
 
     sys.exit(_main())
+
+
+def scene_from_env(environ: Mapping[str, str] | None = None) -> TaskScene | None:
+    """The world the launcher asked for (``cns up --task/--level/--seed/--terrain``), or None for flat
+    ground: ``CNS_TASK``, ``CNS_TASK_LEVEL``, ``CNS_TASK_SEED``, ``CNS_TERRAIN`` (+ ``CNS_TERRAIN_SCALE_XY``,
+    ``CNS_TERRAIN_SCALE_Z``). The sim and the camera both read it, so they see the same course."""
+    env = os.environ if environ is None else environ
+    seed = int(env.get("CNS_TASK_SEED", "0"))
+    if env.get("CNS_TERRAIN"):
+        scale_xy, scale_z = float(env.get("CNS_TERRAIN_SCALE_XY", "0.02")), float(env.get("CNS_TERRAIN_SCALE_Z", "0.1"))
+        return build_user(env["CNS_TERRAIN"], scale_xy, scale_z, seed=seed)
+    if env.get("CNS_TASK"):
+        return build_task(env["CNS_TASK"], int(env.get("CNS_TASK_LEVEL", "1")), seed)
+    return None

@@ -22,6 +22,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
+from services.clitools import standalone_main
 from services.constants import MID_PERIOD_TICKS
 
 if TYPE_CHECKING:
@@ -175,12 +176,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m services.bench.train", description=__doc__.split("\n")[0])
-    sub = parser.add_subparsers(dest="what", metavar="WHAT")
-    sub.required = True
-    add_commands(sub)
-    args = parser.parse_args(argv)
-    return int(args.func(args))
+    return standalone_main("python -m services.bench.train", __doc__.split("\n")[0], add_commands, argv)
 
 
 if __name__ == "__main__":

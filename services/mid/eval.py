@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from services.clitools import standalone_main
 from services.constants import CPG_DT_S, MID_PERIOD_TICKS
 from services.cpg.morphology import MORPH_DEFAULT, sample_morphology
 
@@ -283,12 +284,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m services.mid.eval", description=__doc__.split("\n")[0])
-    sub = parser.add_subparsers(dest="what", metavar="WHAT")
-    sub.required = True
-    add_commands(sub)
-    args = parser.parse_args(argv)
-    return int(args.func(args))
+    return standalone_main("python -m services.mid.eval", __doc__.split("\n")[0], add_commands, argv)
 
 
 if __name__ == "__main__":

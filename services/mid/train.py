@@ -37,6 +37,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from services.clitools import standalone_main
+
 if TYPE_CHECKING:
     from services.mid.lsd import EpisodeStats, LsdConfig, LsdTrainer
 
@@ -578,12 +580,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m services.mid.train", description=__doc__.split("\n")[0])
-    sub = parser.add_subparsers(dest="level", metavar="LEVEL")
-    sub.required = True
-    add_commands(sub)
-    args = parser.parse_args(argv)
-    return int(args.func(args))
+    return standalone_main("python -m services.mid.train", __doc__.split("\n")[0], add_commands, argv)
 
 
 if __name__ == "__main__":

@@ -78,3 +78,19 @@ class Stack:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def steady_mid_checkpoint(tmp_path: Path) -> Path:
+    """A real mid network whose output is constant: μ = -0.5, ω = -0.95 (a steady tripod, unlike a random
+    network, which may tip the robot over before the test kills it)."""
+    import torch
+
+    from services.learning.checkpoint import save_policy
+    from services.learning.networks import TanhGaussianActor
+    from services.mid.policy_io import MID_ACT_DIM, MID_OBS_DIM, MID_OBS_LAYOUT
+
+    actor = TanhGaussianActor(MID_OBS_DIM, MID_ACT_DIM, hidden=(32, 32))
+    with torch.no_grad():
+        actor.mean.weight.zero_()
+        actor.mean.bias.copy_(torch.atanh(torch.tensor([-0.5] * 6 + [-0.95] * 6)))
+    return save_policy(tmp_path / "steady.pt", actor, "mid", MID_OBS_LAYOUT, notes="constant output, not trained")

@@ -12,7 +12,7 @@ import textwrap
 
 import pytest
 
-from tests.stack import ROOT
+from tests.stack import ROOT, steady_mid_checkpoint
 
 pytestmark = pytest.mark.skipif(
     os.geteuid() != 0 or shutil.which("ip") is None, reason="needs root and iproute2 for network namespaces"
@@ -96,11 +96,8 @@ def test_sim_and_cpg_on_two_hosts_walk(two_hosts) -> None:
 
 def test_two_launchers_on_two_hosts(two_hosts, tmp_path) -> None:
     """The launch-file way: one launcher per namespace; sim + camera on 'body', cpg + mid + high on 'brain'."""
-    from services.learning.checkpoint import random_policy_checkpoint
-
     ns_a, ns_b = two_hosts
-    mid = tmp_path / "mid.pt"
-    random_policy_checkpoint(mid, "mid", seed=1)
+    mid = steady_mid_checkpoint(tmp_path)
     two_hosts_yaml = (ROOT / "services" / "launcher" / "two_hosts.yaml").read_text()
     head = two_hosts_yaml.split("services:")[0]  # robot, hub, hosts of the shipped file
     launch = tmp_path / "stack.yaml"
@@ -149,5 +146,6 @@ def test_two_launchers_on_two_hosts(two_hosts, tmp_path) -> None:
         for name, s in r["services"].items():
             if name in ("sim", "camera", "cpg", "mid", "high"):
                 assert s["restarts"] == 0, (name, s)
-    # driven from the other host by a randomly initialised mid policy: it moves, it need not walk well
-    assert r_body["distance_m"] is not None and r_body["distance_m"] > 0.1, r_body
+    # driven from the other host (a constant-output mid network: a steady tripod)
+    assert r_body["distance_m"] is not None and r_body["distance_m"] > 0.5, r_body
+    assert r_body["fell"] is False

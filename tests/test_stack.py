@@ -9,7 +9,7 @@ import numpy as np
 
 from services.runtime.observations import up_z
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
-from tests.stack import Stack, wait_for
+from tests.stack import Stack, steady_mid_checkpoint, wait_for
 
 NOMINAL_HEIGHT_M = 0.062  # home keyframe torso height
 
@@ -149,28 +149,12 @@ def _mid_checkpoint(tmp_path):
     return ckpt
 
 
-def _steady_mid_checkpoint(tmp_path):
-    """A real mid network whose output is constant: μ = -0.5, ω = -0.95 (a steady tripod, unlike a random
-    network, which may tip the robot over before the test kills it)."""
-    import torch
-
-    from services.learning.checkpoint import save_policy
-    from services.learning.networks import TanhGaussianActor
-    from services.mid.policy_io import MID_ACT_DIM, MID_OBS_DIM, MID_OBS_LAYOUT
-
-    actor = TanhGaussianActor(MID_OBS_DIM, MID_ACT_DIM, hidden=(32, 32))
-    with torch.no_grad():
-        actor.mean.weight.zero_()
-        actor.mean.bias.copy_(torch.atanh(torch.tensor([-0.5] * 6 + [-0.95] * 6)))
-    return save_policy(tmp_path / "steady.pt", actor, "mid", MID_OBS_LAYOUT, notes="constant output, not trained")
-
-
 def test_kill_high_keeps_walking_and_kill_mid_falls_back_to_the_tripod(tmp_path) -> None:
     with Stack() as st:
         body, cpg_state = st.probe.input("body_state"), st.probe.input("cpg_state")
         st.start("sim")
         st.start("cpg")
-        st.start("mid", "--checkpoint", str(_steady_mid_checkpoint(tmp_path)))
+        st.start("mid", "--checkpoint", str(steady_mid_checkpoint(tmp_path)))
         st.start("high", "--commander", "--z", "0.9", "0.0")
         for name in ("cpg", "mid", "high"):
             st.wait_alive(name)

@@ -15,6 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from services.bus.config import BusConfig
+from services.clitools import standalone_main
 
 
 def _positive_float(text: str) -> float:
@@ -124,18 +125,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_replay)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """A stand-alone parser with ``record`` and ``replay`` (``python -m services.recorder.cli``)."""
-    p = argparse.ArgumentParser(prog="cns", description="Record and replay the cns bus.")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
-    add_commands(sub)
-    return p
-
-
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    return args.func(args)
+    """Stand-alone entry point with the commands of ``add_commands``."""
+    return standalone_main("cns", "Record and replay the cns bus.", add_commands, argv)
 
 
 if __name__ == "__main__":

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from services.clitools import standalone_main
+
 if TYPE_CHECKING:
     import mujoco
     import numpy as np
@@ -335,18 +337,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     tb.set_defaults(func=run_table)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """A stand-alone parser with ``terrain`` (``python -m services.sim.terrain_cli terrain ...``)."""
-    p = argparse.ArgumentParser(prog="cns", description="Pictures of the cns world.")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
-    add_commands(sub)
-    return p
-
-
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    return int(args.func(args))
+    """Stand-alone entry point with the commands of ``add_commands``."""
+    return standalone_main("cns", "Pictures of the cns world.", add_commands, argv)
 
 
 if __name__ == "__main__":

@@ -197,9 +197,13 @@ def _eval(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str
     return rc, out.out, out.err
 
 
-def test_eval_tasks_end_to_end(tmp_path: Path, random_mid: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_eval_tasks_end_to_end(
+    tmp_path: Path, random_mid: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
     common = ["--json", "--robots", "2", "--seconds", "3", "--runs", "1", "--tasks", "gap", "--levels", "1"]
-    rc, out, err = _eval(capsys, *common, "--mid-checkpoint", str(random_mid), "--out", str(tmp_path / "s"))
+    rc, out, err = _eval(
+        capsys, *common, "--policy", "scripted", "--mid-checkpoint", str(random_mid), "--out", str(tmp_path / "s")
+    )
     assert rc == 0, err
     r = json.loads(out)
     assert set(r["tasks"]) == {"gap"} and set(r["tasks"]["gap"]) == {"levels"}
@@ -218,6 +222,18 @@ def test_eval_tasks_end_to_end(tmp_path: Path, random_mid: Path, capsys: pytest.
     r = json.loads(out)
     assert r["policy"] == str(high) and r["policy_note"] == RANDOM_INIT_NOTE  # labelled: not a trained teacher
     assert set(r["tasks"]["gap"]["levels"]["1"]) == set(cell) and Path(r["png"]).is_file()
+
+    # a folder of teachers, <folder>/<task>/policy.pt, as checkpoints/high ships them: each task gets its own
+    (tmp_path / "teachers/gap").mkdir(parents=True)
+    (tmp_path / "teachers/gap/policy.pt").write_bytes(high.read_bytes())
+    monkeypatch.chdir(tmp_path)  # the default output folder is relative: runs/eval_tasks/<folder name>
+    rc, out, err = _eval(capsys, *common, "--policy", str(tmp_path / "teachers"), "--mid-checkpoint", str(random_mid))
+    assert rc == 0, err
+    r = json.loads(out)
+    assert r["teachers"] == {"gap": str(tmp_path / "teachers/gap/policy.pt")}
+    assert Path(r["json"]).parent == Path("runs/eval_tasks/teachers")
+    rc, out, err = _eval(capsys, *common[:-4], "--policy", str(tmp_path / "teachers"), "--tasks", "gap", "alley")
+    assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1 and "no teacher for alley" in err
 
     rc, out, err = _eval(capsys, *common, "--mid-checkpoint", str(tmp_path / "missing.pt"))
     assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1 and "no such checkpoint" in err

@@ -233,7 +233,9 @@ def test_yaml_no_is_restart_no_and_env_defaults_expand() -> None:
 
 
 def test_default_launch_file_enables_levels_by_checkpoint(tmp_path: Path) -> None:
-    launch = parse_launch(default_launch_text() + f"\nroot: {tmp_path}\n", "default.yaml", environ={})
+    launch = parse_launch(
+        default_launch_text() + f"\nroot: {tmp_path}\n", "default.yaml", environ={"CNS_TASK": "alley"}
+    )
     assert launch.names == ("recorder", "sim", "cpg", "mid", "high", "camera")
     assert [s.name for s in launch.start_order()] == ["recorder", "sim", "cpg", "mid", "high", "camera"]
 
@@ -241,12 +243,18 @@ def test_default_launch_file_enables_levels_by_checkpoint(tmp_path: Path) -> Non
         return {p.name for p in plan(launch, run="r", record=record) if p.skip is None}
 
     assert {"sim", "cpg"} <= running() and not running() & {"mid", "high", "camera"}
-    (tmp_path / "checkpoints/high").mkdir(parents=True)
-    (tmp_path / "checkpoints/high/policy.pt").write_bytes(b"")
+    (tmp_path / "checkpoints/high/alley").mkdir(parents=True)
+    (tmp_path / "checkpoints/high/alley/policy.pt").write_bytes(b"")
     assert not running() & {"mid", "high", "camera"}  # high needs mid; the camera goes with high
     (tmp_path / "checkpoints/mid").mkdir(parents=True)
     (tmp_path / "checkpoints/mid/policy.pt").write_bytes(b"")
     assert {"sim", "cpg", "mid", "high", "camera"} <= running()
+    assert {p.name: p for p in plan(launch, run="r")}["high"].argv[-1] == str(
+        tmp_path / "checkpoints/high/alley/policy.pt"
+    )
+    no_task = parse_launch(default_launch_text() + f"\nroot: {tmp_path}\n", "default.yaml", environ={})
+    high = {p.name: p for p in plan(no_task, run="r")}["high"]  # a teacher needs a task's targets
+    assert high.skip is not None and "checkpoints/high/no-task/policy.pt" in high.skip
     planned = {p.name: p for p in plan(launch, run="r", record=False)}
     assert planned["recorder"].skip == "recording is off"
     recorder = {p.name: p for p in plan(launch, run="r")}["recorder"]

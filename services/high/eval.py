@@ -6,7 +6,9 @@ episode of ``seconds`` (the default 60 s = 100 decisions) in one ``HighTaskEnv``
 side in the arena), under the frozen mid policy; ``runs`` such experiments, run r with seed ``seed + r`` (its own
 targets and initial-state noise). The high level is ``scripted`` (``services.high.scripted``: default morphology,
 ‖z‖ = 1, z steered towards the targets through a calibration of the mid policy) or a teacher checkpoint
-(``load_policy(path, "high")``, deterministic: tanh of the mean, as the high service acts).
+(``load_policy(path, "high")``, deterministic: tanh of the mean, as the high service acts), or a folder of
+teachers, one per task, ``<folder>/<task>/policy.pt`` (the shipped ``checkpoints/high``, the default): each task's
+robots are then driven by that task's teacher, as ``cns up --task T`` picks ``checkpoints/high/T/policy.pt``.
 
 JSON (``tasks.json`` in ``out_dir``, also printed with ``--json``)::
 
@@ -46,6 +48,7 @@ from services.clitools import standalone_main
 # ``cns --help`` fast.
 
 DEFAULT_MID_CHECKPOINT = "checkpoints/mid/policy.pt"  # where the launcher's default stack finds the mid policy
+DEFAULT_TEACHERS = "checkpoints/high"  # <task>/policy.pt: the shipped teachers, as the launcher finds them
 SCRIPTED = "scripted"
 TASK_NAMES: tuple[str, ...] = ("stairs", "gap", "alley", "slope")
 LEVEL_NUMBERS: tuple[int, ...] = (1, 2, 3, 4, 5)
@@ -55,8 +58,8 @@ LEVEL_NUMBERS: tuple[int, ...] = (1, 2, 3, 4, 5)
 class EvalTasksConfig:
     """The Fig. 4c test of a high-level policy."""
 
-    policy: str = SCRIPTED
-    """``scripted`` or a high-level checkpoint (docs/checkpoints.md)"""
+    policy: str = DEFAULT_TEACHERS
+    """``scripted``, a high-level checkpoint (docs/checkpoints.md) or a folder of ``<task>/policy.pt``"""
     mid_checkpoint: str = DEFAULT_MID_CHECKPOINT
     """the frozen mid policy underneath"""
     robots: int = 100
@@ -104,22 +107,23 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     from tqdm import tqdm
 
     from services.high.env import HighEnvConfig, HighTaskEnv
+    from services.high.observation import HIGH_ACT_DIM
     from services.high.scripted import ScriptedConfig, ScriptedController, calibration_for
     from services.learning.checkpoint import CheckpointError, load_policy
 
     torch.set_num_threads(1)  # small batches: more threads only spin against the physics threads
+    teachers = {} if cfg.policy == SCRIPTED else teacher_paths(cfg.policy, cfg.tasks)
     mid = load_policy(cfg.mid_checkpoint, "mid")
-    high = None if cfg.policy == SCRIPTED else load_policy(cfg.policy, "high")
+    loaded = {path: load_policy(path, "high") for path in sorted(set(teachers.values()))}
+    high = {t: loaded[path] for t, path in teachers.items()}
     env_cfg_kw = dict(cfg.env_overrides)
-    if high is not None:
-        n_heights = high.field("heights").stop - high.field("heights").start
-        from services.sim.terrain import HeightScanConfig
+    from services.sim.terrain import HeightScanConfig
 
-        scan = env_cfg_kw.get("scan", HeightScanConfig())
+    scan = env_cfg_kw.get("scan", HeightScanConfig())
+    for path, policy in loaded.items():
+        n_heights = policy.field("heights").stop - policy.field("heights").start
         if n_heights != scan.nx * scan.ny:
-            raise CheckpointError(
-                cfg.policy, f"has {n_heights} height samples, the env's grid has {scan.nx} x {scan.ny}"
-            )
+            raise CheckpointError(path, f"has {n_heights} height samples, the env's grid has {scan.nx} x {scan.ny}")
     out_dir = Path(cfg.out_dir) if cfg.out_dir else _default_out(cfg.policy)
     out_dir.mkdir(parents=True, exist_ok=True)
     cells = [(t, k) for t in cfg.tasks for k in cfg.levels]
@@ -127,7 +131,8 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     task_of = np.repeat([cfg.tasks.index(t) for t, _ in cells], cfg.robots)
     level_of = np.repeat([k for _, k in cells], cfg.robots)
     scripted = ScriptedConfig(z_norm=cfg.scripted_z_norm)
-    calibration = calibration_for(mid, z_norm=scripted.z_norm) if high is None else None
+    calibration = calibration_for(mid, z_norm=scripted.z_norm) if not high else None
+    rows_of = {t: task_of == cfg.tasks.index(t) for t in cfg.tasks}
     per_run = []
     t0 = time.perf_counter()
     for r in range(cfg.runs):
@@ -144,7 +149,12 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
                 disable=None if cfg.progress else True,
             )
             for _ in bar:
-                action = controller(env) if controller is not None else high(obs)  # type: ignore[misc]
+                if controller is not None:
+                    action = controller(env)
+                else:
+                    action = np.empty((n, HIGH_ACT_DIM), np.float32)
+                    for t, rows in rows_of.items():
+                        action[rows] = high[t](obs[rows])
                 out = env.step(action)
                 obs = out.obs
                 if out.done.all():
@@ -173,7 +183,8 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     result: dict[str, Any] = {
         "tasks": tasks_out,
         "policy": cfg.policy,
-        "policy_note": "" if high is None else _note(high.meta),
+        "policy_note": "; ".join(sorted({_note(p.meta) for p in high.values()} - {""})),
+        "teachers": {t: str(path) for t, path in teachers.items()},
         "mid_checkpoint": str(cfg.mid_checkpoint),
         "mid_note": _note(mid.meta),
         "robots": cfg.robots,
@@ -190,9 +201,28 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     return result
 
 
+def teacher_paths(policy: str, tasks: Sequence[str]) -> dict[str, str]:
+    """task -> checkpoint path: one checkpoint file for every task, or ``<folder>/<task>/policy.pt`` per task.
+    FileNotFoundError (one line) naming what is missing."""
+    p = Path(policy)
+    if p.is_file():
+        return {t: str(p) for t in tasks}
+    if p.is_dir():
+        missing = [t for t in tasks if not (p / t / "policy.pt").is_file()]
+        if missing:
+            raise FileNotFoundError(
+                f"{policy}: no teacher for {', '.join(missing)} (expected {policy}/<task>/policy.pt); "
+                f"choose --tasks or --policy scripted"
+            )
+        return {t: str(p / t / "policy.pt") for t in tasks}
+    raise FileNotFoundError(f"{policy}: no such checkpoint or folder of <task>/policy.pt teachers")
+
+
 def _default_out(policy: str) -> Path:
     if policy == SCRIPTED:
         return Path("runs") / "eval_tasks" / SCRIPTED
+    if Path(policy).is_dir():
+        return Path("runs") / "eval_tasks" / Path(policy).name
     return Path(policy).parent / "eval_tasks"
 
 
@@ -310,7 +340,12 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         "fall rate, collisions per minute per task and level) and tasks.png (Fig. 4c). The paper's protocol is the "
         "default: 100 robots, 60 s, 5 runs.",
     )
-    p.add_argument("--policy", default=SCRIPTED, help="'scripted' (default) or a high-level checkpoint")
+    p.add_argument(
+        "--policy",
+        default=DEFAULT_TEACHERS,
+        help=f"a folder of teachers <folder>/<task>/policy.pt (default {DEFAULT_TEACHERS}, the shipped ones), "
+        "one high-level checkpoint for every task, or 'scripted' (the reference controller)",
+    )
     p.add_argument(
         "--mid-checkpoint", type=Path, default=Path(DEFAULT_MID_CHECKPOINT), help="mid policy checkpoint underneath"
     )
@@ -323,7 +358,12 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of run 1 (targets and initial noise)")
     p.add_argument("--z-norm", type=_unit_interval, default=1.0, help="scripted: ‖z‖ commanded (default 1)")
-    p.add_argument("--out", type=Path, default=None, help="output folder (default <policy folder>/eval_tasks)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default: next to the checkpoint, or runs/eval_tasks/<name>)",
+    )
     p.add_argument("--json", action="store_true", help="print the result as one JSON line")
     p.set_defaults(func=run_eval_tasks)
 

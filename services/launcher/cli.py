@@ -50,13 +50,7 @@ def cmd_up(args: argparse.Namespace) -> int:
     from services.launcher.config import LaunchFileError, load_default, load_launch
     from services.launcher.supervisor import LauncherError, Supervisor, UpOptions
 
-    try:
-        launch = load_launch(args.file) if args.file else load_default()
-    except LaunchFileError as e:
-        _fail(str(e))
-    if args.host != LOCAL_HOST and args.host not in launch.hosts:
-        _fail(f"{launch.path}: no host {args.host!r} in hosts (known: {', '.join([LOCAL_HOST, *launch.hosts])})")
-    if args.task:  # the sim builds the course from these (services/sim/__main__.py)
+    if args.task:  # the sim builds the course from these (services/sim/__main__.py), the launch file the teacher
         os.environ.update({"CNS_TASK": args.task, "CNS_TASK_LEVEL": str(args.level), "CNS_TASK_SEED": str(args.seed)})
     if args.terrain:
         os.environ.update(
@@ -68,6 +62,13 @@ def cmd_up(args: argparse.Namespace) -> int:
         )
     if args.broken_leg:
         os.environ["CNS_BROKEN_LEGS"] = ",".join(args.broken_leg)
+    # after the CNS_* variables: the launch file may use them (the high service picks the task's teacher)
+    try:
+        launch = load_launch(args.file) if args.file else load_default()
+    except LaunchFileError as e:
+        _fail(str(e))
+    if args.host != LOCAL_HOST and args.host not in launch.hosts:
+        _fail(f"{launch.path}: no host {args.host!r} in hosts (known: {', '.join([LOCAL_HOST, *launch.hosts])})")
     options = UpOptions(host=args.host, duration_s=args.duration, record=args.record, json=args.json)
     try:
         summary = Supervisor(launch, options).run()

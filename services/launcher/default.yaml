@@ -2,8 +2,8 @@
 #
 # Always: the body (sim, the Zenoh hub) and the spinal cord (cpg). The learned levels only where
 # their checkpoints exist under `root` (default: the repository root): mid needs
-# checkpoints/mid/policy.pt, high needs checkpoints/high/policy.pt and mid, the camera runs only
-# together with high. The recorder writes runs/<run>.mcap (off with `cns up --no-record`); it is
+# checkpoints/mid/policy.pt, high needs mid and the teacher of the task `cns up --task T` plays,
+# checkpoints/high/T/policy.pt (no task: no high), the camera runs only together with high. The recorder writes runs/<run>.mcap (off with `cns up --no-record`); it is
 # optional, so a checkout without services.recorder still starts. Headless: no viewer; the camera
 # renders offscreen with MUJOCO_GL (egl unless set).
 robot: ${CNS_ROBOT:-phage}
@@ -47,9 +47,9 @@ services:
 
   high:
     module: services.high
-    args: ["--checkpoint", "{root}/checkpoints/high/policy.pt"]
+    args: ["--checkpoint", "{root}/checkpoints/high/${CNS_TASK:-no-task}/policy.pt"]
     depends_on: {mid: healthy}
-    enabled_if: {checkpoint_exists: checkpoints/high/policy.pt}
+    enabled_if: {checkpoint_exists: "checkpoints/high/${CNS_TASK:-no-task}/policy.pt"}
     restart: on-failure
     backoff_s: 0.5
     max_restarts: 10

@@ -41,10 +41,10 @@ services:
     healthy_timeout_s: 60
   high:
     module: services.high
-    args: ["--checkpoint", "{root}/checkpoints/high/policy.pt"]
+    args: ["--checkpoint", "{root}/checkpoints/high/${CNS_TASK:-no-task}/policy.pt"]
     host: brain
     depends_on: {mid: healthy}
-    enabled_if: {checkpoint_exists: checkpoints/high/policy.pt}
+    enabled_if: {checkpoint_exists: "checkpoints/high/${CNS_TASK:-no-task}/policy.pt"}
     restart: on-failure
     healthy_timeout_s: 60
   camera:

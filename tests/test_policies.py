@@ -611,3 +611,10 @@ def test_high_policy_decides_and_holds_without_terrain(tmp_path: Path) -> None:
             assert rc == 0, err
     finally:
         bus.close()
+
+
+def test_recorded_command_drops_the_program_folder() -> None:
+    from services.learning.checkpoint import invocation
+
+    argv = ["/some/where/.venv/bin/cns", "train", "high", "--name", "a b"]
+    assert invocation(argv) == "cns train high --name 'a b'"

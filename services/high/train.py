@@ -27,7 +27,6 @@ import datetime as dt
 import hashlib
 import json
 import math
-import shlex
 import sys
 import time
 from collections import deque
@@ -330,9 +329,9 @@ def train_high(cfg: TrainHighConfig, command: str | None = None) -> dict[str, An
     from tqdm import tqdm
 
     from services.high.teacher import TeacherTrainer
-    from services.learning.checkpoint import load_policy
+    from services.learning.checkpoint import invocation, load_policy
 
-    command = shlex.join(sys.argv) if command is None else command
+    command = invocation() if command is None else command
     name = cfg.name or f"{cfg.teacher.task}-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
     cfg = replace(cfg, name=name)
     run_dir = Path(cfg.runs_dir) / name

@@ -197,6 +197,13 @@ class Policy:
         return a.numpy().astype(np.float64)
 
 
+def invocation(argv: Sequence[str] | None = None) -> str:
+    """The command line as typed, with the program's folder dropped (``cns train ...``, not ``/home/me/.venv/bin/cns
+    train ...``): checkpoints travel, and the path of the machine that made them is noise there."""
+    argv = sys.argv if argv is None else argv
+    return shlex.join([Path(argv[0]).name, *argv[1:]]) if argv else ""
+
+
 def _plain_meta(path: Path, meta: Mapping[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for k, v in meta.items():
@@ -242,7 +249,7 @@ def save_policy(
             raise ValueError(f"{path}: obs_norm.std must be > 0")
         norm = {"mean": mean, "std": std, "clip": None if obs_norm.clip is None else float(obs_norm.clip)}
     meta = {
-        "command": shlex.join(sys.argv) if command is None else command,
+        "command": invocation() if command is None else command,
         "seed": None if seed is None else int(seed),
         "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "notes": notes,

@@ -24,7 +24,6 @@ import csv
 import datetime as dt
 import json
 import math
-import shlex
 import sys
 import time
 from collections import deque
@@ -312,9 +311,10 @@ def train_mid(cfg: TrainMidConfig, command: str | None = None) -> dict[str, Any]
     import torch
     from tqdm import tqdm
 
+    from services.learning.checkpoint import invocation
     from services.mid.lsd import LsdTrainer
 
-    command = shlex.join(sys.argv) if command is None else command
+    command = invocation() if command is None else command
     name = cfg.name or dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     cfg = replace(cfg, name=name)
     run_dir = Path(cfg.runs_dir) / name

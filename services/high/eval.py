@@ -101,6 +101,15 @@ def _note(meta: dict[str, Any]) -> str:
     return str(meta.get("notes", "") or "")
 
 
+def _teachers_note(notes: Sequence[str]) -> str:
+    """One checkpoint's note as it is; for several, short enough for a title, keeping "not trained" warnings."""
+    distinct = sorted(set(notes) - {""})
+    if len(notes) <= 1 or len(distinct) <= 1:
+        return distinct[0] if distinct else ""
+    untrained = [n for n in distinct if "not trained" in n]
+    return f"{len(notes)} teachers, one per task" + (f"; {untrained[0]}" if untrained else "")
+
+
 def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     """Run the protocol of the module docstring; writes tasks.json and tasks.png and returns the JSON dict."""
     import torch
@@ -183,7 +192,7 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     result: dict[str, Any] = {
         "tasks": tasks_out,
         "policy": cfg.policy,
-        "policy_note": "; ".join(sorted({_note(p.meta) for p in high.values()} - {""})),
+        "policy_note": _teachers_note([_note(p.meta) for p in loaded.values()]),
         "teachers": {t: str(path) for t, path in teachers.items()},
         "mid_checkpoint": str(cfg.mid_checkpoint),
         "mid_note": _note(mid.meta),

@@ -176,6 +176,10 @@ def test_curriculum_up_down_and_clamp() -> None:
     c.update(np.ones(5, bool), np.zeros(5, bool), np.zeros(5))
     assert c.levels.tolist() == [1, 1, 1, 3, 1]  # clamped at 1
 
+    keep = K.Curriculum(3, initial_level=np.array([5, 4, 5]), keep_top=True)
+    keep.update(np.ones(3, bool), np.zeros(3, bool), np.array([0.1, 0.1, 0.9]))
+    assert keep.levels.tolist() == [5, 3, 5]  # failing on the top level keeps it there; below it the usual rule
+
 
 def test_arena_puts_every_task_and_level_in_one_model() -> None:
     arena = K.curriculum_arena()

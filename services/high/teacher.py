@@ -99,6 +99,8 @@ class HighSacConfig:
     """episode length [s]; 60 s = T = 100 decisions, the Fig. 4c protocol's"""
     initial_level: int = 1
     """level every robot starts the curriculum at"""
+    curriculum_keep_top: bool = False
+    """never send a robot down from level 5 (``tasks.Curriculum.keep_top``; not the paper's rule)"""
     heading: str = "motion"
     """d_c of eq. (15): direction of motion ("motion") or the torso's forward axis ("yaw"), ``HighEnvConfig``"""
     sac: SacConfig = field(default_factory=lambda: SacConfig(hidden=(128, 128), init_alpha=0.1))
@@ -179,7 +181,7 @@ class TeacherTrainer:
     def __init__(self, cfg: HighSacConfig, mid_policy: Policy) -> None:
         self.cfg = cfg
         torch.manual_seed(cfg.seed)
-        self.curriculum = K.Curriculum(cfg.n_robots, cfg.initial_level)
+        self.curriculum = K.Curriculum(cfg.n_robots, cfg.initial_level, keep_top=cfg.curriculum_keep_top)
         env_cfg = HighEnvConfig(
             n_robots=cfg.n_robots,
             tasks=(cfg.task,),

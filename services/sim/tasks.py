@@ -351,13 +351,17 @@ class Curriculum:
 
     After an episode: up one level on success, down one when it got less than half way (``progress`` <
     ``HALF_WAY``) without success, otherwise unchanged; always clamped to 1..``n_levels``. ``levels`` is also
-    d_l of eq. (12).
+    d_l of eq. (12). ``keep_top`` (an option, not the paper's rule): a robot on the top level is never sent
+    down, so a top level that is failed at first is still practised instead of being tried and left again.
     """
 
-    def __init__(self, n_robots: int, initial_level: int | np.ndarray = 1, n_levels: int = N_LEVELS) -> None:
+    def __init__(
+        self, n_robots: int, initial_level: int | np.ndarray = 1, n_levels: int = N_LEVELS, keep_top: bool = False
+    ) -> None:
         if n_robots < 1:
             raise ValueError(f"n_robots must be >= 1, got {n_robots}")
         self.n_levels = int(n_levels)
+        self.keep_top = bool(keep_top)
         self.levels = np.clip(np.broadcast_to(np.asarray(initial_level), (n_robots,)), 1, self.n_levels).astype(
             np.int64
         )
@@ -368,6 +372,8 @@ class Curriculum:
         success = np.asarray(success, dtype=bool)
         up = done & success
         down = done & ~success & (np.asarray(progress, dtype=np.float64) < HALF_WAY)
+        if self.keep_top:
+            down &= self.levels < self.n_levels
         new = np.clip(self.levels + up.astype(np.int64) - down.astype(np.int64), 1, self.n_levels)
         change = new - self.levels
         self.levels = new

@@ -616,5 +616,5 @@ def test_high_policy_decides_and_holds_without_terrain(tmp_path: Path) -> None:
 def test_recorded_command_drops_the_program_folder() -> None:
     from services.learning.checkpoint import invocation
 
-    argv = ["/some/where/.venv/bin/cns", "train", "high", "--name", "a b"]
+    argv = ["some/where/.venv/bin/cns", "train", "high", "--name", "a b"]
     assert invocation(argv) == "cns train high --name 'a b'"

@@ -198,7 +198,7 @@ class Policy:
 
 
 def invocation(argv: Sequence[str] | None = None) -> str:
-    """The command line as typed, with the program's folder dropped (``cns train ...``, not ``/home/me/.venv/bin/cns
+    """The command line as typed, with the program's folder dropped (``cns train ...``, not ``<folder>/.venv/bin/cns
     train ...``): checkpoints travel, and the path of the machine that made them is noise there."""
     argv = sys.argv if argv is None else argv
     return shlex.join([Path(argv[0]).name, *argv[1:]]) if argv else ""

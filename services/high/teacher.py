@@ -101,6 +101,9 @@ class HighSacConfig:
     """level every robot starts the curriculum at"""
     curriculum_keep_top: bool = False
     """never send a robot down from level 5 (``tasks.Curriculum.keep_top``; not the paper's rule)"""
+    curriculum_random_share: float = 0.0
+    """probability that a finished robot goes to a uniformly random level (``tasks.Curriculum.random_share``; not
+    the paper's rule)"""
     heading: str = "motion"
     """d_c of eq. (15): direction of motion ("motion") or the torso's forward axis ("yaw"), ``HighEnvConfig``"""
     sac: SacConfig = field(default_factory=lambda: SacConfig(hidden=(128, 128), init_alpha=0.1))
@@ -151,6 +154,8 @@ class HighSacConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.updates_per_step < 0 or self.learning_starts < 0:
             raise ValueError("updates_per_step and learning_starts must be >= 0")
+        if not 0.0 <= self.curriculum_random_share <= 1.0:
+            raise ValueError(f"curriculum_random_share must be in [0, 1], got {self.curriculum_random_share}")
         positive = (self.episode_s, self.reward_scale, self.obs_norm_clip, self.height_std_floor_m)
         if not all(x > 0 for x in positive):
             raise ValueError("episode_s, reward_scale, obs_norm_clip and height_std_floor_m must be > 0")
@@ -181,7 +186,13 @@ class TeacherTrainer:
     def __init__(self, cfg: HighSacConfig, mid_policy: Policy) -> None:
         self.cfg = cfg
         torch.manual_seed(cfg.seed)
-        self.curriculum = K.Curriculum(cfg.n_robots, cfg.initial_level, keep_top=cfg.curriculum_keep_top)
+        self.curriculum = K.Curriculum(
+            cfg.n_robots,
+            cfg.initial_level,
+            keep_top=cfg.curriculum_keep_top,
+            random_share=cfg.curriculum_random_share,
+            seed=cfg.seed,
+        )
         env_cfg = HighEnvConfig(
             n_robots=cfg.n_robots,
             tasks=(cfg.task,),
@@ -371,6 +382,7 @@ class TeacherTrainer:
             "rng": self.rng.bit_generator.state,
             "env_rng": self.env.rng.bit_generator.state,
             "runtime_rng": self.env.rt.rng.bit_generator.state,
+            "curriculum_rng": self.curriculum.rng.bit_generator.state,
             "torch_rng": torch.random.get_rng_state(),
         }
 
@@ -385,6 +397,8 @@ class TeacherTrainer:
         self.rng.bit_generator.state = state["rng"]
         self.env.rng.bit_generator.state = state["env_rng"]
         self.env.rt.rng.bit_generator.state = state["runtime_rng"]
+        if "curriculum_rng" in state:  # absent in runs saved before random_share existed
+            self.curriculum.rng.bit_generator.state = state["curriculum_rng"]
         torch.random.set_rng_state(state["torch_rng"])  # type: ignore[arg-type]
         self._return[:] = 0.0
         self._obs = self.env.reset(levels=self.curriculum.levels)  # new episodes on the restored levels

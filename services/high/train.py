@@ -473,6 +473,12 @@ _FLAGS: tuple[tuple[str, str | None, Any, str], ...] = (
     ("--episode-s", "teacher.episode_s", float, "episode length [s] (60 s = 100 decisions)"),
     ("--initial-level", "teacher.initial_level", int, "curriculum level 1..5 every robot starts at"),
     ("--curriculum-keep-top", "teacher.curriculum_keep_top", None, "never send a robot down from level 5"),
+    (
+        "--curriculum-random-share",
+        "teacher.curriculum_random_share",
+        float,
+        "probability that a finished robot goes to a random level (0..1)",
+    ),
     ("--heading", "teacher.heading", str, "d_c of eq. (15): motion or yaw"),
     ("--batch-size", "teacher.batch_size", int, "minibatch size"),
     ("--updates-per-step", "teacher.updates_per_step", int, "gradient updates per vector decision of all robots"),

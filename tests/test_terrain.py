@@ -374,3 +374,12 @@ def test_preview_and_sheet_render(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert rc == 2 and len(err) == 1 and "no such file" in err[0]
     sheet = terrain_cli.render_sheet(seed=0, tile=(64, 40), environments=False)
     assert sheet.ndim == 3 and sheet.shape[0] > 200
+
+
+def test_obstacle_geoms_are_obstacles_walls_and_roofs_not_ground() -> None:
+    m = T.build_model(K.task_terrain("alley", 5))
+    names = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, i) for i in np.flatnonzero(T.obstacle_geoms(m))}
+    assert {"wall_left", "wall_right", "ceiling"} <= names
+    assert not any(n.startswith("ground") or n == "floor" for n in names)
+    robot = m.geom_bodyid > 0
+    assert not T.obstacle_geoms(m)[robot].any()

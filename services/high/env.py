@@ -41,9 +41,11 @@ not how per-tick quantities become one value per 0.6 s decision, nor which targe
   bonus or fall penalty (the paper names none). After its end a robot is idle: reward 0, ``valid`` False,
   until ``reset`` starts its next episode (the runtime keeps stepping it; nothing of it is reported).
 
-Collisions (Fig. 4c's "collisions"): after every mid step, contacts (penetration ≥ 0) between the terrain and the
-robot's non-foot geoms (torso, head, femurs, tibias; the coxae do not collide) are found with ``mj_collision`` on
-the state; a collision is the start of such contact (no contact after the previous mid step, contact now).
+Collisions (Fig. 4c's "collisions"): after every mid step, contacts (penetration ≥ 0) between an obstacle (stairs,
+ramps, walls, roofs: ``terrain.obstacle_geoms``; not the ground slabs nor the pit floor, so a knee brushing flat
+ground is not one) and the robot's non-foot geoms (torso, head, femurs, tibias; the coxae do not collide) are found
+with ``mj_collision`` on the state; a collision is the start of such contact (no contact after the previous mid
+step, contact now).
 Sampled every 60 ms, so touches shorter than that can be missed. Per minute = count / episode minutes.
 
 Episodes: 60 s (``tasks.EPISODE_S``) = 100 decisions; success = the torso within 0.20 m of the final target;
@@ -93,7 +95,7 @@ from services.mid.lsd import policy_observation
 from services.mid.policy_io import CPG_INITIAL_Z_NORM
 from services.runtime.vec_runtime import FULL_PHYSICS, RuntimeConfig, VecRuntime
 from services.sim import tasks as K
-from services.sim.terrain import HeightScanConfig, HeightScanner, build_model, yaw_from_quat
+from services.sim.terrain import HeightScanConfig, HeightScanner, build_model, obstacle_geoms, yaw_from_quat
 
 MID_STEPS_PER_DECISION = HIGH_PERIOD_TICKS // MID_PERIOD_TICKS  # 10
 DECISION_S = HIGH_PERIOD_TICKS / CPG_HZ  # 0.6 s
@@ -244,7 +246,7 @@ class HighTaskEnv:
         self._body_geom = robot & colliding
         self._body_geom[self.rt.index.foot_geoms] = False
         self._torso_geom = self._body_geom & (self.model.geom_bodyid == self.rt.index.torso_body)  # torso, head
-        self._world_geom = self.model.geom_bodyid == 0
+        self._obstacle_geom = obstacle_geoms(self.model)  # ground slabs and the pit floor are not collisions
 
         n = self.n
         self.task_of = np.zeros(n, dtype=np.int64)
@@ -419,7 +421,7 @@ class HighTaskEnv:
         self.target_index[(self.target_index == 0) & (near | passed)] = 1
 
     def _body_contacts(self, alive: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(N,) a non-foot robot geom touches the terrain, and (N,) the torso or head does (not ``alive``: False)."""
+        """(N,) a non-foot robot geom touches an obstacle, and (N,) the torso or head does (not ``alive``: False)."""
         out = np.zeros(self.n, dtype=bool)
         torso = np.zeros(self.n, dtype=bool)
         d = self._scratch
@@ -432,7 +434,7 @@ class HighTaskEnv:
             c = d.contact
             g1, g2 = c.geom[: d.ncon, 0], c.geom[: d.ncon, 1]
             touch = c.dist[: d.ncon] <= 0.0
-            world1, world2 = self._world_geom[g1], self._world_geom[g2]
+            world1, world2 = self._obstacle_geom[g1], self._obstacle_geom[g2]
             out[i] = bool(np.any(touch & ((self._body_geom[g1] & world2) | (self._body_geom[g2] & world1))))
             torso[i] = bool(np.any(touch & ((self._torso_geom[g1] & world2) | (self._torso_geom[g2] & world1))))
         return out, torso

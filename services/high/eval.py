@@ -21,7 +21,7 @@ JSON (``tasks.json`` in ``out_dir``, also printed with ``--json``)::
   cell's robots that reached the final target;
 - ``time_to_goal_s``: mean time of success over every successful robot of every run [s] (null: none);
 - ``fall_rate``: fraction of all the cell's robots (all runs) that fell before success or time-up;
-- ``collisions_per_min``: non-foot contacts with the terrain begun (``HighTaskEnv``) over all the cell's robots
+- ``collisions_per_min``: non-foot contacts with an obstacle begun (``HighTaskEnv``) over all the cell's robots
   and runs, divided by their summed episode time [min] (until success, fall or time-up);
 - ``policy_note`` / ``mid_note``: the checkpoint's meta notes ("random init, not trained" for the plumbing
   policies of ``services.learning.checkpoint random``), "" for scripted.

@@ -807,6 +807,17 @@ def foot_collision_flags(foot_force_n: np.ndarray) -> np.ndarray:
     return np.hypot(f[..., 0], f[..., 1]) > COLLISION_RATIO * np.abs(f[..., 2])
 
 
+OBSTACLE_ROLES: tuple[str, ...] = ("obstacle", "wall", "ceiling")
+"""box roles that are obstacles, not ground: what a body collision (Fig. 4c's count) is a contact with"""
+
+
+def obstacle_geoms(model: mujoco.MjModel) -> np.ndarray:
+    """(ngeom,) bool: the world geoms of a ``build_model`` scene that are obstacles (stairs, ramps, walls, roofs;
+    ``OBSTACLE_ROLES``), told apart from ground slabs, height fields and the pit floor by their material."""
+    mats = {mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_MATERIAL, f"cns_{r}") for r in OBSTACLE_ROLES} - {-1}
+    return (model.geom_bodyid == 0) & np.isin(model.geom_matid, sorted(mats))
+
+
 def collision_reward(foot_force_n: np.ndarray) -> np.ndarray:
     """Eq. (17): r_s = -1 if any foot collides (``foot_collision_flags``), else 0; shape (...)."""
     return -np.any(foot_collision_flags(foot_force_n), axis=-1).astype(np.float64)

@@ -28,8 +28,6 @@ import hashlib
 import json
 import math
 import sys
-import time
-from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -326,7 +324,6 @@ def train_high(cfg: TrainHighConfig, command: str | None = None) -> dict[str, An
 
     ValueError / FileExistsError / FileNotFoundError / CheckpointError for a config that cannot run."""
     import torch
-    from tqdm import tqdm
 
     from services.high.teacher import TeacherTrainer
     from services.learning.checkpoint import invocation, load_policy
@@ -345,118 +342,90 @@ def train_high(cfg: TrainHighConfig, command: str | None = None) -> dict[str, An
         "mid_notes": str(mid.meta.get("notes", "") or ""),
     }
     wall_before = 0.0
-    state = None
-    if cfg.resume:
-        state = load_train_state(run_dir)
-        old = config_from_dict(state["config"])
-        diffs = runs.config_diff(replace(cfg, **{k: getattr(old, k) for k in RESUME_OVERRIDABLE}), old)
-        if diffs:
-            raise ValueError(f"{run_dir}: --resume with a different config: {'; '.join(diffs)}")
+
+    def same_mid(state: dict[str, Any]) -> None:
         if state["mid_sha256"] != mid_sha:
             raise ValueError(
                 f"{run_dir}: --resume with another mid policy: {cfg.mid_checkpoint} has sha256 {mid_sha[:12]}…, "
                 f"the run was trained on {state['mid_sha256'][:12]}…"
             )
+
+    state = runs.open_run_dir(
+        run_dir,
+        cfg,
+        resume=cfg.resume,
+        load_state=load_train_state,
+        from_dict=config_from_dict,
+        overridable=RESUME_OVERRIDABLE,
+        check_state=same_mid,
+    )
+    if state is not None:
         info["commands"] = [*state["commands"], command]
         info["started"] = state["started"]
         wall_before = float(state["wall_s"])
-    elif (run_dir / "train_state.pt").exists():
-        raise FileExistsError(f"{run_dir} already holds a run; pass --resume to continue it or another --name")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.json").write_text(json.dumps(config_to_dict(cfg), indent=2) + "\n")
-
     tr = TeacherTrainer(cfg.teacher, mid)
-    if state is not None:
-        tr.load_state_dict(state["trainer"])
-        replay = run_dir / "replay.pt"
-        if state.get("has_replay") and replay.is_file():
-            tr.buffer.load_state_dict(torch.load(replay, map_location="cpu", weights_only=True))
+    runs.restore_trainer(tr, state, run_dir)
     log_csv = run_dir / "log.csv"
-    new_log = not log_csv.is_file() or state is None
-    log_f = log_csv.open("w" if new_log else "a", newline="")
-    writer = csv.DictWriter(log_f, fieldnames=LOG_COLUMNS)
-    if new_log:
-        writer.writeheader()
 
-    window: deque[EpisodeRecord] = deque(maxlen=cfg.stats_window_episodes)
-    t_start = time.perf_counter()
-    last_ckpt = t_start
-    last_row = {"t": t_start, "decisions": tr.decisions, "updates": tr.sac.updates}
-    next_log = (tr.decisions // cfg.log_every_decisions + 1) * cfg.log_every_decisions
-    row: dict[str, float] = {}
-    bar = tqdm(
-        total=cfg.total_decisions,
-        initial=min(tr.decisions, cfg.total_decisions),
-        unit="dec",
-        unit_scale=True,
-        desc=f"train high {name}",
-        disable=None if cfg.progress else True,  # None: only on a terminal
-        dynamic_ncols=True,
-    )
+    def make_row(window: Sequence[EpisodeRecord], wall: float, rates: runs.Rates) -> dict[str, float]:
+        return {
+            "decisions": tr.decisions,
+            "updates": tr.sac.updates,
+            "episodes": tr.episodes,
+            "wall_s": wall,
+            "decisions_per_s": round(rates.transitions_per_s, 1),
+            "physics_steps_per_s": round(rates.transitions_per_s * 120, 0),
+            "updates_per_s": round(rates.updates_per_s, 1),
+            "level_mean": float(tr.curriculum.levels.mean()),
+            "level_max": int(tr.curriculum.levels.max()),
+            **episode_metrics(list(window)),
+            **tr.pop_terms(),
+            **{k: tr.last_metrics.get(k, float("nan")) for k in UPDATE_COLUMNS},
+        }
 
-    def wall_s() -> float:
-        return wall_before + time.perf_counter() - t_start
+    def postfix(row: dict[str, float]) -> dict[str, str]:
+        return {
+            "succ": f"{row['success_rate']:.2f}",
+            "fall": f"{row['fall_rate']:.2f}",
+            "lvl": f"{row['level_mean']:.2f}",
+            "ret": f"{row['ep_return']:.1f}",
+            "ups": f"{row['updates_per_s']:.0f}",
+        }
 
-    stopped = "budget"
     try:
-        while tr.decisions < cfg.total_decisions:
-            before = tr.decisions
-            window.extend(tr.step())
-            bar.update(tr.decisions - before)
-            now = time.perf_counter()
-            if tr.decisions >= next_log:
-                next_log += cfg.log_every_decisions
-                dt_s = max(now - last_row["t"], 1e-9)
-                rate = (tr.decisions - last_row["decisions"]) / dt_s
-                row = {
-                    "decisions": tr.decisions,
-                    "updates": tr.sac.updates,
-                    "episodes": tr.episodes,
-                    "wall_s": round(wall_s(), 2),
-                    "decisions_per_s": round(rate, 1),
-                    "physics_steps_per_s": round(rate * 120, 0),
-                    "updates_per_s": round((tr.sac.updates - last_row["updates"]) / dt_s, 1),
-                    "level_mean": float(tr.curriculum.levels.mean()),
-                    "level_max": int(tr.curriculum.levels.max()),
-                    **episode_metrics(list(window)),
-                    **tr.pop_terms(),
-                    **{k: tr.last_metrics.get(k, float("nan")) for k in UPDATE_COLUMNS},
-                }
-                writer.writerow({k: row.get(k, float("nan")) for k in LOG_COLUMNS})
-                log_f.flush()
-                last_row = {"t": now, "decisions": tr.decisions, "updates": tr.sac.updates}
-                bar.set_postfix(
-                    succ=f"{row['success_rate']:.2f}",
-                    fall=f"{row['fall_rate']:.2f}",
-                    lvl=f"{row['level_mean']:.2f}",
-                    ret=f"{row['ep_return']:.1f}",
-                    ups=f"{row['updates_per_s']:.0f}",
-                )
-            if now - last_ckpt >= cfg.checkpoint_every_s:
-                _save(run_dir, cfg, tr, wall_s(), info, row)
-                last_ckpt = time.perf_counter()
-            if cfg.max_wall_s and now - t_start >= cfg.max_wall_s:
-                stopped = "max_wall_s"
-                break
-    except KeyboardInterrupt:
-        stopped = "interrupted"
-        raise
+        out = runs.drive(
+            step=tr.step,
+            transitions=lambda: tr.decisions,
+            updates=lambda: tr.sac.updates,
+            total=cfg.total_decisions,
+            log_every=cfg.log_every_decisions,
+            make_row=make_row,
+            postfix=postfix,
+            save=lambda wall, row: _save(run_dir, cfg, tr, wall, info, row),
+            log_csv=log_csv,
+            columns=LOG_COLUMNS,
+            append=log_csv.is_file() and state is not None,
+            window=cfg.stats_window_episodes,
+            checkpoint_every_s=cfg.checkpoint_every_s,
+            max_wall_s=cfg.max_wall_s,
+            wall_before_s=wall_before,
+            desc=f"train high {name}",
+            unit="dec",
+            progress=cfg.progress,
+        )
     finally:
-        bar.close()
-        log_f.close()
-        policy = _save(run_dir, cfg, tr, wall_s(), info, row)
         tr.close()
     return {
         "run_dir": str(run_dir),
-        "policy": str(policy),
-        "stopped": stopped,
+        "policy": str(out.policy),
+        "stopped": out.stopped,
         "task": cfg.teacher.task,
         "decisions": tr.decisions,
         "updates": tr.sac.updates,
         "episodes": tr.episodes,
         "level_mean": round(float(tr.curriculum.levels.mean()), 3),
-        "wall_s": round(wall_s(), 1),
-        "last_log": row,
+        "wall_s": out.wall_s,
+        "last_log": out.row,
     }
 
 

@@ -25,8 +25,6 @@ import datetime as dt
 import json
 import math
 import sys
-import time
-from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -150,7 +148,6 @@ def config_from_dict(d: dict[str, Any]) -> TrainMidConfig:
     return _build(TrainMidConfig, d)
 
 
-_diff = runs.config_diff  # dotted names of the fields where two config dataclasses differ
 
 
 # -- statistics ------------------------------------------------------------------------------------------
@@ -309,7 +306,6 @@ def stored_config(run_dir: Path) -> TrainMidConfig:
 def train_mid(cfg: TrainMidConfig, command: str | None = None) -> dict[str, Any]:
     """Run (or resume) a training run; returns a summary (paths, counters, last log row)."""
     import torch
-    from tqdm import tqdm
 
     from services.learning.checkpoint import invocation
     from services.mid.lsd import LsdTrainer
@@ -320,104 +316,74 @@ def train_mid(cfg: TrainMidConfig, command: str | None = None) -> dict[str, Any]
     run_dir = Path(cfg.runs_dir) / name
     torch.set_num_threads(cfg.torch_threads)
     commands, wall_before, started = [command], 0.0, dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
-    state = None
-    if cfg.resume:
-        state = load_train_state(run_dir)
-        old = config_from_dict(state["config"])
-        diffs = [d for d in _diff(replace(cfg, **{k: getattr(old, k) for k in RESUME_OVERRIDABLE}), old)]
-        if diffs:
-            raise ValueError(f"{run_dir}: --resume with a different config: {'; '.join(diffs)}")
+    state = runs.open_run_dir(
+        run_dir,
+        cfg,
+        resume=cfg.resume,
+        load_state=load_train_state,
+        from_dict=config_from_dict,
+        overridable=RESUME_OVERRIDABLE,
+    )
+    if state is not None:
         commands = [*state["commands"], command]
         wall_before, started = float(state["wall_s"]), state["started"]
-    elif (run_dir / "train_state.pt").exists():
-        raise FileExistsError(f"{run_dir} already holds a run; pass --resume to continue it or another --name")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.json").write_text(json.dumps(config_to_dict(cfg), indent=2) + "\n")
-
     tr = LsdTrainer(cfg.lsd)
-    if state is not None:
-        tr.load_state_dict(state["trainer"])
-        replay = run_dir / "replay.pt"
-        if state.get("has_replay") and replay.is_file():
-            tr.buffer.load_state_dict(torch.load(replay, map_location="cpu", weights_only=True))
+    runs.restore_trainer(tr, state, run_dir)
     log_csv = run_dir / "log.csv"
-    new_log = not log_csv.is_file() or state is None
-    log_f = log_csv.open("w" if new_log else "a", newline="")
-    writer = csv.DictWriter(log_f, fieldnames=LOG_COLUMNS)
-    if new_log:
-        writer.writeheader()
 
-    window: deque[EpisodeStats] = deque(maxlen=cfg.stats_window_episodes)
-    t_start = time.perf_counter()
-    last_ckpt = t_start
-    last_row = {"t": t_start, "env_steps": tr.env_steps, "updates": tr.sac.updates}
-    next_log = (tr.env_steps // cfg.log_every_env_steps + 1) * cfg.log_every_env_steps
-    row: dict[str, float] = {}
-    bar = tqdm(
-        total=cfg.total_env_steps,
-        initial=min(tr.env_steps, cfg.total_env_steps),
-        unit="step",
-        unit_scale=True,
-        desc=f"train mid {name}",
-        disable=None if cfg.progress else True,  # None: only on a terminal (a log file gets log.csv)
-        dynamic_ncols=True,
-    )
+    def make_row(window: Sequence[EpisodeStats], wall: float, rates: runs.Rates) -> dict[str, float]:
+        return {
+            "env_steps": tr.env_steps,
+            "updates": tr.sac.updates,
+            "episodes": tr.episodes,
+            "wall_s": wall,
+            "env_steps_per_s": round(rates.transitions_per_s, 1),
+            "updates_per_s": round(rates.updates_per_s, 1),
+            **episode_metrics(list(window)),
+            **{k: tr.last_metrics.get(k, float("nan")) for k in UPDATE_COLUMNS},
+        }
 
-    def wall_s() -> float:
-        return wall_before + time.perf_counter() - t_start
+    def postfix(row: dict[str, float]) -> dict[str, str]:
+        return {
+            "ret": f"{row['ep_lsd_return']:.3f}",
+            "xy": f"{row['ep_xy_dist_m']:.2f}m",
+            "cov": f"{row['dir_coverage_deg']:.0f}",
+            "fall": f"{row['fall_rate']:.2f}",
+            "ups": f"{row['updates_per_s']:.0f}",
+        }
 
-    stopped = "budget"
     try:
-        while tr.env_steps < cfg.total_env_steps:
-            window.extend(tr.step())
-            bar.update(cfg.lsd.n_robots)
-            now = time.perf_counter()
-            if tr.env_steps >= next_log:
-                next_log += cfg.log_every_env_steps
-                dt_s = max(now - last_row["t"], 1e-9)
-                row = {
-                    "env_steps": tr.env_steps,
-                    "updates": tr.sac.updates,
-                    "episodes": tr.episodes,
-                    "wall_s": round(wall_s(), 2),
-                    "env_steps_per_s": round((tr.env_steps - last_row["env_steps"]) / dt_s, 1),
-                    "updates_per_s": round((tr.sac.updates - last_row["updates"]) / dt_s, 1),
-                    **episode_metrics(list(window)),
-                    **{k: tr.last_metrics.get(k, float("nan")) for k in UPDATE_COLUMNS},
-                }
-                writer.writerow({k: row.get(k, float("nan")) for k in LOG_COLUMNS})
-                log_f.flush()
-                last_row = {"t": now, "env_steps": tr.env_steps, "updates": tr.sac.updates}
-                bar.set_postfix(
-                    ret=f"{row['ep_lsd_return']:.3f}",
-                    xy=f"{row['ep_xy_dist_m']:.2f}m",
-                    cov=f"{row['dir_coverage_deg']:.0f}",
-                    fall=f"{row['fall_rate']:.2f}",
-                    ups=f"{row['updates_per_s']:.0f}",
-                )
-            if now - last_ckpt >= cfg.checkpoint_every_s:
-                _save(run_dir, cfg, tr, wall_s(), commands, started)
-                last_ckpt = time.perf_counter()
-            if cfg.max_wall_s and now - t_start >= cfg.max_wall_s:
-                stopped = "max_wall_s"
-                break
-    except KeyboardInterrupt:
-        stopped = "interrupted"
-        raise
+        out = runs.drive(
+            step=tr.step,
+            transitions=lambda: tr.env_steps,
+            updates=lambda: tr.sac.updates,
+            total=cfg.total_env_steps,
+            log_every=cfg.log_every_env_steps,
+            make_row=make_row,
+            postfix=postfix,
+            save=lambda wall, _row: _save(run_dir, cfg, tr, wall, commands, started),
+            log_csv=log_csv,
+            columns=LOG_COLUMNS,
+            append=log_csv.is_file() and state is not None,
+            window=cfg.stats_window_episodes,
+            checkpoint_every_s=cfg.checkpoint_every_s,
+            max_wall_s=cfg.max_wall_s,
+            wall_before_s=wall_before,
+            desc=f"train mid {name}",
+            unit="step",
+            progress=cfg.progress,
+        )
     finally:
-        bar.close()
-        log_f.close()
-        policy = _save(run_dir, cfg, tr, wall_s(), commands, started)
         tr.close()
     return {
         "run_dir": str(run_dir),
-        "policy": str(policy),
-        "stopped": stopped,
+        "policy": str(out.policy),
+        "stopped": out.stopped,
         "env_steps": tr.env_steps,
         "updates": tr.sac.updates,
         "episodes": tr.episodes,
-        "wall_s": round(wall_s(), 1),
-        "last_log": row,
+        "wall_s": out.wall_s,
+        "last_log": out.row,
     }
 
 

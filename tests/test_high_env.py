@@ -291,3 +291,19 @@ def test_plot_morph_from_a_recording(tmp_path: Path, capsys: pytest.CaptureFixtu
         assert cns_main(["plot", "morph", str(bad), "--out", str(png)]) == 2
         err = capsys.readouterr().err
         assert len(err.strip().splitlines()) == 1 and err.startswith("cns plot morph: error:"), err
+
+
+
+def test_eq17_per_contact_sees_the_alley_walls_that_the_net_foot_force_hides(random_mid: Path) -> None:
+    mid = load_policy(random_mid, "mid")
+    r_s = {}
+    for mode in ("net", "contact"):
+        cfg = HighEnvConfig(n_robots=2, tasks=("alley",), collision_force=mode)  # type: ignore[arg-type]
+        with HighTaskEnv(mid, cfg, level=5) as env:
+            env.rt.state[1, env._root] += 1.6  # robot 1 into the 0.48 m alley, the robot is 0.51 m wide
+            r_s[mode] = env.step(np.zeros((2, 7))).terms["s"]
+    assert r_s["contact"][1] < -0.5  # feet on the walls at most ticks
+    assert r_s["contact"][0] == 0.0  # open ground: a ground contact cannot pass |f_xy| > 4 |f_z| (friction μ = 1)
+    assert r_s["net"][1] > r_s["contact"][1] + 0.2  # the ground's reaction hides most wall contacts
+    with pytest.raises(ValueError, match="collision_force"):
+        HighEnvConfig(collision_force="both")  # type: ignore[arg-type]

@@ -12,7 +12,7 @@ import pytest
 
 from services.sim import tasks as K
 from services.sim import terrain as T
-from services.sim.model import load_model, model_index
+from services.sim.model import FOOT_CONTACT_SLOTS, load_model, model_index, sensor_layout
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "terrain.md"
 
@@ -258,6 +258,42 @@ def test_collision_flag_eq17() -> None:
     assert flags[0].tolist() == [True, False, False, True, False, False]
     assert not flags[1].any()  # feet in the air
     assert T.collision_reward(f).tolist() == [-1.0, 0.0]
+
+
+_BALL_AT_A_WALL = """<mujoco><worldbody>
+<geom name="floor" type="plane" size="2 2 .1"/>
+<geom name="wall" type="box" pos="0.2 0 0.2" size="0.05 1 0.2"/>
+<body name="b" pos="0.1 0 0.05"><freejoint/><geom name="ball" type="sphere" size="0.05" mass="1"/></body>
+</worldbody><sensor>
+<contact name="net" geom1="ball" data="found force" reduce="netforce" num="1"/>
+<contact name="each" geom1="ball" data="found force normal tangent" reduce="maxforce" num="3"/>
+</sensor></mujoco>"""
+
+
+def test_eq17_per_contact_sees_a_foot_pressed_on_a_wall_that_the_net_force_hides() -> None:
+    m = mujoco.MjModel.from_xml_string(_BALL_AT_A_WALL)
+    d = mujoco.MjData(m)
+    for _ in range(500):
+        d.xfrc_applied[1, :3] = (20.0, 0.0, 0.0)  # 20 N into the wall, 9.81 N of weight
+        mujoco.mj_step(m, d)
+    net = d.sensordata[1:4]
+    each = T.contact_forces_world(d.sensordata[4:].reshape(3, 10))
+    assert np.allclose(each.sum(axis=0), net, atol=1e-6)  # the contacts add up to the net force
+    assert np.allclose(np.sort(np.abs(each[:2]), axis=0)[:, [0, 2]], [[0.0, 0.0], [20.0, 9.81]], atol=0.05)
+    assert not T.foot_collision_flags(net)  # 20 < 4 x 9.81: the net force hides the wall
+    assert T.foot_collision_flags(each).tolist() == [True, False, False]  # the wall contact; ground; empty slot
+
+
+def test_foot_contact_sensors_add_up_to_the_net_foot_force() -> None:
+    m = T.build_model(K.task_terrain("alley", 5))
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    for _ in range(200):
+        mujoco.mj_step(m, d)
+    lay = sensor_layout(m)
+    each = T.contact_forces_world(d.sensordata[lay.foot_contacts].reshape(6, FOOT_CONTACT_SLOTS, 10))
+    net = d.sensordata[lay.foot_contact].reshape(6, 4)[:, 1:]
+    assert np.allclose(each.sum(axis=1), net, atol=1e-6) and (net[:, 2] < -1.0).all()  # standing on six feet
 
 
 def test_vertical_speed_and_balance_reward_eq16() -> None:

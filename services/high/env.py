@@ -36,6 +36,12 @@ not how per-tick quantities become one value per 0.6 s decision, nor which targe
 - v_z (eq. 16): the torso's world vertical speed at every physics tick; r_b = −mean over the decision of v_z².
 - r_s (eq. 17): per tick −1 if any foot has |f_xy| > 4 |f_z| (``terrain.collision_reward``), averaged over the
   decision's ticks: r_s ∈ [-1, 0]. Eq. (17) counts feet only; body contacts are the separate collision count.
+  What f is, ``HighEnvConfig.collision_force``: "net" (the default, what the first teachers were trained with):
+  the foot's net contact force, so a stance foot pressed against a wall is hidden by the ground's vertical
+  reaction (20 N sideways against 10 N of weight: 20 < 4 x 10, no collision); "contact": each of the foot's
+  contacts on its own (the sensor's 3 strongest), which the paper's "collisions between the foot and the
+  obstacle" reads closer: a ground contact can never pass the test (friction μ = 1 < 4), a contact with a wall
+  or a riser face nearly always does.
 - r_T = −0.1 per decision (eq. 18); d_l = the robot's level 1..5 (eq. 12); weights per task (``TASK_WEIGHTS``).
 - A robot that ends its episode inside a decision is averaged over the mid steps up to its end. No terminal
   bonus or fall penalty (the paper names none). After its end a robot is idle: reward 0, ``valid`` False,
@@ -102,6 +108,8 @@ DECISION_S = HIGH_PERIOD_TICKS / CPG_HZ  # 0.6 s
 STILL_M_S = 1e-3
 """below this mean horizontal speed [m/s] the direction of motion d_c is taken as 0 (eq. 15)"""
 HeadingSource = Literal["motion", "yaw"]
+CollisionForce = Literal["net", "contact"]
+COLLISION_FORCES: tuple[str, ...] = ("net", "contact")
 
 
 @dataclass(frozen=True)
@@ -128,6 +136,8 @@ class HighEnvConfig:
     """v_max of eq. (14) [m/s]"""
     heading: HeadingSource = "motion"
     """d_c of eq. (15): the direction of motion ("motion") or the torso's forward axis ("yaw")"""
+    collision_force: CollisionForce = "net"
+    """f of eq. (17): each foot's net contact force ("net") or each of its contacts ("contact"); module docstring"""
     scan: HeightScanConfig = field(default_factory=HeightScanConfig)
     """the height-sample grid (its nx * ny must match a teacher checkpoint's heights field)"""
     count_collisions: bool = True
@@ -151,6 +161,8 @@ class HighEnvConfig:
             raise ValueError(f"episode_s must be > 0, got {self.episode_s}")
         if self.heading not in ("motion", "yaw"):
             raise ValueError(f"heading must be 'motion' or 'yaw', got {self.heading!r}")
+        if self.collision_force not in COLLISION_FORCES:
+            raise ValueError(f"collision_force must be one of {COLLISION_FORCES}, got {self.collision_force!r}")
 
 
 @dataclass(frozen=True)
@@ -439,6 +451,13 @@ class HighTaskEnv:
             torso[i] = bool(np.any(touch & ((self._torso_geom[g1] & world2) | (self._torso_geom[g2] & world1))))
         return out, torso
 
+    def _collision_forces(self, sensors: np.ndarray) -> np.ndarray:
+        """f of eq. (17) for (..., nsensordata): (..., 6, 3) net per foot, or (..., 6 x slots, 3) per contact."""
+        if self.cfg.collision_force == "net":
+            return self.rt.foot_forces(sensors)
+        f = self.rt.foot_contact_forces(sensors)
+        return f.reshape(*f.shape[:-3], -1, 3)
+
     def step(self, action: np.ndarray) -> HighStep:
         """One high-level decision a^h (N, 7) for every robot: 10 mid steps; see the module docstring."""
         a = np.asarray(action, dtype=np.float64)
@@ -468,7 +487,7 @@ class HighTaskEnv:
             ticks[alive] += MID_PERIOD_TICKS
             vz = self.rt.qvel(states)[..., self._vz]  # (N, 12) world vertical speed [m/s]
             vz2_sum[alive] += (vz**2).sum(axis=1)[alive]
-            rs_sum[alive] += R.reward_s(self.rt.foot_forces(sensors)).sum(axis=1)[alive]  # eq. (17) per tick
+            rs_sum[alive] += R.reward_s(self._collision_forces(sensors)).sum(axis=1)[alive]  # eq. (17) per tick
             xy_end[alive] = self.rt.torso_xyz()[alive, :2]
             if self.cfg.count_collisions:
                 touching, torso = self._body_contacts(alive)

@@ -104,6 +104,8 @@ class HighSacConfig:
     curriculum_random_share: float = 0.0
     """probability that a finished robot goes to a uniformly random level (``tasks.Curriculum.random_share``; not
     the paper's rule)"""
+    collision_force: str = "net"
+    """f of eq. (17): the foot's net contact force ("net") or each contact ("contact"), ``HighEnvConfig``"""
     heading: str = "motion"
     """d_c of eq. (15): direction of motion ("motion") or the torso's forward axis ("yaw"), ``HighEnvConfig``"""
     sac: SacConfig = field(default_factory=lambda: SacConfig(hidden=(128, 128), init_alpha=0.1))
@@ -147,6 +149,8 @@ class HighSacConfig:
             raise ValueError(f"warmup_actions must be one of {WARMUP_ACTIONS}, got {self.warmup_actions!r}")
         if self.heading not in ("motion", "yaw"):
             raise ValueError(f"heading must be 'motion' or 'yaw', got {self.heading!r}")
+        if self.collision_force not in ("net", "contact"):
+            raise ValueError(f"collision_force must be 'net' or 'contact', got {self.collision_force!r}")
         if not 1 <= self.initial_level <= K.N_LEVELS:
             raise ValueError(f"initial_level must be in 1..{K.N_LEVELS}, got {self.initial_level}")
         for name in ("n_robots", "batch_size", "buffer_capacity", "nthread"):
@@ -200,6 +204,7 @@ class TeacherTrainer:
             seed=cfg.seed,
             nthread=cfg.nthread,
             heading=cfg.heading,  # type: ignore[arg-type]
+            collision_force=cfg.collision_force,  # type: ignore[arg-type]
         )
         self.env = HighTaskEnv(mid_policy, env_cfg, level=self.curriculum.levels)
         self.horizon = self.env.max_decisions  # T

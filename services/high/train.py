@@ -449,6 +449,7 @@ _FLAGS: tuple[tuple[str, str | None, Any, str], ...] = (
         "probability that a finished robot goes to a random level (0..1)",
     ),
     ("--heading", "teacher.heading", str, "d_c of eq. (15): motion or yaw"),
+    ("--collision-force", "teacher.collision_force", str, "f of eq. (17): net (per foot) or contact (per contact)"),
     ("--batch-size", "teacher.batch_size", int, "minibatch size"),
     ("--updates-per-step", "teacher.updates_per_step", int, "gradient updates per vector decision of all robots"),
     ("--buffer", "teacher.buffer_capacity", int, "replay buffer capacity [decisions]"),

@@ -148,8 +148,6 @@ def config_from_dict(d: dict[str, Any]) -> TrainMidConfig:
     return _build(TrainMidConfig, d)
 
 
-
-
 # -- statistics ------------------------------------------------------------------------------------------
 def episode_metrics(window: Sequence[EpisodeStats]) -> dict[str, float]:
     """The ``ep_*`` and skill columns of a log row from finished episodes."""

@@ -33,7 +33,8 @@ from services.cpg.oscillator import CpgVariant, OscillatorState
 from services.runtime import observations as obs
 from services.runtime.falls import FallDetector
 from services.sim.damage import LegDamage
-from services.sim.model import leg_geometry, load_model, model_index, sensor_layout
+from services.sim.model import FOOT_CONTACT_SLOTS, leg_geometry, load_model, model_index, sensor_layout
+from services.sim.terrain import contact_forces_world
 
 FULL_PHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
 
@@ -204,6 +205,13 @@ class VecRuntime:
         sd = self.sensordata if sensordata is None else sensordata
         c = sd[..., self.sensors.foot_contact].reshape(*sd.shape[:-1], N_LEGS, 4)
         return -c[..., 1:4]  # the sensor reports the foot's force on the world
+
+    def foot_contact_forces(self, sensordata: np.ndarray | None = None) -> np.ndarray:
+        """Force of each of the strongest ``FOOT_CONTACT_SLOTS`` contacts of each foot [N], world frame,
+        (..., 6, slots, 3); zero for a slot without a contact (``terrain.contact_forces_world``)."""
+        sd = self.sensordata if sensordata is None else sensordata
+        c = sd[..., self.sensors.foot_contacts].reshape(*sd.shape[:-1], N_LEGS, FOOT_CONTACT_SLOTS, 10)
+        return contact_forces_world(c)
 
     def foot_contact(self, sensordata: np.ndarray | None = None) -> np.ndarray:
         """Stance flags (..., 6): the foot touches something."""

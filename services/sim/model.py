@@ -43,6 +43,10 @@ def _id(model: mujoco.MjModel, obj: mujoco.mjtObj, name: str) -> int:
     return i
 
 
+FOOT_CONTACT_SLOTS = 3
+"""contacts per foot in the ``*_foot_contacts`` sensors (the strongest; ground, a wall and a step edge at once)"""
+
+
 @dataclass(frozen=True)
 class SensorLayout:
     """Where each sensor sits in ``MjData.sensordata`` (start index into the flat array)."""
@@ -52,6 +56,9 @@ class SensorLayout:
     accel: slice  # (3,) [m/s^2], IMU frame
     joint_pos: slice  # (18,) [rad], actuator order
     foot_contact: slice  # (6 * 4,) per foot: found, fx, fy, fz [N] world frame
+    foot_contacts: (
+        slice  # (6 * FOOT_CONTACT_SLOTS * 10,) per foot and contact: found, f (contact frame), normal, tangent
+    )
 
 
 def sensor_layout(model: mujoco.MjModel) -> SensorLayout:
@@ -70,6 +77,7 @@ def sensor_layout(model: mujoco.MjModel) -> SensorLayout:
         accel=span(["imu_accel"]),
         joint_pos=span([f"{j}_pos" for j in JOINT_NAMES]),
         foot_contact=span([f"{leg}_foot_contact" for leg in LEG_NAMES]),
+        foot_contacts=span([f"{leg}_foot_contacts" for leg in LEG_NAMES]),
     )
 
 

@@ -807,6 +807,16 @@ def foot_collision_flags(foot_force_n: np.ndarray) -> np.ndarray:
     return np.hypot(f[..., 0], f[..., 1]) > COLLISION_RATIO * np.abs(f[..., 2])
 
 
+def contact_forces_world(contacts: np.ndarray) -> np.ndarray:
+    """World-frame force vectors (..., 3) [N] of contact-sensor readings (..., 10) = [found, f (contact frame:
+    normal, tangent, binormal components), normal (world), tangent (world)] (``hexapod.xml``'s
+    ``*_foot_contacts``); an empty slot (all zeros) gives 0. The sign (on the foot or on the world) does not
+    matter to eq. (17)."""
+    c = np.asarray(contacts, dtype=np.float64)
+    f, n, t = c[..., 1:4], c[..., 4:7], c[..., 7:10]
+    return f[..., :1] * n + f[..., 1:2] * t + f[..., 2:3] * np.cross(n, t)
+
+
 OBSTACLE_ROLES: tuple[str, ...] = ("obstacle", "wall", "ceiling")
 """box roles that are obstacles, not ground: what a body collision (Fig. 4c's count) is a contact with"""
 
@@ -819,7 +829,8 @@ def obstacle_geoms(model: mujoco.MjModel) -> np.ndarray:
 
 
 def collision_reward(foot_force_n: np.ndarray) -> np.ndarray:
-    """Eq. (17): r_s = -1 if any foot collides (``foot_collision_flags``), else 0; shape (...)."""
+    """Eq. (17): r_s = -1 if any foot collides (``foot_collision_flags``), else 0, for forces (..., F, 3): the net
+    force of each foot (F = 6) or each contact of each foot (F = 6 x contacts); shape (...)."""
     return -np.any(foot_collision_flags(foot_force_n), axis=-1).astype(np.float64)
 
 

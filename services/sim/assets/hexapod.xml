@@ -202,6 +202,14 @@
     <contact name="RF_foot_contact" geom1="RF_foot" data="found force" reduce="netforce" num="1"/>
     <contact name="RM_foot_contact" geom1="RM_foot" data="found force" reduce="netforce" num="1"/>
     <contact name="RH_foot_contact" geom1="RH_foot" data="found force" reduce="netforce" num="1"/>
+    <!-- each foot's 3 strongest contacts: [found, f (contact frame: normal, tangent, binormal), normal, tangent]
+         (normal and tangent in the world frame) x 3 [N, -]: eq. (17) read per contact (services.sim.terrain) -->
+    <contact name="LF_foot_contacts" geom1="LF_foot" data="found force normal tangent" reduce="maxforce" num="3"/>
+    <contact name="LM_foot_contacts" geom1="LM_foot" data="found force normal tangent" reduce="maxforce" num="3"/>
+    <contact name="LH_foot_contacts" geom1="LH_foot" data="found force normal tangent" reduce="maxforce" num="3"/>
+    <contact name="RF_foot_contacts" geom1="RF_foot" data="found force normal tangent" reduce="maxforce" num="3"/>
+    <contact name="RM_foot_contacts" geom1="RM_foot" data="found force normal tangent" reduce="maxforce" num="3"/>
+    <contact name="RH_foot_contacts" geom1="RH_foot" data="found force normal tangent" reduce="maxforce" num="3"/>
   </sensor>
   <!-- home: the CPG's neutral stance at the default morphology (l, h, g_p, g_c, w_y) =
        (0.06, 0.05, 0.03, 0.05, 1.3), r = 1: every foot at p = (0, L w_y, -h) of eq. (4); torso at

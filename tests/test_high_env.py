@@ -293,7 +293,6 @@ def test_plot_morph_from_a_recording(tmp_path: Path, capsys: pytest.CaptureFixtu
         assert len(err.strip().splitlines()) == 1 and err.startswith("cns plot morph: error:"), err
 
 
-
 def test_eq17_per_contact_sees_the_alley_walls_that_the_net_foot_force_hides(random_mid: Path) -> None:
     mid = load_policy(random_mid, "mid")
     r_s = {}

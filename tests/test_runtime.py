@@ -89,3 +89,21 @@ def test_docs_tables_match_the_layouts() -> None:
             index = f"{k}:{k + f.size}" if f.size > 1 else f"{k}"
             assert f"| {index} | {f.name} | {f.size} |" in doc, f"docs/runtime.md lacks the row of {f.name}"
             k += f.size
+
+
+def test_inactive_robots_are_frozen_and_active_ones_unchanged() -> None:
+    cfg = RuntimeConfig(n_robots=4, seed=3, nthread=1)
+    with VecRuntime(cfg) as full, VecRuntime(cfg) as part:
+        active = np.array([True, False, True, False])
+        a = np.random.default_rng(0).uniform(-1.0, 1.0, (4, 12))
+        for _ in range(5):
+            full.step_mid(a)
+        frozen = part.state.copy()
+        for _ in range(5):
+            st, sd, _ = part.step_mid(a, active=active)
+        assert np.array_equal(part.state[active], full.state[active])  # bitwise: the rollout steps robots alone
+        assert np.array_equal(part.state[~active], frozen[~active])
+        assert np.array_equal(st[~active], np.repeat(frozen[~active, None], st.shape[1], axis=1))
+        assert np.array_equal(sd[active], full._block_sensor[active])
+        part.step_mid(a, active=np.zeros(4, bool))  # nobody active: nothing moves, no error
+        assert np.array_equal(part.state[~active], frozen[~active])

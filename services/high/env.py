@@ -45,7 +45,8 @@ not how per-tick quantities become one value per 0.6 s decision, nor which targe
 - r_T = −0.1 per decision (eq. 18); d_l = the robot's level 1..5 (eq. 12); weights per task (``TASK_WEIGHTS``).
 - A robot that ends its episode inside a decision is averaged over the mid steps up to its end. No terminal
   bonus or fall penalty (the paper names none). After its end a robot is idle: reward 0, ``valid`` False,
-  until ``reset`` starts its next episode (the runtime keeps stepping it; nothing of it is reported).
+  until ``reset`` starts its next episode (the runtime freezes it, ``VecRuntime.step_ticks(active=)``, which
+  saves its physics; nothing of it is reported).
 
 Collisions (Fig. 4c's "collisions"): after every mid step, contacts (penetration ≥ 0) between an obstacle (stairs,
 ramps, walls, roofs: ``terrain.obstacle_geoms``; not the ground slabs nor the pit floor, so a knee brushing flat
@@ -482,7 +483,7 @@ class HighTaskEnv:
             alive = ~self.done
             if not alive.any():
                 break
-            states, sensors, _ = self.rt.step_mid(self.mid(policy_observation(self.rt, self.z)))
+            states, sensors, _ = self.rt.step_mid(self.mid(policy_observation(self.rt, self.z)), active=alive)
             self.episode_ticks[alive] += MID_PERIOD_TICKS
             ticks[alive] += MID_PERIOD_TICKS
             vz = self.rt.qvel(states)[..., self._vz]  # (N, 12) world vertical speed [m/s]

@@ -149,11 +149,14 @@ class VecRuntime:
         self.cpg.set_lateral(delta_morph, z_norm)
 
     # -- stepping -------------------------------------------------------------------------------
-    def step_ticks(self, n_ticks: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def step_ticks(self, n_ticks: int, active: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Advance every robot ``n_ticks`` CPG ticks with the current inputs held.
 
         Returns the per-tick physics states (N, n_ticks, nstate), sensor data
-        (N, n_ticks, nsensordata) and joint targets (N, n_ticks, 18) of the block.
+        (N, n_ticks, nsensordata) and joint targets (N, n_ticks, 18) of the block. ``active`` (N,) bool: only
+        these robots are simulated; the others stay frozen (their block repeats their state and sensors, their
+        oscillators run on), which saves the physics of robots whose episode has ended. Each active robot's
+        result is the same as with every robot stepped (the rollout steps robots independently).
         """
         targets, self.last_phase = self.cpg.targets(n_ticks)
         targets = self.damage.targets(targets)
@@ -162,7 +165,22 @@ class VecRuntime:
         else:
             st = np.empty((self.n, n_ticks, self.nstate))
             sd = np.empty((self.n, n_ticks, self.model.nsensordata))
-        self._rollout.rollout(self.model, self._datas, self.state, targets, state=st, sensordata=sd)
+        if active is None or bool(np.all(active)):
+            self._rollout.rollout(self.model, self._datas, self.state, targets, state=st, sensordata=sd)
+        else:
+            on = np.asarray(active, dtype=bool)
+            if on.shape != (self.n,):
+                raise ValueError(f"active must have shape ({self.n},), got {on.shape}")
+            if on.any():
+                st_on = np.empty((int(on.sum()), n_ticks, self.nstate))
+                sd_on = np.empty((int(on.sum()), n_ticks, self.model.nsensordata))
+                self._rollout.rollout(
+                    self.model, self._datas, self.state[on], targets[on], state=st_on, sensordata=sd_on
+                )
+                st[on], sd[on] = st_on, sd_on
+            st[~on] = self.state[~on, None]
+            sd[~on] = self.sensordata[~on, None]
+            targets[~on] = self.ctrl[~on, None]  # what the frozen robots' actuators hold
         self.state[:] = st[:, -1]
         self.sensordata[:] = sd[:, -1]
         self.ctrl[:] = targets[:, -1]
@@ -170,13 +188,15 @@ class VecRuntime:
         self.falls.update(self.time_s, obs.up_z(self.torso_quat()), self.torso_xyz()[:, 2])
         return st, sd, targets
 
-    def step_mid(self, action: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One mid-level period: a = [μ, ω] (N, 12) held for 12 ticks (None: neutral)."""
+    def step_mid(
+        self, action: np.ndarray | None, active: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One mid-level period: a = [μ, ω] (N, 12) held for 12 ticks (None: neutral); ``active``: ``step_ticks``."""
         if action is None:
             self.cpg.set_neutral_action()
         else:
             self.cpg.set_action(action)
-        return self.step_ticks(MID_PERIOD_TICKS)
+        return self.step_ticks(MID_PERIOD_TICKS, active)
 
     # -- readings -----------------------------------------------------------------------------
     @property

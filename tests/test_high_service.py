@@ -14,8 +14,9 @@ from tests.stack import ROOT, Stack
 
 MID = ROOT / "checkpoints" / "mid" / "policy.pt"
 TEACHER = ROOT / "checkpoints" / "high" / "alley" / "policy.pt"
-KILL_TICK = 3000  # 15 s: the teacher needs ~30-40 s for level 5, so this is mid-crossing
-END_TICK = 5000  # 10 s on the last skill
+KILL_X_M = 1.4  # the kill: once the torso is this far along, inside the alley (x 1.0-2.2 m): mid-crossing
+REACH_TICKS = 8000  # 40 s to get there
+WALK_TICKS = 800  # then 4 s on the last skill (measured up to 0.66 m/s; the ground ends 3.3 m past the kill point)
 
 
 @pytest.mark.skipif(not (MID.exists() and TEACHER.exists()), reason="no shipped mid policy or alley teacher")
@@ -24,7 +25,7 @@ def test_the_alley_teacher_steers_on_the_bus_and_killing_it_leaves_the_robot_wal
     with Stack() as st:
         body = st.probe.input("body_state")
         task = ("--task", "alley", "--level", "5", "--task-seed", "0")
-        sim = st.start("sim", "--clock", "lockstep", "--max-ticks", str(END_TICK), *task)
+        sim = st.start("sim", "--clock", "lockstep", "--max-ticks", str(REACH_TICKS + WALK_TICKS), *task)
         st.wait_alive("sim", 60.0)
         st.start("mid", "--checkpoint", str(MID))
         st.start("high", "--checkpoint", str(TEACHER))
@@ -36,16 +37,22 @@ def test_the_alley_teacher_steers_on_the_bus_and_killing_it_leaves_the_robot_wal
             if m is None:
                 continue
             last = m
-            if at_kill is None and m.header.sim_tick >= KILL_TICK:
+            if at_kill is None and m.position[0] - scene.start_xy_m[0] >= KILL_X_M:
                 at_kill = m
                 st.signal("high", signal.SIGKILL)
-        assert sim.returncode == 0, "the sim did not finish"
+            if at_kill is not None and m.header.sim_tick >= at_kill.header.sim_tick + WALK_TICKS:
+                break
+        assert at_kill is not None, f"the teacher did not reach x = {KILL_X_M} m in {REACH_TICKS * 0.005:g} s"
         assert st.procs["high"].wait(5) == -signal.SIGKILL
-    assert at_kill is not None and last is not None and last.header.sim_tick == END_TICK
+    assert last is not None and last.header.sim_tick >= at_kill.header.sim_tick + WALK_TICKS
 
     xy_kill, xy_end = np.asarray(at_kill.position[:2]), np.asarray(last.position[:2])
-    p_kill = float(tasks.progress(scene.start_xy_m[None], xy_kill[None], scene.targets_m[None])[0])
-    assert p_kill > 0.2, f"the teacher made {p_kill:.2f} of the way in {KILL_TICK * 0.005:g} s"
+    t_kill = at_kill.header.sim_tick * 0.005
     assert not tasks.fallen(np.asarray(last.position)[None], np.asarray(last.orientation)[None])[0], "it fell"
     walked = float(np.linalg.norm(xy_end - xy_kill))
-    assert walked > 0.3, f"after high was killed the robot moved only {walked:.2f} m in 10 s"
+    # measured 0.31-2.9 m over 11 runs (the last skill may press the robot along a wall): walking, not standing
+    assert walked > 0.15, f"after high was killed the robot moved only {walked:.2f} m in {WALK_TICKS * 0.005:g} s"
+    print(  # the numbers of the closing note
+        f"killed at {t_kill:.1f} s inside the alley, then {walked:.2f} m on the last skill, "
+        f"torso z {last.position[2]:.3f} m"
+    )

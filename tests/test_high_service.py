@@ -50,7 +50,7 @@ def test_the_alley_teacher_steers_on_the_bus_and_killing_it_leaves_the_robot_wal
     t_kill = at_kill.header.sim_tick * 0.005
     assert not tasks.fallen(np.asarray(last.position)[None], np.asarray(last.orientation)[None])[0], "it fell"
     walked = float(np.linalg.norm(xy_end - xy_kill))
-    # measured 0.31-2.9 m over 11 runs (the last skill may press the robot along a wall): walking, not standing
+    # measured 0.31-2.42 m over 6 runs (the last skill may press the robot along a wall): walking, not standing
     assert walked > 0.15, f"after high was killed the robot moved only {walked:.2f} m in {WALK_TICKS * 0.005:g} s"
     print(  # the numbers of the closing note
         f"killed at {t_kill:.1f} s inside the alley, then {walked:.2f} m on the last skill, "

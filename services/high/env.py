@@ -447,9 +447,9 @@ class HighTaskEnv:
             c = d.contact
             g1, g2 = c.geom[: d.ncon, 0], c.geom[: d.ncon, 1]
             touch = c.dist[: d.ncon] <= 0.0
-            world1, world2 = self._obstacle_geom[g1], self._obstacle_geom[g2]
-            out[i] = bool(np.any(touch & ((self._body_geom[g1] & world2) | (self._body_geom[g2] & world1))))
-            torso[i] = bool(np.any(touch & ((self._torso_geom[g1] & world2) | (self._torso_geom[g2] & world1))))
+            obst1, obst2 = self._obstacle_geom[g1], self._obstacle_geom[g2]
+            out[i] = bool(np.any(touch & ((self._body_geom[g1] & obst2) | (self._body_geom[g2] & obst1))))
+            torso[i] = bool(np.any(touch & ((self._torso_geom[g1] & obst2) | (self._torso_geom[g2] & obst1))))
         return out, torso
 
     def _collision_forces(self, sensors: np.ndarray) -> np.ndarray:

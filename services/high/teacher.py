@@ -56,7 +56,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from services.high.env import HighEnvConfig, HighStep, HighTaskEnv
+from services.high.env import COLLISION_FORCES, HighEnvConfig, HighStep, HighTaskEnv
 from services.high.observation import HIGH_ACT_DIM, HIGH_OBS_LAYOUT
 from services.learning.checkpoint import ObsNorm, Policy
 from services.learning.replay import ReplayBuffer
@@ -149,8 +149,8 @@ class HighSacConfig:
             raise ValueError(f"warmup_actions must be one of {WARMUP_ACTIONS}, got {self.warmup_actions!r}")
         if self.heading not in ("motion", "yaw"):
             raise ValueError(f"heading must be 'motion' or 'yaw', got {self.heading!r}")
-        if self.collision_force not in ("net", "contact"):
-            raise ValueError(f"collision_force must be 'net' or 'contact', got {self.collision_force!r}")
+        if self.collision_force not in COLLISION_FORCES:
+            raise ValueError(f"collision_force must be one of {COLLISION_FORCES}, got {self.collision_force!r}")
         if not 1 <= self.initial_level <= K.N_LEVELS:
             raise ValueError(f"initial_level must be in 1..{K.N_LEVELS}, got {self.initial_level}")
         for name in ("n_robots", "batch_size", "buffer_capacity", "nthread"):

@@ -404,14 +404,11 @@ def train_high(cfg: TrainHighConfig, command: str | None = None) -> dict[str, An
             save=lambda wall, row: _save(run_dir, cfg, tr, wall, info, row),
             log_csv=log_csv,
             columns=LOG_COLUMNS,
-            append=log_csv.is_file() and state is not None,
-            window=cfg.stats_window_episodes,
-            checkpoint_every_s=cfg.checkpoint_every_s,
-            max_wall_s=cfg.max_wall_s,
+            resumed=state is not None,
+            settings=cfg,
             wall_before_s=wall_before,
             desc=f"train high {name}",
             unit="dec",
-            progress=cfg.progress,
         )
     finally:
         tr.close()

@@ -20,7 +20,7 @@ from collections import deque
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 
 def config_to_dict(cfg: Any) -> dict[str, Any]:
@@ -144,6 +144,19 @@ class DriveResult:
     """what the final ``save`` returned"""
 
 
+class LoopSettings(Protocol):
+    """The fields of a trainer's run config that ``drive`` reads (``TrainMidConfig``, ``TrainHighConfig``)."""
+
+    @property
+    def stats_window_episodes(self) -> int: ...  # finished episodes a log row's statistics are taken over
+    @property
+    def checkpoint_every_s(self) -> float: ...  # wall seconds between checkpoints
+    @property
+    def max_wall_s(self) -> float: ...  # stop after this many wall seconds in this invocation (0: no limit)
+    @property
+    def progress(self) -> bool: ...  # a progress bar (on a terminal)
+
+
 def drive(
     *,
     step: Callable[[], Iterable[Any]],
@@ -156,27 +169,26 @@ def drive(
     save: Callable[[float, dict[str, float]], Path],
     log_csv: Path,
     columns: Sequence[str],
-    append: bool,
-    window: int,
-    checkpoint_every_s: float,
-    max_wall_s: float,
+    resumed: bool,
+    settings: LoopSettings,
     wall_before_s: float,
     desc: str,
     unit: str,
-    progress: bool,
 ) -> DriveResult:
     """The training loop: ``step()`` until ``transitions()`` reaches ``total`` or ``max_wall_s`` (0: none) has
-    passed in this invocation. ``step`` returns the episodes that finished (kept in a window of ``window``);
-    every ``log_every`` transitions ``make_row(window, wall_s, rates)`` becomes a row of ``log_csv`` (appended
-    when ``append``, else a new file with a header of ``columns``; missing columns are NaN); every
-    ``checkpoint_every_s`` and once at the end, also on an exception, ``save(wall_s, last_row)``."""
+    passed in this invocation. ``step`` returns the episodes that finished (kept in a window of
+    ``stats_window_episodes``); every ``log_every`` transitions ``make_row(window, wall_s, rates)`` becomes a row of
+    ``log_csv`` (appended when ``resumed`` and the file exists, else a new file with a header of ``columns``;
+    missing columns are NaN); every ``checkpoint_every_s`` and once at the end, also on an exception,
+    ``save(wall_s, last_row)``."""
     from tqdm import tqdm
 
+    append = resumed and log_csv.is_file()
     log_f = log_csv.open("a" if append else "w", newline="")
     writer = csv.DictWriter(log_f, fieldnames=list(columns))
     if not append:
         writer.writeheader()
-    episodes: deque[Any] = deque(maxlen=window)
+    episodes: deque[Any] = deque(maxlen=settings.stats_window_episodes)
     t_start = time.perf_counter()
     last_ckpt = t_start
     last = (t_start, transitions(), updates())
@@ -188,7 +200,7 @@ def drive(
         unit=unit,
         unit_scale=True,
         desc=desc,
-        disable=None if progress else True,  # None: only on a terminal (a log file gets log.csv)
+        disable=None if settings.progress else True,  # None: only on a terminal (a log file gets log.csv)
         dynamic_ncols=True,
     )
 
@@ -196,7 +208,6 @@ def drive(
         return wall_before_s + time.perf_counter() - t_start
 
     stopped = "budget"
-    policy: Path | None = None
     try:
         while transitions() < total:
             before = transitions()
@@ -212,10 +223,10 @@ def drive(
                 log_f.flush()
                 last = (now, transitions(), updates())
                 bar.set_postfix(**postfix(row))
-            if now - last_ckpt >= checkpoint_every_s:
+            if now - last_ckpt >= settings.checkpoint_every_s:
                 save(wall_s(), row)
                 last_ckpt = time.perf_counter()
-            if max_wall_s and now - t_start >= max_wall_s:
+            if settings.max_wall_s and now - t_start >= settings.max_wall_s:
                 stopped = "max_wall_s"
                 break
     finally:

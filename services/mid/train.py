@@ -362,14 +362,11 @@ def train_mid(cfg: TrainMidConfig, command: str | None = None) -> dict[str, Any]
             save=lambda wall, _row: _save(run_dir, cfg, tr, wall, commands, started),
             log_csv=log_csv,
             columns=LOG_COLUMNS,
-            append=log_csv.is_file() and state is not None,
-            window=cfg.stats_window_episodes,
-            checkpoint_every_s=cfg.checkpoint_every_s,
-            max_wall_s=cfg.max_wall_s,
+            resumed=state is not None,
+            settings=cfg,
             wall_before_s=wall_before,
             desc=f"train mid {name}",
             unit="step",
-            progress=cfg.progress,
         )
     finally:
         tr.close()

@@ -56,9 +56,7 @@ class SensorLayout:
     accel: slice  # (3,) [m/s^2], IMU frame
     joint_pos: slice  # (18,) [rad], actuator order
     foot_contact: slice  # (6 * 4,) per foot: found, fx, fy, fz [N] world frame
-    foot_contacts: (
-        slice  # (6 * FOOT_CONTACT_SLOTS * 10,) per foot and contact: found, f (contact frame), normal, tangent
-    )
+    foot_contacts: slice  # (6 * FOOT_CONTACT_SLOTS * 10,): found, f (contact frame), normal, tangent
 
 
 def sensor_layout(model: mujoco.MjModel) -> SensorLayout:

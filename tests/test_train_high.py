@@ -141,6 +141,32 @@ def test_bootstrap_rule_falls_and_time_up_terminate_success_bootstraps() -> None
     assert TeacherTrainer.not_done(me, out).tolist() == [1.0, 0.0, 0.0, 1.0, 0.0]  # type: ignore[arg-type]
 
 
+def test_success_pays_best_is_the_absorbing_goal_value() -> None:
+    """A success with success_pays_best adds Σ_{k=1}^{n} γ^k r_best and terminates; sooner pays more."""
+    from services.high import rewards as R
+
+    n = 5
+    out = _out(
+        terminated=np.array([False, True, True, True, True]),
+        fell=np.array([False, True, False, False, False]),
+        success=np.array([False, False, True, True, True]),
+        step=np.array([3, 3, 10, 50, 99]),
+    )
+    w = R.TASK_WEIGHTS[R.Task.SLOPE].as_array()
+    env = SimpleNamespace(cfg=SimpleNamespace(v_max_m_s=0.3), weights=np.tile(w, (n, 1)))
+    level = np.array([5, 5, 5, 5, 5])
+    me = SimpleNamespace(cfg=HighSacConfig(), horizon=100, env=env)
+    assert TeacherTrainer.goal_value(me, out, level).tolist() == [0.0] * n  # type: ignore[arg-type]
+    me.cfg = HighSacConfig(success_pays_best=True)
+    got = TeacherTrainer.goal_value(me, out, level)  # type: ignore[arg-type]
+    r_best = 5 * (1.0 * 0.3 + 1.5 * 1.0 + 1.0 * -0.1)  # d_l (w_v v_max + w_d + w_T r_T), slope weights
+    g = 0.99
+    assert got[:2].tolist() == [0.0, 0.0]  # running, fell
+    assert got[2] == pytest.approx(sum(g**k * r_best for k in range(1, 90)))  # 89 decisions left
+    assert got[2] > got[3] > 0.0 and got[4] == 0.0  # sooner pays more; none left at the last decision
+    assert TeacherTrainer.not_done(me, out).tolist() == [1.0, 0.0, 0.0, 0.0, 0.0]  # type: ignore[arg-type]
+
+
 def test_cli_flags_and_bad_arguments(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     parser = argparse.ArgumentParser()
     high_train.add_commands(parser.add_subparsers())

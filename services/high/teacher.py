@@ -39,6 +39,13 @@ Ends of an episode (``not_done`` = 0: no bootstrap):
   would make reaching the goal early a LOSS of the remaining decisions' reward, and the teacher would learn to
   stop short of the goal. (In the paper the curriculum decides on the episode's outcome; it says nothing of
   ending it.) False makes success terminate as a fall does;
+- a success with ``success_pays_best`` (a deviation, off by default, overrides the above): the goal is an
+  absorbing state that pays the BEST per-decision reward of eq. (12) until the episode's end, r_best = d_l (w_v
+  v_max + w_d + w_T r_T) (r_v at v_max, r_d = 1, r_b = r_s = 0): the stored reward of the success decision t is
+  r + Σ_{k=1}^{n} γ^k r_best with n = T − 1 − t decisions left, and the target stops there. No decision can pay
+  more than r_best, so arriving sooner never loses, and gains (r_best − r) for every decision saved: what r_T
+  "urges the robot to complete the task quickly" (eq. 18) means, which eq. (12)'s positive r_d defeats when the
+  success bootstraps (slope-v4: 56.7 s to the top of the 25° ramp, 0.41 within the 60 s);
 - time-up terminates (see above), and a success at the last decision too.
 
 Observation normalisation: the actor and critics see clip((o − mean) / std, ±``obs_norm_clip``), mean and std
@@ -56,6 +63,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from services.high import rewards as R
 from services.high.env import COLLISION_FORCES, HighEnvConfig, HighStep, HighTaskEnv
 from services.high.observation import HIGH_ACT_DIM, HIGH_OBS_LAYOUT
 from services.learning.checkpoint import ObsNorm, Policy
@@ -121,6 +129,9 @@ class HighSacConfig:
     eq. 11). Set True with ``step_conditioned`` False, where the critic cannot know the time left"""
     success_bootstraps: bool = True
     """bootstrap after a success (a deviation, see the module docstring); False: success terminates"""
+    success_pays_best: bool = False
+    """a success is an absorbing goal paying eq. (12)'s best per-decision reward for the decisions left (a
+    deviation, see the module docstring); overrides ``success_bootstraps``"""
     reward_scale: float = 1.0
     """factor on r^h of eq. (12) before SAC (r^h is ~0.5–4 per decision already)"""
     batch_size: int = 256
@@ -280,11 +291,24 @@ class TeacherTrainer:
         success = ended & out.success & ~out.fell
         last = out.step + 1 >= self.horizon
         stop = fell.copy()
-        if not cfg.success_bootstraps:
+        if cfg.success_pays_best or not cfg.success_bootstraps:
             stop |= success
         if not cfg.timeout_bootstraps:
             stop |= out.truncated | last
         return (~stop).astype(np.float32)
+
+    def goal_value(self, out: HighStep, level: np.ndarray) -> np.ndarray:
+        """(N,) Σ_{k=1}^{n} γ^k r_best added to the reward of a success with ``success_pays_best`` (else 0): the
+        absorbing goal of the module docstring, n = T − 1 − t decisions left, r_best of the robot's level."""
+        cfg = self.cfg
+        success = (out.terminated | out.truncated) & out.success & ~out.fell
+        if not cfg.success_pays_best or not success.any():
+            return np.zeros(success.shape[0])
+        n = np.maximum(self.horizon - 1 - np.asarray(out.step), 0)
+        best = {"v": self.env.cfg.v_max_m_s, "d": 1.0, "b": 0.0, "s": 0.0, "T": R.R_T_PER_DECISION}
+        r_best = R.total_reward({k: np.full(success.shape[0], x) for k, x in best.items()}, self.env.weights, level)
+        g = cfg.sac.gamma
+        return np.where(success, r_best * g * (1.0 - g**n) / (1.0 - g), 0.0)
 
     def step(self) -> list[EpisodeRecord]:
         """One decision of every robot (steps 1–3 of the module docstring), then the updates (step 4).
@@ -302,7 +326,7 @@ class TeacherTrainer:
         self.buffer.add(
             obs=self._obs[v],
             action=action[v],
-            reward=out.reward[v],
+            reward=(out.reward + self.goal_value(out, level))[v],
             next_obs=out.obs[v],
             step=out.step[v],
             level=level[v],

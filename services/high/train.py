@@ -457,6 +457,12 @@ _FLAGS: tuple[tuple[str, str | None, Any, str], ...] = (
     ("--no-level-critic", "teacher.critic_sees_level", None, "critics without the level d_l"),
     ("--timeout-bootstraps", "teacher.timeout_bootstraps", None, "bootstrap after time-up (a truncation)"),
     ("--success-terminates", "teacher.success_bootstraps", None, "no bootstrap after a success"),
+    (
+        "--success-pays-best",
+        "teacher.success_pays_best",
+        None,
+        "a success pays eq. (12)'s best reward for the decisions left (absorbing goal)",
+    ),
     ("--physics-threads", "teacher.nthread", int, "mujoco.rollout threads"),
     ("--seed", "teacher.seed", int, "seed"),
     ("--hidden", "teacher.sac.hidden", int, "hidden widths of actor and critics (several values)"),

@@ -16,9 +16,11 @@ from services import cli
 from services.high import __main__ as high_main
 from services.high import train as high_train
 from services.high.observation import HIGH_ACT_DIM, high_obs_dim
+from services.high.rewards import TASK_WEIGHTS
 from services.high.teacher import HighSacConfig, TeacherTrainer, layout_slice
 from services.learning.checkpoint import load_policy, random_policy_checkpoint
 from services.learning.sac import SacConfig
+from services.sim.tasks import Task
 
 TINY = HighSacConfig(
     task="gap",
@@ -143,8 +145,6 @@ def test_bootstrap_rule_falls_and_time_up_terminate_success_bootstraps() -> None
 
 def test_success_pays_best_is_the_absorbing_goal_value() -> None:
     """A success with success_pays_best adds Σ_{k=1}^{n} γ^k r_best and terminates; sooner pays more."""
-    from services.high import rewards as R
-
     n = 5
     out = _out(
         terminated=np.array([False, True, True, True, True]),
@@ -152,7 +152,7 @@ def test_success_pays_best_is_the_absorbing_goal_value() -> None:
         success=np.array([False, False, True, True, True]),
         step=np.array([3, 3, 10, 50, 99]),
     )
-    w = R.TASK_WEIGHTS[R.Task.SLOPE].as_array()
+    w = TASK_WEIGHTS[Task.SLOPE].as_array()
     env = SimpleNamespace(cfg=SimpleNamespace(v_max_m_s=0.3), weights=np.tile(w, (n, 1)))
     level = np.array([5, 5, 5, 5, 5])
     me = SimpleNamespace(cfg=HighSacConfig(), horizon=100, env=env)

@@ -283,12 +283,16 @@ class TeacherTrainer:
         return torch.cat([obs_n, *extra], dim=-1) if extra else obs_n
 
     # -- the algorithm ---------------------------------------------------------------------------
+    @staticmethod
+    def ended_by(out: HighStep) -> tuple[np.ndarray, np.ndarray]:
+        """(fell, success) (N,) bool: the robots whose episode ended in this decision by a fall / by a success."""
+        ended = out.terminated | out.truncated
+        return ended & out.fell, ended & out.success & ~out.fell
+
     def not_done(self, out: HighStep) -> np.ndarray:
         """(N,) 1 where the target bootstraps from o' (see "Ends of an episode" in the module docstring)."""
         cfg = self.cfg
-        ended = out.terminated | out.truncated
-        fell = ended & out.fell
-        success = ended & out.success & ~out.fell
+        fell, success = TeacherTrainer.ended_by(out)
         last = out.step + 1 >= self.horizon
         stop = fell.copy()
         if cfg.success_pays_best or not cfg.success_bootstraps:
@@ -299,14 +303,14 @@ class TeacherTrainer:
 
     def goal_value(self, out: HighStep, level: np.ndarray) -> np.ndarray:
         """(N,) Σ_{k=1}^{n} γ^k r_best added to the reward of a success with ``success_pays_best`` (else 0): the
-        absorbing goal of the module docstring, n = T − 1 − t decisions left, r_best of the robot's level."""
+        absorbing goal of the module docstring, n = T − 1 − t decisions left, r_best = eq. (12) of
+        ``rewards.best_terms`` at the robot's level d_l."""
         cfg = self.cfg
-        success = (out.terminated | out.truncated) & out.success & ~out.fell
+        _, success = TeacherTrainer.ended_by(out)
         if not cfg.success_pays_best or not success.any():
             return np.zeros(success.shape[0])
         n = np.maximum(self.horizon - 1 - np.asarray(out.step), 0)
-        best = {"v": self.env.cfg.v_max_m_s, "d": 1.0, "b": 0.0, "s": 0.0, "T": R.R_T_PER_DECISION}
-        r_best = R.total_reward({k: np.full(success.shape[0], x) for k, x in best.items()}, self.env.weights, level)
+        r_best = R.total_reward(R.best_terms(success.shape[0], self.env.cfg.v_max_m_s), self.env.weights, level)
         g = cfg.sac.gamma
         return np.where(success, r_best * g * (1.0 - g**n) / (1.0 - g), 0.0)
 

@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from services.high.curriculum import Curriculum
 from services.sim import tasks as K
 from services.sim import terrain as T
 from services.sim.model import FOOT_CONTACT_SLOTS, load_model, model_index, sensor_layout
@@ -164,7 +165,7 @@ def test_success_fall_and_progress() -> None:
 
 
 def test_curriculum_up_down_and_clamp() -> None:
-    c = K.Curriculum(5, initial_level=np.array([1, 3, 3, 5, 1]))
+    c = Curriculum(5, initial_level=np.array([1, 3, 3, 5, 1]))
     change = c.update(
         done=np.array([True, True, True, True, False]),
         success=np.array([True, False, False, True, True]),
@@ -176,19 +177,19 @@ def test_curriculum_up_down_and_clamp() -> None:
     c.update(np.ones(5, bool), np.zeros(5, bool), np.zeros(5))
     assert c.levels.tolist() == [1, 1, 1, 3, 1]  # clamped at 1
 
-    keep = K.Curriculum(3, initial_level=np.array([5, 4, 5]), keep_top=True)
+    keep = Curriculum(3, initial_level=np.array([5, 4, 5]), keep_top=True)
     keep.update(np.ones(3, bool), np.zeros(3, bool), np.array([0.1, 0.1, 0.9]))
     assert keep.levels.tolist() == [5, 3, 5]  # failing on the top level keeps it there; below it the usual rule
 
-    mixed = K.Curriculum(400, initial_level=5, keep_top=True, random_share=0.25, seed=1)
+    mixed = Curriculum(400, initial_level=5, keep_top=True, random_share=0.25, seed=1)
     mixed.update(np.ones(400, bool), np.zeros(400, bool), np.zeros(400))
     moved = np.bincount(mixed.levels, minlength=6)[1:5].sum()  # 0.25 x 4/5 of them land below 5
     assert 50 < moved < 110 and set(np.unique(mixed.levels)) == {1, 2, 3, 4, 5}
-    still = K.Curriculum(4, initial_level=3, random_share=1.0)
+    still = Curriculum(4, initial_level=3, random_share=1.0)
     still.update(np.zeros(4, bool), np.ones(4, bool), np.ones(4))
     assert still.levels.tolist() == [3, 3, 3, 3]  # only finished episodes move
     with pytest.raises(ValueError, match="random_share"):
-        K.Curriculum(2, random_share=1.5)
+        Curriculum(2, random_share=1.5)
 
 
 def test_arena_puts_every_task_and_level_in_one_model() -> None:

@@ -62,7 +62,7 @@ decision within the episode (0 after a reset): the step the critic is conditione
 Trainer loop::
 
     env = HighTaskEnv(mid_policy, HighEnvConfig(n_robots=64, tasks=("gap",)))
-    curriculum = Curriculum(64)
+    curriculum = Curriculum(64)        # services.high.curriculum
     obs = env.reset(levels=curriculum.levels)
     while training:
         t = env.decision_step              # (N,) step index of obs

@@ -4,7 +4,7 @@ The algorithm, top to bottom (``TeacherTrainer.step``):
 
 1. N robots on the five levels of ONE task (``HighTaskEnv``, ``tasks=(task,)``; a teacher per task, as the paper
    trains "multiple high-level policies"), the frozen mid policy underneath (deterministic, 16.67 Hz) and the
-   CPG below it. Each robot has its own level, set by the curriculum (``tasks.Curriculum``): after an episode,
+   CPG below it. Each robot has its own level, set by the curriculum (``curriculum.Curriculum``): after an episode,
    up one level on success (the torso within 0.2 m of the final target), down one when it got less than half
    way, else unchanged. The level is d_l of eq. (12): the env's reward already multiplies by it.
 2. Every decision (0.6 s, 1.67 Hz) the actor acts on o = [s, heights, target headings] (``HIGH_OBS_LAYOUT``,
@@ -64,6 +64,7 @@ import numpy as np
 import torch
 
 from services.high import rewards as R
+from services.high.curriculum import Curriculum
 from services.high.env import COLLISION_FORCES, HighEnvConfig, HighStep, HighTaskEnv
 from services.high.observation import HIGH_ACT_DIM, HIGH_OBS_LAYOUT
 from services.learning.checkpoint import ObsNorm, Policy
@@ -108,9 +109,9 @@ class HighSacConfig:
     initial_level: int = 1
     """level every robot starts the curriculum at"""
     curriculum_keep_top: bool = False
-    """never send a robot down from level 5 (``tasks.Curriculum.keep_top``; not the paper's rule)"""
+    """never send a robot down from level 5 (``Curriculum.keep_top``; not the paper's rule)"""
     curriculum_random_share: float = 0.0
-    """probability that a finished robot goes to a uniformly random level (``tasks.Curriculum.random_share``; not
+    """probability that a finished robot goes to a uniformly random level (``Curriculum.random_share``; not
     the paper's rule)"""
     collision_force: str = "net"
     """f of eq. (17): the foot's net contact force ("net") or each contact ("contact"), ``HighEnvConfig``"""
@@ -201,7 +202,7 @@ class TeacherTrainer:
     def __init__(self, cfg: HighSacConfig, mid_policy: Policy) -> None:
         self.cfg = cfg
         torch.manual_seed(cfg.seed)
-        self.curriculum = K.Curriculum(
+        self.curriculum = Curriculum(
             cfg.n_robots,
             cfg.initial_level,
             keep_top=cfg.curriculum_keep_top,

@@ -1,4 +1,4 @@
-"""The four obstacle tasks of Fig. 4b with five difficulty levels, their targets, success and curriculum.
+"""The four obstacle tasks of Fig. 4b with five difficulty levels, their targets and success.
 
 Tasks (Methods §3.4): stairs (up, then down), gap (a ravine to cross), alley (walls, and a low roof at the
 top levels), slope (up a ramp, across, down). Each is built deterministically from (task, level, seed): the
@@ -9,8 +9,8 @@ at the origin facing +x, the obstacle begins at x = ``OBSTACLE_X0_M``.
 Targets: an intermediate one just past the obstacle and a final one further on, drawn uniformly in the ranges
 of ``TargetRange``. The teacher sees the headings of eq. (13) to both, in its yaw frame
 (``target_headings``). An episode succeeds when the torso comes within ``SUCCESS_RADIUS_M`` of the final
-target before ``EPISODE_S``. The curriculum (``Curriculum``) moves a robot up a level after a success and down
-one when it did not get half way (``progress`` < 0.5), clamped to 1..5.
+target before ``EPISODE_S``; ``progress`` measures how far a robot got (the curriculum of
+``services.high.curriculum`` reads it).
 
 Scaled to this robot (docs/robot.md, measured walking envelopes in docs/terrain.md): level 1 is crossed by
 the CPG alone at the default morphology; level 5 needs a shape the default morphology does not have.
@@ -44,8 +44,6 @@ EPISODE_S = 60.0
 """episode length [s] (Fig. 4c: 60 s runs)"""
 SUCCESS_RADIUS_M = 0.20
 """success: the torso centre within this horizontal distance of the final target [m]"""
-HALF_WAY = 0.5
-"""curriculum: a robot whose ``progress`` stayed below this goes down a level"""
 FELL_IN_Z_M = -0.05
 """a torso centre below this height [m] is in a pit (or off the edge of the course)"""
 CROSSED_PAST_M = 0.25
@@ -344,57 +342,6 @@ def episode_outcome(
     fell = fallen(xyz, torso_quat_wxyz) & ~success
     done = success | fell | (t >= episode_s)
     return Outcome(done, success, fell, progress(start_xy_m, xyz[:, :2], targets_m))
-
-
-class Curriculum:
-    """Per-robot difficulty levels (Methods §3.4), vectorised.
-
-    After an episode: up one level on success, down one when it got less than half way (``progress`` <
-    ``HALF_WAY``) without success, otherwise unchanged; always clamped to 1..``n_levels``. ``levels`` is also
-    d_l of eq. (12). Two options, not the paper's rule (both off by default): ``keep_top``: a robot on the top
-    level is never sent down, so a top level that is failed at first is still practised instead of being tried and
-    left again; ``random_share``: after the rule, each finished robot is moved with this probability to a level
-    drawn uniformly from 1..``n_levels`` (legged_gym sends robots that solved the top level to a random one), so
-    with ``keep_top`` the lower levels are still visited and not forgotten.
-    """
-
-    def __init__(
-        self,
-        n_robots: int,
-        initial_level: int | np.ndarray = 1,
-        n_levels: int = N_LEVELS,
-        keep_top: bool = False,
-        random_share: float = 0.0,
-        seed: int = 0,
-    ) -> None:
-        if n_robots < 1:
-            raise ValueError(f"n_robots must be >= 1, got {n_robots}")
-        if not 0.0 <= random_share <= 1.0:
-            raise ValueError(f"random_share must be in [0, 1], got {random_share}")
-        self.n_levels = int(n_levels)
-        self.keep_top = bool(keep_top)
-        self.random_share = float(random_share)
-        self.rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0xC0FFEE]))
-        self.levels = np.clip(np.broadcast_to(np.asarray(initial_level), (n_robots,)), 1, self.n_levels).astype(
-            np.int64
-        )
-
-    def update(self, done: np.ndarray, success: np.ndarray, progress: np.ndarray) -> np.ndarray:
-        """Apply the rule to the robots whose episode is ``done``; returns the change (N,) in {-1, 0, +1} (any
-        step with ``random_share``)."""
-        done = np.asarray(done, dtype=bool)
-        success = np.asarray(success, dtype=bool)
-        up = done & success
-        down = done & ~success & (np.asarray(progress, dtype=np.float64) < HALF_WAY)
-        if self.keep_top:
-            down &= self.levels < self.n_levels
-        new = np.clip(self.levels + up.astype(np.int64) - down.astype(np.int64), 1, self.n_levels)
-        if self.random_share > 0.0:
-            moved = done & (self.rng.random(new.shape) < self.random_share)
-            new = np.where(moved, self.rng.integers(1, self.n_levels + 1, new.shape), new)
-        change = new - self.levels
-        self.levels = new
-        return change
 
 
 # -- scenes: a task, an environment or a user map with its targets -----------------------------------------------------

@@ -113,7 +113,7 @@ def test_step_conditioned_critic_and_stored_transitions(mid_ckpt: Path) -> None:
         assert x.shape == (2, obs_dim + 2) and torch.allclose(x[:, -2:], torch.tensor([[0.0, 0.2], [0.8, 1.0]]))
         tr._fix_obs_norm()
         h = layout_slice(tr.layout, "heights")
-        std = tr.obs_std.numpy()
+        std = tr.normalise.std.numpy()
         assert np.all(std[h] == std[h][0]) and std[h][0] >= TINY.height_std_floor_m  # one pooled height scale
         assert np.all(std[layout_slice(tr.layout, "target_heading")] == 1.0)
     finally:

@@ -67,7 +67,8 @@ from services.high import rewards as R
 from services.high.curriculum import Curriculum
 from services.high.env import COLLISION_FORCES, HighEnvConfig, HighStep, HighTaskEnv
 from services.high.observation import HIGH_ACT_DIM, HIGH_OBS_LAYOUT
-from services.learning.checkpoint import ObsNorm, Policy
+from services.learning.checkpoint import Policy
+from services.learning.obs_norm import ObsNormaliser
 from services.learning.replay import ReplayBuffer
 from services.learning.sac import Sac, SacBatch, SacConfig
 from services.sim import tasks as K
@@ -237,9 +238,7 @@ class TeacherTrainer:
             },
         )
         self.sac = Sac(self.obs_dim, HIGH_ACT_DIM, cfg.sac, critic_obs_dim=self.obs_dim + self.critic_extra)
-        self.obs_mean = torch.zeros(self.obs_dim)
-        self.obs_std = torch.ones(self.obs_dim)
-        self.obs_norm_fixed = False
+        self.normalise = ObsNormaliser(self.obs_dim, cfg.obs_norm_clip)  # fitted by the first update
         self.decisions = 0  # transitions collected
         self.episodes = 0  # episodes finished
         self.last_metrics: dict[str, float] = {}
@@ -251,28 +250,14 @@ class TeacherTrainer:
         self._obs = self.env.observe()
 
     # -- networks --------------------------------------------------------------------------------
-    def normalise(self, obs: torch.Tensor) -> torch.Tensor:
-        """clip((o − mean) / std, ±clip) in float32, what ``checkpoint.Policy`` does with ``obs_norm``."""
-        c = self.cfg.obs_norm_clip
-        return ((obs - self.obs_mean) / self.obs_std).clamp(-c, c)
-
-    def obs_norm(self) -> ObsNorm:
-        return ObsNorm(self.obs_mean.numpy().copy(), self.obs_std.numpy().copy(), self.cfg.obs_norm_clip)
-
     def _fix_obs_norm(self) -> None:
         """Mean and std of o over the warm-up decisions (see the module docstring), frozen from here on."""
-        o = self.buffer.data["obs"][: len(self.buffer)].astype(np.float64)
-        mean, std = o.mean(axis=0), np.maximum(o.std(axis=0), OBS_STD_FLOOR)
-        for name in POOLED_OBS_FIELDS:
-            sl = layout_slice(self.layout, name)
-            mean[sl] = o[:, sl].mean()
-            std[sl] = max(float(o[:, sl].std()), self.cfg.height_std_floor_m)
-        for name in UNSCALED_OBS_FIELDS:
-            sl = layout_slice(self.layout, name)
-            mean[sl], std[sl] = 0.0, 1.0
-        self.obs_mean = torch.as_tensor(mean, dtype=torch.float32)
-        self.obs_std = torch.as_tensor(std, dtype=torch.float32)
-        self.obs_norm_fixed = True
+        self.normalise.fit(
+            self.buffer.data["obs"][: len(self.buffer)],
+            OBS_STD_FLOOR,
+            unscaled=[layout_slice(self.layout, name) for name in UNSCALED_OBS_FIELDS],
+            pooled=[(layout_slice(self.layout, name), self.cfg.height_std_floor_m) for name in POOLED_OBS_FIELDS],
+        )
 
     def critic_input(self, obs_n: torch.Tensor, step: torch.Tensor, level: torch.Tensor) -> torch.Tensor:
         """[normalised o, t/T, d_l/5] (the last two as configured): the step-conditioned critic's input."""
@@ -316,9 +301,14 @@ class TeacherTrainer:
         return np.where(success, r_best * g * (1.0 - g**n) / (1.0 - g), 0.0)
 
     def step(self) -> list[EpisodeRecord]:
-        """One decision of every robot (steps 1–3 of the module docstring), then the updates (step 4).
+        """``collect`` then ``learn``: one pass of the training loop; returns the episodes that finished."""
+        finished = self.collect()
+        self.learn()
+        return finished
 
-        Returns the episodes that finished in this decision."""
+    def collect(self) -> list[EpisodeRecord]:
+        """One decision of every robot into the buffer (steps 1–3 of the module docstring); returns the episodes
+        that finished in this decision."""
         cfg, env = self.cfg, self.env
         if self.decisions < cfg.learning_starts and cfg.warmup_actions == "uniform":
             action = self.rng.uniform(-1.0, 1.0, size=(cfg.n_robots, HIGH_ACT_DIM)).astype(np.float32)
@@ -366,14 +356,18 @@ class TeacherTrainer:
             self._return[out.done] = 0.0
             obs = env.reset(out.done, levels=self.curriculum.levels)
         self._obs = obs
-        # updates once the warm-up is done and the buffer holds a warm-up's worth (also after a resume
-        # without the stored buffer: the current policy refills it first)
-        if self.decisions >= cfg.learning_starts and len(self.buffer) >= self.min_buffer:
-            if not self.obs_norm_fixed:
-                self._fix_obs_norm()
-            for _ in range(cfg.updates_per_step):
-                self.last_metrics = self.update()
         return finished
+
+    def learn(self) -> None:
+        """``updates_per_step`` updates (step 4), once the warm-up is done and the buffer holds a warm-up's worth
+        (also after a resume without the stored buffer: the current policy refills it first); the first one
+        fits the observation normaliser."""
+        if self.decisions < self.cfg.learning_starts or len(self.buffer) < self.min_buffer:
+            return
+        if not self.normalise.fitted:
+            self._fix_obs_norm()
+        for _ in range(self.cfg.updates_per_step):
+            self.last_metrics = self.update()
 
     def update(self) -> dict[str, float]:
         """One SAC update on a minibatch, the critics conditioned on (t, d_l) as configured."""
@@ -407,9 +401,7 @@ class TeacherTrainer:
         curriculum levels and the RNG states. Episodes in progress are not kept: a resumed run starts new ones."""
         return {
             "sac": self.sac.state_dict(),
-            "obs_mean": self.obs_mean.clone(),
-            "obs_std": self.obs_std.clone(),
-            "obs_norm_fixed": self.obs_norm_fixed,
+            **self.normalise.state_dict(),
             "decisions": self.decisions,
             "episodes": self.episodes,
             "levels": torch.from_numpy(self.curriculum.levels.copy()),
@@ -422,9 +414,7 @@ class TeacherTrainer:
 
     def load_state_dict(self, state: dict[str, object]) -> None:
         self.sac.load_state_dict(state["sac"])  # type: ignore[arg-type]
-        self.obs_mean = state["obs_mean"].clone()  # type: ignore[union-attr]
-        self.obs_std = state["obs_std"].clone()  # type: ignore[union-attr]
-        self.obs_norm_fixed = bool(state["obs_norm_fixed"])
+        self.normalise.load_state_dict(state)
         self.decisions = int(state["decisions"])  # type: ignore[call-overload]
         self.episodes = int(state["episodes"])  # type: ignore[call-overload]
         self.curriculum.levels = state["levels"].numpy().astype(np.int64).copy()  # type: ignore[union-attr]

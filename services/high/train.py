@@ -22,12 +22,12 @@ must be the same file content (its path may change). Ctrl-C saves a checkpoint.
 from __future__ import annotations
 
 import argparse
-import csv
 import datetime as dt
 import hashlib
 import json
 import math
 import sys
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -36,7 +36,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from services.clitools import standalone_main
+from services.constants import HIGH_PERIOD_TICKS
 from services.learning import runs
+from services.learning.run_dir import Curves, RunDir, Speed, StateFormat, load_state
 
 if TYPE_CHECKING:
     from services.high.teacher import EpisodeRecord, HighSacConfig, TeacherTrainer
@@ -44,8 +46,7 @@ if TYPE_CHECKING:
 # torch, mujoco, matplotlib and the trainer are imported where they are used, so that registering the
 # command (``add_commands``) keeps ``cns --help`` fast.
 
-STATE_FORMAT = "cns-high-train-state"
-STATE_VERSION = 1
+STATE_FORMAT = StateFormat("cns-high-train-state", 1)
 DEFAULT_MID_CHECKPOINT = "checkpoints/mid/policy.pt"
 TASK_NAMES: tuple[str, ...] = ("stairs", "gap", "alley", "slope")
 #: Fields of TrainHighConfig that a resumed run may change (everything in ``teacher`` must stay).
@@ -133,12 +134,7 @@ class TrainHighConfig:
     """show a tqdm progress bar (only where stderr is a terminal)"""
 
     def __post_init__(self) -> None:
-        if self.total_decisions < 1 or self.log_every_decisions < 1 or self.stats_window_episodes < 1:
-            raise ValueError("total_decisions, log_every_decisions and stats_window_episodes must be >= 1")
-        if self.torch_threads < 1 or self.checkpoint_every_s <= 0 or self.max_wall_s < 0:
-            raise ValueError("torch_threads >= 1, checkpoint_every_s > 0 and max_wall_s >= 0 required")
-        if self.resume and not self.name:
-            raise ValueError("--resume needs the --name of the run to continue")
+        runs.check_budget(self, "total_decisions", "log_every_decisions")
         if not self.mid_checkpoint:
             raise ValueError("mid_checkpoint must name a mid policy checkpoint")
 
@@ -195,65 +191,59 @@ def episode_metrics(window: Sequence[EpisodeRecord]) -> dict[str, float]:
     }
 
 
-def plot_curves(log_csv: Path, out: Path) -> Path | None:
-    """Learning curves of a run from its log.csv (x: decisions); None if the log has no rows."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    if not log_csv.is_file():
-        return None
-    with log_csv.open() as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
-        return None
-    col = {k: np.array([float(r[k]) if r[k] not in ("", "nan") else np.nan for r in rows]) for k in rows[0]}
-    x = col["decisions"] / 1e3
-    panels = [
-        ("success / fall / time-out rate", ["success_rate", "fall_rate", "timeout_rate"]),
-        ("curriculum level (robots now, episodes)", ["level_mean", "level_max", "ep_level"]),
-        ("episode return Σ r^h", ["ep_return"]),
-        ("time to goal [s] and episode length [decisions]", ["time_to_goal_s", "ep_len"]),
-        ("progress to the final target", ["progress"]),
-        ("reward terms per decision (unweighted)", ["r_v", "r_d", "r_b", "r_s"]),
-        ("r^h per decision", ["reward"]),
-        ("losses and Q", ["critic_loss", "actor_loss", "q_mean"]),
-        ("α and entropy/7", ["alpha", "entropy"]),
-    ]
-    fig, axes = plt.subplots(3, 3, figsize=(13, 9), sharex=True)
-    for ax, (title, keys) in zip(axes.flat, panels, strict=True):
-        for k in keys:
-            y = col[k] / 7.0 if k == "entropy" else col[k]
-            ax.plot(x, y, label=k, lw=1.2)
-        ax.set_title(title, fontsize=10)
-        ax.grid(alpha=0.3)
-        if len(keys) > 1:
-            ax.legend(fontsize=7)
-    for ax in axes[-1]:
-        ax.set_xlabel("decisions [k]")
-    fig.suptitle(f"high-level teacher, SAC with a step-conditioned critic: {log_csv.parent.name}")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+CURVES = Curves(
+    title="high-level teacher, SAC with a step-conditioned critic",
+    x_column="decisions",
+    x_scale=1e3,
+    x_label="decisions [k]",
+    panels=(
+        ("success / fall / time-out rate", ("success_rate", "fall_rate", "timeout_rate")),
+        ("curriculum level (robots now, episodes)", ("level_mean", "level_max", "ep_level")),
+        ("episode return Σ r^h", ("ep_return",)),
+        ("time to goal [s] and episode length [decisions]", ("time_to_goal_s", "ep_len")),
+        ("progress to the final target", ("progress",)),
+        ("reward terms per decision (unweighted)", ("r_v", "r_d", "r_b", "r_s")),
+        ("r^h per decision", ("reward",)),
+        ("losses and Q", ("critic_loss", "actor_loss", "q_mean")),
+        ("α and entropy/7", ("alpha", "entropy")),
+    ),
+    divide={"entropy": 7.0},
+)
+"""the learning curves of curves.png"""
 
 
-# -- checkpoints -------------------------------------------------------------------------------------
-def _save(
-    run_dir: Path, cfg: TrainHighConfig, tr: TeacherTrainer, wall_s: float, info: dict[str, Any], last: dict[str, float]
-) -> Path:
+def log_row(tr: TeacherTrainer, window: Sequence[EpisodeRecord], wall_s: float, speed: Speed) -> dict[str, float]:
+    """One row of log.csv (``LOG_COLUMNS``); takes the reward terms summed since the last row."""
+    rates = speed.rates(tr.decisions, tr.sac.updates)
+    return {
+        "decisions": tr.decisions,
+        "updates": tr.sac.updates,
+        "episodes": tr.episodes,
+        "wall_s": round(wall_s, 2),
+        "decisions_per_s": round(rates.transitions_per_s, 1),
+        "physics_steps_per_s": round(rates.transitions_per_s * HIGH_PERIOD_TICKS, 0),
+        "updates_per_s": round(rates.updates_per_s, 1),
+        "level_mean": float(tr.curriculum.levels.mean()),
+        "level_max": int(tr.curriculum.levels.max()),
+        **episode_metrics(window),
+        **tr.pop_terms(),
+        **{k: tr.last_metrics.get(k, float("nan")) for k in UPDATE_COLUMNS},
+    }
+
+
+def save(run: RunDir, tr: TeacherTrainer, mid: MidInfo, last: dict[str, float]) -> Path:
     """Policy (latest + snapshot), train state and (optionally) the replay buffer."""
     from services.learning.checkpoint import save_policy
+
+    cfg: TrainHighConfig = run.cfg
 
     def num(v: float) -> float | None:
         return None if not math.isfinite(v) else round(float(v), 4)
 
     meta = {
-        "commands": info["commands"],
-        "started": info["started"],
-        "wall_s": round(wall_s, 1),
+        "commands": run.commands,
+        "started": run.started,
+        "wall_s": round(run.wall_s(), 1),
         "task": cfg.teacher.task,
         "decisions": tr.decisions,
         "updates": tr.sac.updates,
@@ -261,64 +251,46 @@ def _save(
         "level_mean": round(float(tr.curriculum.levels.mean()), 3),
         "success_rate": num(last.get("success_rate", float("nan"))),
         "mid_checkpoint": cfg.mid_checkpoint,
-        "mid_sha256": info["mid_sha256"],
-        "mid_notes": info["mid_notes"],
+        "mid_sha256": mid.sha256,
+        "mid_notes": mid.notes,
         "teacher_config": config_to_dict(cfg)["teacher"],
     }
     note = (
         f"high-level teacher for {cfg.teacher.task}, SAC with a step-conditioned critic (services/high/train.py), "
-        f"run {run_dir.name}"
+        f"run {run.path.name}"
     )
-    path = save_policy(
-        run_dir / "policy.pt",
-        tr.sac.actor,
-        "high",
-        tr.layout,
-        obs_norm=tr.obs_norm(),
-        command=info["commands"][-1],
-        seed=cfg.teacher.seed,
-        notes=note,
-        extra_meta=meta,
-    )
-    snap = run_dir / "checkpoints" / f"policy_{tr.decisions:09d}.pt"
-    snap.parent.mkdir(exist_ok=True)
-    snap.write_bytes(path.read_bytes())
-    state = {
-        "format": STATE_FORMAT,
-        "version": STATE_VERSION,
-        "config": config_to_dict(cfg),
-        "trainer": tr.state_dict(),
-        "wall_s": wall_s,
-        "commands": info["commands"],
-        "started": info["started"],
-        "mid_sha256": info["mid_sha256"],
-        "has_replay": cfg.save_replay,
-    }
-    if cfg.save_replay:
-        runs.atomic_torch_save(tr.buffer.state_dict(), run_dir / "replay.pt")
-    runs.atomic_torch_save(state, run_dir / "train_state.pt")
-    plot_curves(run_dir / "log.csv", run_dir / "curves.png")
-    return path
 
+    def write_policy(path: Path) -> Path:
+        return save_policy(
+            path,
+            tr.sac.actor,
+            "high",
+            tr.layout,
+            obs_norm=tr.normalise.frozen(),
+            command=run.commands[-1],
+            seed=cfg.teacher.seed,
+            notes=note,
+            extra_meta=meta,
+        )
 
-def load_train_state(run_dir: Path) -> dict[str, Any]:
-    import torch
-
-    path = Path(run_dir) / "train_state.pt"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no train state to resume from")
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    if state.get("format") != STATE_FORMAT or state.get("version") != STATE_VERSION:
-        raise ValueError(f"{path}: not a {STATE_FORMAT} v{STATE_VERSION} file")
-    return state
+    snapshot = f"policy_{tr.decisions:09d}.pt"
+    return run.save(tr, write_policy, snapshot, cfg.save_replay, extra_state={"mid_sha256": mid.sha256})
 
 
 def stored_config(run_dir: Path) -> TrainHighConfig:
     """The config a run was started with (from its train state)."""
-    return config_from_dict(load_train_state(run_dir)["config"])
+    return config_from_dict(load_state(run_dir, STATE_FORMAT)["config"])
 
 
 # -- the run -----------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class MidInfo:
+    """The frozen mid policy a teacher stands on, as its checkpoint and train state record it."""
+
+    sha256: str
+    notes: str
+
+
 def train_high(cfg: TrainHighConfig, command: str | None = None) -> dict[str, Any]:
     """Run (or resume) a teacher's training; returns a summary (paths, counters, last log row).
 
@@ -328,101 +300,79 @@ def train_high(cfg: TrainHighConfig, command: str | None = None) -> dict[str, An
     from services.high.teacher import TeacherTrainer
     from services.learning.checkpoint import invocation, load_policy
 
-    command = invocation() if command is None else command
     name = cfg.name or f"{cfg.teacher.task}-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
     cfg = replace(cfg, name=name)
-    run_dir = Path(cfg.runs_dir) / name
+    run_path = Path(cfg.runs_dir) / name
     torch.set_num_threads(cfg.torch_threads)
-    mid = load_policy(cfg.mid_checkpoint, "mid")  # CheckpointError (one line) if it cannot serve
-    mid_sha = file_sha256(cfg.mid_checkpoint)
-    info: dict[str, Any] = {
-        "commands": [command],
-        "started": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-        "mid_sha256": mid_sha,
-        "mid_notes": str(mid.meta.get("notes", "") or ""),
-    }
-    wall_before = 0.0
+    mid_policy = load_policy(cfg.mid_checkpoint, "mid")  # CheckpointError (one line) if it cannot serve
+    mid = MidInfo(file_sha256(cfg.mid_checkpoint), str(mid_policy.meta.get("notes", "") or ""))
 
     def same_mid(state: dict[str, Any]) -> None:
-        if state["mid_sha256"] != mid_sha:
+        if state["mid_sha256"] != mid.sha256:
             raise ValueError(
-                f"{run_dir}: --resume with another mid policy: {cfg.mid_checkpoint} has sha256 {mid_sha[:12]}…, "
+                f"{run_path}: --resume with another mid policy: {cfg.mid_checkpoint} has sha256 {mid.sha256[:12]}…, "
                 f"the run was trained on {state['mid_sha256'][:12]}…"
             )
 
-    state = runs.open_run_dir(
-        run_dir,
+    run = RunDir.open(
+        run_path,
         cfg,
+        fmt=STATE_FORMAT,
         resume=cfg.resume,
-        load_state=load_train_state,
         from_dict=config_from_dict,
         overridable=RESUME_OVERRIDABLE,
+        columns=LOG_COLUMNS,
+        curves=CURVES,
+        command=invocation() if command is None else command,
         check_state=same_mid,
     )
-    if state is not None:
-        info["commands"] = [*state["commands"], command]
-        info["started"] = state["started"]
-        wall_before = float(state["wall_s"])
-    tr = TeacherTrainer(cfg.teacher, mid)
-    runs.restore_trainer(tr, state, run_dir)
-    log_csv = run_dir / "log.csv"
-
-    def make_row(window: Sequence[EpisodeRecord], wall: float, rates: runs.Rates) -> dict[str, float]:
-        return {
-            "decisions": tr.decisions,
-            "updates": tr.sac.updates,
-            "episodes": tr.episodes,
-            "wall_s": wall,
-            "decisions_per_s": round(rates.transitions_per_s, 1),
-            "physics_steps_per_s": round(rates.transitions_per_s * 120, 0),
-            "updates_per_s": round(rates.updates_per_s, 1),
-            "level_mean": float(tr.curriculum.levels.mean()),
-            "level_max": int(tr.curriculum.levels.max()),
-            **episode_metrics(list(window)),
-            **tr.pop_terms(),
-            **{k: tr.last_metrics.get(k, float("nan")) for k in UPDATE_COLUMNS},
-        }
-
-    def postfix(row: dict[str, float]) -> dict[str, str]:
-        return {
-            "succ": f"{row['success_rate']:.2f}",
-            "fall": f"{row['fall_rate']:.2f}",
-            "lvl": f"{row['level_mean']:.2f}",
-            "ret": f"{row['ep_return']:.1f}",
-            "ups": f"{row['updates_per_s']:.0f}",
-        }
-
+    tr = TeacherTrainer(cfg.teacher, mid_policy)
+    run.restore(tr)
+    episodes: deque[EpisodeRecord] = deque(maxlen=cfg.stats_window_episodes)
+    speed = Speed(tr.decisions, tr.sac.updates)
+    next_log = (tr.decisions // cfg.log_every_decisions + 1) * cfg.log_every_decisions
+    bar = run.progress_bar(cfg.total_decisions, tr.decisions, f"train high {name}", "dec", cfg.progress)
+    stopped, row = "budget", {}
     try:
-        out = runs.drive(
-            step=tr.step,
-            transitions=lambda: tr.decisions,
-            updates=lambda: tr.sac.updates,
-            total=cfg.total_decisions,
-            log_every=cfg.log_every_decisions,
-            make_row=make_row,
-            postfix=postfix,
-            save=lambda wall, row: _save(run_dir, cfg, tr, wall, info, row),
-            log_csv=log_csv,
-            columns=LOG_COLUMNS,
-            resumed=state is not None,
-            settings=cfg,
-            wall_before_s=wall_before,
-            desc=f"train high {name}",
-            unit="dec",
-        )
+        while tr.decisions < cfg.total_decisions:
+            before = tr.decisions
+            episodes.extend(tr.collect())  # one decision of every robot into the buffer; the curriculum moves
+            tr.learn()  # SAC updates, once the warm-up is done
+            bar.update(tr.decisions - before)
+            if tr.decisions >= next_log:
+                next_log += cfg.log_every_decisions
+                row = log_row(tr, list(episodes), run.wall_s(), speed)
+                run.log(row)
+                bar.set_postfix(
+                    succ=f"{row['success_rate']:.2f}",
+                    fall=f"{row['fall_rate']:.2f}",
+                    lvl=f"{row['level_mean']:.2f}",
+                    ret=f"{row['ep_return']:.1f}",
+                    ups=f"{row['updates_per_s']:.0f}",
+                )
+            if run.checkpoint_due(cfg.checkpoint_every_s):
+                save(run, tr, mid, row)
+            if cfg.max_wall_s and run.elapsed_s() >= cfg.max_wall_s:
+                stopped = "max_wall_s"
+                break
     finally:
-        tr.close()
+        bar.close()
+        run.close()
+        try:
+            policy = save(run, tr, mid, row)  # also after Ctrl-C
+        finally:
+            tr.close()
     return {
-        "run_dir": str(run_dir),
-        "policy": str(out.policy),
-        "stopped": out.stopped,
+        "run_dir": str(run.path),
+        "policy": str(policy),
+        "stopped": stopped,
         "task": cfg.teacher.task,
         "decisions": tr.decisions,
         "updates": tr.sac.updates,
         "episodes": tr.episodes,
         "level_mean": round(float(tr.curriculum.levels.mean()), 3),
-        "wall_s": out.wall_s,
-        "last_log": out.row,
+        "wall_s": round(run.wall_s(), 1),
+        "last_log": row,
     }
 
 

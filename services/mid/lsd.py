@@ -44,8 +44,8 @@ from torch import nn
 
 from services.cpg.cpg import N_ACTION
 from services.cpg.morphology import sample_morphology
-from services.learning.checkpoint import ObsNorm
 from services.learning.networks import TanhGaussianActor, mlp
+from services.learning.obs_norm import ObsNormaliser
 from services.learning.replay import ReplayBuffer
 from services.learning.sac import Sac, SacBatch, SacConfig
 from services.mid.policy_io import MID_OBS_DIM, MID_OBS_LAYOUT
@@ -299,9 +299,7 @@ class LsdTrainer:
         self._prior_u = np.arctanh(prior_action(cfg.init_mu, cfg.init_omega))  # pre-tanh prior mean
         self.phi = make_phi(d, cfg.phi_hidden)
         self.phi_opt = torch.optim.Adam(self.phi.parameters(), lr=cfg.phi_lr)
-        self.obs_mean = torch.zeros(MID_OBS_DIM)
-        self.obs_std = torch.ones(MID_OBS_DIM)
-        self.obs_norm_fixed = False  # set by the first update
+        self.normalise = ObsNormaliser(MID_OBS_DIM, cfg.obs_norm_clip)  # fitted by the first update
         self.env_steps = 0  # transitions collected
         self.episodes = 0  # episodes finished
         self.last_metrics: dict[str, float] = {}
@@ -326,24 +324,10 @@ class LsdTrainer:
         self._motion_return[mask] = 0.0
 
     # -- networks --------------------------------------------------------------------------------
-    def normalise(self, obs: torch.Tensor) -> torch.Tensor:
-        """clip((o − mean) / std, ±clip) in float32, what ``checkpoint.Policy`` does with ``obs_norm``."""
-        c = self.cfg.obs_norm_clip
-        return ((obs - self.obs_mean) / self.obs_std).clamp(-c, c)
-
-    def obs_norm(self) -> ObsNorm:
-        return ObsNorm(self.obs_mean.numpy().copy(), self.obs_std.numpy().copy(), self.cfg.obs_norm_clip)
-
     def _fix_obs_norm(self) -> None:
         """Mean and std of o over the warm-up transitions, frozen from here on."""
-        o = self.buffer.data["obs"][: len(self.buffer)].astype(np.float64)
-        mean, std = o.mean(axis=0), np.maximum(o.std(axis=0), OBS_STD_FLOOR)
-        for name in UNSCALED_OBS_FIELDS:
-            sl = obs_field(name)
-            mean[sl], std[sl] = 0.0, 1.0
-        self.obs_mean = torch.as_tensor(mean, dtype=torch.float32)
-        self.obs_std = torch.as_tensor(std, dtype=torch.float32)
-        self.obs_norm_fixed = True
+        obs = self.buffer.data["obs"][: len(self.buffer)]
+        self.normalise.fit(obs, OBS_STD_FLOOR, unscaled=[obs_field(name) for name in UNSCALED_OBS_FIELDS])
 
     @torch.no_grad()
     def phi_of(self, sd: np.ndarray) -> np.ndarray:
@@ -355,9 +339,14 @@ class LsdTrainer:
 
     # -- the algorithm ---------------------------------------------------------------------------
     def step(self) -> list[EpisodeStats]:
-        """One vector step of all robots (steps 1–3 of the module docstring), then the updates (step 4).
+        """``collect`` then ``learn``: one pass of the training loop; returns the episodes that finished."""
+        finished = self.collect()
+        self.learn()
+        return finished
 
-        Returns the episodes that finished in this step."""
+    def collect(self) -> list[EpisodeStats]:
+        """One vector step of all robots into the buffer (steps 1–3 of the module docstring); returns the
+        episodes that finished in this step."""
         cfg, env = self.cfg, self.env
         warmup = self.env_steps < cfg.learning_starts and cfg.warmup_actions != "policy"
         if warmup and cfg.warmup_actions == "uniform":
@@ -408,14 +397,18 @@ class LsdTrainer:
             next_obs = env.observation()
             next_sd = env.skill_state()
         self._obs, self._sd = next_obs, next_sd
-        # updates once the warm-up is done and the buffer holds a warm-up's worth (also after a resume
-        # without the stored buffer: the current policy refills it first)
-        if self.env_steps >= cfg.learning_starts and len(self.buffer) >= self.min_buffer:
-            if not self.obs_norm_fixed:
-                self._fix_obs_norm()
-            for _ in range(cfg.updates_per_step):
-                self.last_metrics = self.update()
         return finished
+
+    def learn(self) -> None:
+        """``updates_per_step`` updates (step 4), once the warm-up is done and the buffer holds a warm-up's worth
+        (also after a resume without the stored buffer: the current policy refills it first); the first one
+        fits the observation normaliser."""
+        if self.env_steps < self.cfg.learning_starts or len(self.buffer) < self.min_buffer:
+            return
+        if not self.normalise.fitted:
+            self._fix_obs_norm()
+        for _ in range(self.cfg.updates_per_step):
+            self.last_metrics = self.update()
 
     def update(self) -> dict[str, float]:
         """One gradient step of φ (4a) and of SAC on the LSD reward with the new φ (4b, 4c)."""
@@ -456,9 +449,7 @@ class LsdTrainer:
             "sac": self.sac.state_dict(),
             "phi": self.phi.state_dict(),
             "phi_opt": self.phi_opt.state_dict(),
-            "obs_mean": self.obs_mean.clone(),
-            "obs_std": self.obs_std.clone(),
-            "obs_norm_fixed": self.obs_norm_fixed,
+            **self.normalise.state_dict(),
             "env_steps": self.env_steps,
             "episodes": self.episodes,
             "rng": self.rng.bit_generator.state,
@@ -471,9 +462,7 @@ class LsdTrainer:
         self.sac.load_state_dict(state["sac"])  # type: ignore[arg-type]
         self.phi.load_state_dict(state["phi"])  # type: ignore[arg-type]
         self.phi_opt.load_state_dict(state["phi_opt"])  # type: ignore[arg-type]
-        self.obs_mean = state["obs_mean"].clone()  # type: ignore[union-attr]
-        self.obs_std = state["obs_std"].clone()  # type: ignore[union-attr]
-        self.obs_norm_fixed = bool(state["obs_norm_fixed"])
+        self.normalise.load_state_dict(state)
         self.env_steps = int(state["env_steps"])  # type: ignore[call-overload]
         self.episodes = int(state["episodes"])  # type: ignore[call-overload]
         self.rng.bit_generator.state = state["rng"]

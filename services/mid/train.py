@@ -20,11 +20,11 @@ only the budget and bookkeeping fields (``RESUME_OVERRIDABLE``) may change. Ctrl
 from __future__ import annotations
 
 import argparse
-import csv
 import datetime as dt
 import json
 import math
 import sys
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -34,6 +34,7 @@ import numpy as np
 
 from services.clitools import standalone_main
 from services.learning import runs
+from services.learning.run_dir import Curves, RunDir, Speed, StateFormat, load_state
 
 if TYPE_CHECKING:
     from services.mid.lsd import EpisodeStats, LsdConfig, LsdTrainer
@@ -41,8 +42,7 @@ if TYPE_CHECKING:
 # torch, mujoco, matplotlib and the trainer are imported where they are used, so that registering the
 # command (``add_commands``) keeps ``cns --help`` fast.
 
-STATE_FORMAT = "cns-mid-train-state"
-STATE_VERSION = 1
+STATE_FORMAT = StateFormat("cns-mid-train-state", 1)
 #: Fields of TrainMidConfig that a resumed run may change (everything in ``lsd`` must stay).
 RESUME_OVERRIDABLE = (
     "runs_dir",
@@ -116,12 +116,7 @@ class TrainMidConfig:
     """show a tqdm progress bar"""
 
     def __post_init__(self) -> None:
-        if self.total_env_steps < 1 or self.log_every_env_steps < 1 or self.stats_window_episodes < 1:
-            raise ValueError("total_env_steps, log_every_env_steps and stats_window_episodes must be >= 1")
-        if self.torch_threads < 1 or self.checkpoint_every_s <= 0 or self.max_wall_s < 0:
-            raise ValueError("torch_threads >= 1, checkpoint_every_s > 0 and max_wall_s >= 0 required")
-        if self.resume and not self.name:
-            raise ValueError("--resume needs the --name of the run to continue")
+        runs.check_budget(self, "total_env_steps", "log_every_env_steps")
 
 
 def _default_lsd() -> LsdConfig:
@@ -187,117 +182,78 @@ def episode_metrics(window: Sequence[EpisodeStats]) -> dict[str, float]:
     }
 
 
-def plot_curves(log_csv: Path, out: Path) -> Path | None:
-    """Learning curves of a run from its log.csv (x: transitions); None if the log has no rows."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    if not log_csv.is_file():
-        return None
-    with log_csv.open() as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
-        return None
-    col = {k: np.array([float(r[k]) if r[k] not in ("", "nan") else np.nan for r in rows]) for k in rows[0]}
-    x = col["env_steps"] / 1e6
-    panels = [
-        ("LSD return (φ_T − φ_0)ᵀz", ["ep_lsd_return"]),
-        ("‖φ_T − φ_0‖ and xy distance [m]", ["ep_phi_dist", "ep_xy_dist_m"]),
-        ("alignment cos(Δφ, z)", ["ep_phi_align"]),
-        ("direction coverage [deg]", ["dir_coverage_deg"]),
-        ("norm ratio (‖z‖≥0.8 / ≤0.45)", ["norm_ratio"]),
-        ("fall rate", ["fall_rate"]),
-        ("motion return Σ −w_z v_z²", ["ep_motion_return"]),
-        ("losses", ["critic_loss", "actor_loss", "phi_loss"]),
-        ("α and entropy/12", ["alpha", "entropy"]),
-    ]
-    fig, axes = plt.subplots(3, 3, figsize=(13, 9), sharex=True)
-    for ax, (title, keys) in zip(axes.flat, panels, strict=True):
-        for k in keys:
-            y = col[k] / 12.0 if k == "entropy" else col[k]
-            ax.plot(x, y, label=k, lw=1.2)
-        ax.set_title(title, fontsize=10)
-        ax.grid(alpha=0.3)
-        if len(keys) > 1:
-            ax.legend(fontsize=7)
-    for ax in axes[-1]:
-        ax.set_xlabel("transitions [M]")
-    fig.suptitle(f"mid-level LSD + SAC: {log_csv.parent.name}")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+CURVES = Curves(
+    title="mid-level LSD + SAC",
+    x_column="env_steps",
+    x_scale=1e6,
+    x_label="transitions [M]",
+    panels=(
+        ("LSD return (φ_T − φ_0)ᵀz", ("ep_lsd_return",)),
+        ("‖φ_T − φ_0‖ and xy distance [m]", ("ep_phi_dist", "ep_xy_dist_m")),
+        ("alignment cos(Δφ, z)", ("ep_phi_align",)),
+        ("direction coverage [deg]", ("dir_coverage_deg",)),
+        ("norm ratio (‖z‖≥0.8 / ≤0.45)", ("norm_ratio",)),
+        ("fall rate", ("fall_rate",)),
+        ("motion return Σ −w_z v_z²", ("ep_motion_return",)),
+        ("losses", ("critic_loss", "actor_loss", "phi_loss")),
+        ("α and entropy/12", ("alpha", "entropy")),
+    ),
+    divide={"entropy": 12.0},
+)
+"""the learning curves of curves.png"""
 
 
-# -- checkpoints -------------------------------------------------------------------------------------
-_atomic_save = runs.atomic_torch_save
+def log_row(tr: LsdTrainer, window: Sequence[EpisodeStats], wall_s: float, speed: Speed) -> dict[str, float]:
+    """One row of log.csv (``LOG_COLUMNS``)."""
+    rates = speed.rates(tr.env_steps, tr.sac.updates)
+    return {
+        "env_steps": tr.env_steps,
+        "updates": tr.sac.updates,
+        "episodes": tr.episodes,
+        "wall_s": round(wall_s, 2),
+        "env_steps_per_s": round(rates.transitions_per_s, 1),
+        "updates_per_s": round(rates.updates_per_s, 1),
+        **episode_metrics(window),
+        **{k: tr.last_metrics.get(k, float("nan")) for k in UPDATE_COLUMNS},
+    }
 
 
-def _save(run_dir: Path, cfg: TrainMidConfig, tr: LsdTrainer, wall_s: float, commands: list[str], started: str) -> Path:
+def save(run: RunDir, tr: LsdTrainer) -> Path:
     """Policy (latest + snapshot), train state and (optionally) the replay buffer."""
     from services.learning.checkpoint import save_policy
     from services.mid.policy_io import MID_OBS_LAYOUT
 
+    cfg: TrainMidConfig = run.cfg
     meta = {
-        "commands": commands,
-        "started": started,
-        "wall_s": round(wall_s, 1),
+        "commands": run.commands,
+        "started": run.started,
+        "wall_s": round(run.wall_s(), 1),
         "env_steps": tr.env_steps,
         "updates": tr.sac.updates,
         "episodes": tr.episodes,
         "phi_input": cfg.lsd.phi_input,
         "lsd_config": config_to_dict(cfg)["lsd"],
     }
-    note = f"LSD + SAC skill policy (services/mid/train.py), run {run_dir.name}"
-    path = save_policy(
-        run_dir / "policy.pt",
-        tr.sac.actor,
-        "mid",
-        MID_OBS_LAYOUT,
-        obs_norm=tr.obs_norm(),
-        command=commands[-1],
-        seed=cfg.lsd.seed,
-        notes=note,
-        extra_meta=meta,
-    )
-    snap = run_dir / "checkpoints" / f"policy_{tr.env_steps:010d}.pt"
-    snap.parent.mkdir(exist_ok=True)
-    snap.write_bytes(path.read_bytes())
-    state = {
-        "format": STATE_FORMAT,
-        "version": STATE_VERSION,
-        "config": config_to_dict(cfg),
-        "trainer": tr.state_dict(),
-        "wall_s": wall_s,
-        "commands": commands,
-        "started": started,
-        "has_replay": cfg.save_replay,
-    }
-    if cfg.save_replay:
-        _atomic_save(tr.buffer.state_dict(), run_dir / "replay.pt")
-    _atomic_save(state, run_dir / "train_state.pt")
-    plot_curves(run_dir / "log.csv", run_dir / "curves.png")
-    return path
 
+    def write_policy(path: Path) -> Path:
+        return save_policy(
+            path,
+            tr.sac.actor,
+            "mid",
+            MID_OBS_LAYOUT,
+            obs_norm=tr.normalise.frozen(),
+            command=run.commands[-1],
+            seed=cfg.lsd.seed,
+            notes=f"LSD + SAC skill policy (services/mid/train.py), run {run.path.name}",
+            extra_meta=meta,
+        )
 
-def load_train_state(run_dir: Path) -> dict[str, Any]:
-    import torch
-
-    path = Path(run_dir) / "train_state.pt"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no train state to resume from")
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    if state.get("format") != STATE_FORMAT or state.get("version") != STATE_VERSION:
-        raise ValueError(f"{path}: not a {STATE_FORMAT} v{STATE_VERSION} file")
-    return state
+    return run.save(tr, write_policy, f"policy_{tr.env_steps:010d}.pt", cfg.save_replay)
 
 
 def stored_config(run_dir: Path) -> TrainMidConfig:
     """The config a run was started with (from its train state)."""
-    return config_from_dict(load_train_state(run_dir)["config"])
+    return config_from_dict(load_state(run_dir, STATE_FORMAT)["config"])
 
 
 # -- the run -----------------------------------------------------------------------------------------
@@ -308,77 +264,65 @@ def train_mid(cfg: TrainMidConfig, command: str | None = None) -> dict[str, Any]
     from services.learning.checkpoint import invocation
     from services.mid.lsd import LsdTrainer
 
-    command = invocation() if command is None else command
     name = cfg.name or dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     cfg = replace(cfg, name=name)
-    run_dir = Path(cfg.runs_dir) / name
     torch.set_num_threads(cfg.torch_threads)
-    commands, wall_before, started = [command], 0.0, dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
-    state = runs.open_run_dir(
-        run_dir,
+    run = RunDir.open(
+        Path(cfg.runs_dir) / name,
         cfg,
+        fmt=STATE_FORMAT,
         resume=cfg.resume,
-        load_state=load_train_state,
         from_dict=config_from_dict,
         overridable=RESUME_OVERRIDABLE,
+        columns=LOG_COLUMNS,
+        curves=CURVES,
+        command=invocation() if command is None else command,
     )
-    if state is not None:
-        commands = [*state["commands"], command]
-        wall_before, started = float(state["wall_s"]), state["started"]
     tr = LsdTrainer(cfg.lsd)
-    runs.restore_trainer(tr, state, run_dir)
-    log_csv = run_dir / "log.csv"
-
-    def make_row(window: Sequence[EpisodeStats], wall: float, rates: runs.Rates) -> dict[str, float]:
-        return {
-            "env_steps": tr.env_steps,
-            "updates": tr.sac.updates,
-            "episodes": tr.episodes,
-            "wall_s": wall,
-            "env_steps_per_s": round(rates.transitions_per_s, 1),
-            "updates_per_s": round(rates.updates_per_s, 1),
-            **episode_metrics(list(window)),
-            **{k: tr.last_metrics.get(k, float("nan")) for k in UPDATE_COLUMNS},
-        }
-
-    def postfix(row: dict[str, float]) -> dict[str, str]:
-        return {
-            "ret": f"{row['ep_lsd_return']:.3f}",
-            "xy": f"{row['ep_xy_dist_m']:.2f}m",
-            "cov": f"{row['dir_coverage_deg']:.0f}",
-            "fall": f"{row['fall_rate']:.2f}",
-            "ups": f"{row['updates_per_s']:.0f}",
-        }
-
+    run.restore(tr)
+    episodes: deque[EpisodeStats] = deque(maxlen=cfg.stats_window_episodes)
+    speed = Speed(tr.env_steps, tr.sac.updates)
+    next_log = (tr.env_steps // cfg.log_every_env_steps + 1) * cfg.log_every_env_steps
+    bar = run.progress_bar(cfg.total_env_steps, tr.env_steps, f"train mid {name}", "step", cfg.progress)
+    stopped, row = "budget", {}
     try:
-        out = runs.drive(
-            step=tr.step,
-            transitions=lambda: tr.env_steps,
-            updates=lambda: tr.sac.updates,
-            total=cfg.total_env_steps,
-            log_every=cfg.log_every_env_steps,
-            make_row=make_row,
-            postfix=postfix,
-            save=lambda wall, _row: _save(run_dir, cfg, tr, wall, commands, started),
-            log_csv=log_csv,
-            columns=LOG_COLUMNS,
-            resumed=state is not None,
-            settings=cfg,
-            wall_before_s=wall_before,
-            desc=f"train mid {name}",
-            unit="step",
-        )
+        while tr.env_steps < cfg.total_env_steps:
+            before = tr.env_steps
+            episodes.extend(tr.collect())  # one mid step of every robot into the buffer
+            tr.learn()  # φ and SAC updates, once the warm-up is done
+            bar.update(tr.env_steps - before)
+            if tr.env_steps >= next_log:
+                next_log += cfg.log_every_env_steps
+                row = log_row(tr, list(episodes), run.wall_s(), speed)
+                run.log(row)
+                bar.set_postfix(
+                    ret=f"{row['ep_lsd_return']:.3f}",
+                    xy=f"{row['ep_xy_dist_m']:.2f}m",
+                    cov=f"{row['dir_coverage_deg']:.0f}",
+                    fall=f"{row['fall_rate']:.2f}",
+                    ups=f"{row['updates_per_s']:.0f}",
+                )
+            if run.checkpoint_due(cfg.checkpoint_every_s):
+                save(run, tr)
+            if cfg.max_wall_s and run.elapsed_s() >= cfg.max_wall_s:
+                stopped = "max_wall_s"
+                break
     finally:
-        tr.close()
+        bar.close()
+        run.close()
+        try:
+            policy = save(run, tr)  # also after Ctrl-C
+        finally:
+            tr.close()
     return {
-        "run_dir": str(run_dir),
-        "policy": str(out.policy),
-        "stopped": out.stopped,
+        "run_dir": str(run.path),
+        "policy": str(policy),
+        "stopped": stopped,
         "env_steps": tr.env_steps,
         "updates": tr.sac.updates,
         "episodes": tr.episodes,
-        "wall_s": out.wall_s,
-        "last_log": out.row,
+        "wall_s": round(run.wall_s(), 1),
+        "last_log": row,
     }
 
 

@@ -34,7 +34,7 @@ from services.camera.depth import (
     render_batch,
 )
 from services.camera.node import ENCODING, decode_depth
-from services.sim.model import model_index, scene_path
+from services.robot.model import model_index, scene_path
 from tests.stack import free_port, wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -230,7 +230,7 @@ def test_render_batch_matches_single_renders_and_threads(flat_model: mujoco.MjMo
 
 def test_other_resolution_and_plain_sim_model() -> None:
     """Ray casting needs no camera in the model: the sim's own model works too, at any size."""
-    from services.sim.model import load_model
+    from services.robot.model import load_model
 
     cfg = CameraConfig(width_px=32, height_px=24, fovy_deg=45.0)
     model = load_model()

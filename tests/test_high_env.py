@@ -31,9 +31,8 @@ from services.high.node import high_observation
 from services.high.scripted import Calibration, ScriptedController, calibrate
 from services.learning.checkpoint import RANDOM_INIT_NOTE, load_policy, random_policy_checkpoint
 from services.recorder.record import McapSink
-from services.runtime.vec_runtime import FULL_PHYSICS
+from services.robot.model import FULL_PHYSICS, leg_geometry, load_model
 from services.sim import tasks as K
-from services.sim.model import leg_geometry, load_model
 from services.sim.node import Body, SimConfig
 from tests.stack import steady_mid_checkpoint
 

@@ -7,7 +7,7 @@ import numpy as np
 
 from services.constants import JOINT_NAMES, LEG_NAMES
 from services.cpg.cpg import Cpg
-from services.sim.model import foot_radius_m, leg_geometry, load_model, model_index, sensor_layout
+from services.robot.model import foot_radius_m, leg_geometry, load_model, model_index, sensor_layout
 
 
 def test_counts_and_names() -> None:

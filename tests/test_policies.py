@@ -57,8 +57,8 @@ from services.mid.policy_io import (
     mid_observation,
     proprio_vector,
 )
+from services.robot.model import default_leg_geometry, load_model, model_index
 from services.runtime import observations as obs
-from services.sim.model import default_leg_geometry, load_model, model_index
 
 REPO = Path(__file__).resolve().parents[1]
 WAIT_S = 10.0  # longest wait for one condition [s]

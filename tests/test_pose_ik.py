@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from services.cpg.ik import fk, ik
 from services.cpg.morphology import MORPH_MAX, MORPH_MIN, update_morphology
 from services.cpg.pose import STRIDE_LIMIT_M, foot_positions_leg_frame, leg_to_body, stride_amplitude
-from services.sim.model import default_leg_geometry
+from services.robot.model import default_leg_geometry
 
 GEO = default_leg_geometry()
 L = GEO.coxa_m + GEO.femur_m

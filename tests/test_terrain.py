@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from services.high.curriculum import Curriculum
+from services.robot.model import FOOT_CONTACT_SLOTS, load_model, model_index, sensor_layout
 from services.sim import tasks as K
 from services.sim import terrain as T
-from services.sim.model import FOOT_CONTACT_SLOTS, load_model, model_index, sensor_layout
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "terrain.md"
 

@@ -27,6 +27,8 @@ from schemas.joint_targets_pb2 import JointTargets
 from services.bus.config import BusConfig
 from services.bus.node import Node
 from services.constants import CPG_DT_S
+from services.robot.model import default_leg_geometry
+from services.sim.node import joint_target_rules
 
 PAYLOAD_BYTES = 160  # about one JointTargets message
 
@@ -107,7 +109,8 @@ def _hop_rtt(hub: str, n: int, argv: tuple[str, ...]) -> list[float]:
     child = _spawn(hub, *argv)
     try:
         with Node("sim", BusConfig(hub=hub, is_hub=True)) as node:
-            clock, targets = node.output("clock"), node.input("joint_targets")
+            clock = node.output("clock")
+            targets = node.input("joint_targets", rules=joint_target_rules(default_leg_geometry()))  # as the sim checks
             watch = node.watch()
             end = time.monotonic() + 30
             while time.monotonic() < end:

@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 
 from services.camera.depth import CameraConfig, RendererKind, camera_model, make_renderer
-from services.sim.model import model_index
+from services.robot.model import model_index
 
 
 def robot_poses(model: mujoco.MjModel, n: int, seed: int = 0) -> np.ndarray:

@@ -19,7 +19,8 @@ import mujoco.rollout
 import numpy as np
 
 from services.constants import MID_PERIOD_TICKS
-from services.runtime.vec_runtime import FULL_PHYSICS, RuntimeConfig, VecRuntime
+from services.robot.model import FULL_PHYSICS
+from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 
 
 def _runtime_steps_s(n: int, seconds: float, nthread: int) -> float:

@@ -11,8 +11,9 @@ inputs, a liveliness token and a heartbeat (design brief §3–4).
 
 Inputs keep the latest value: Zenoh's thread puts samples in a small Rust-side ring, the loop takes
 the newest (``poll``) or blocks on it (``wait``, woken straight from Rust); decoding and validation
-happen in the caller's loop. A message that does not decode or fails
-``validate.check`` is dropped, counted (``Heartbeat.dropped``) and logged with its key.
+happen in the caller's loop. A message that does not decode or fails the input's ``validate.Checker``
+(the generic rules and the receiver's own ``Rules``, ``node.input(topic, rules=...)``) is dropped,
+counted (``Heartbeat.dropped``) and logged with its key.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from schemas.heartbeat_pb2 import Heartbeat, ServiceState
 from schemas.topics import key as topic_key
 from schemas.topics import liveliness_key, load_topics
 from services.bus.config import BusConfig
-from services.bus.validate import check
+from services.bus.validate import Checker, Rules
 
 M = TypeVar("M", bound=Message)
 log = logging.getLogger("cns.bus")
@@ -147,10 +148,19 @@ class Input(Generic[M]):
 
     RING = 8  # room for the newest value next to a few wake samples; the newest real sample wins
 
-    def __init__(self, session: zenoh.Session, key_expr: str, cls: type[M], name: str, waker: _Waker) -> None:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        key_expr: str,
+        cls: type[M],
+        name: str,
+        waker: _Waker,
+        rules: Rules | None = None,
+    ) -> None:
         self.key = key_expr
         self.cls = cls
         self.name = name
+        self._check = Checker(cls.DESCRIPTOR, rules)
         self._waker = waker
         self._sub = session.declare_subscriber(key_expr, zenoh.handlers.RingChannel(self.RING))
         self.received = 0
@@ -201,7 +211,7 @@ class Input(Generic[M]):
         msg = self.cls()
         try:
             msg.ParseFromString(sample.payload.to_bytes())
-            reason = check(msg)
+            reason = self._check(msg)
         except (DecodeError, ValueError, TypeError) as e:  # garbage bytes, wrong types
             reason = f"cannot decode as {self.cls.__name__}: {e}"
         if reason is not None:
@@ -313,10 +323,12 @@ class Node:
         self._outputs.append(out)
         return out
 
-    def input(self, topic: str, **params: str) -> Input:
-        """Latest-value input of a topic of the table, validated and counted."""
+    def input(self, topic: str, rules: Rules | None = None, **params: str) -> Input:
+        """Latest-value input of a topic of the table, validated (the generic rules and ``rules``, the
+        receiver's own) and counted."""
         t = load_topics()[topic]
-        inp = Input(self.session, topic_key(topic, self.robot, **params), message_class(t.message), topic, self._waker)
+        cls = message_class(t.message)
+        inp = Input(self.session, topic_key(topic, self.robot, **params), cls, topic, self._waker, rules)
         self._inputs.append(inp)
         return inp
 

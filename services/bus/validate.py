@@ -1,13 +1,19 @@
-"""Validation of received messages (design brief §3): decodes, finite values, array sizes, ranges.
+"""Validation of received messages (design brief §3): decodes, a header, finite values, array sizes,
+ranges.
 
-A message that fails is dropped and counted by the receiving ``Input``; it never reaches an
-actuator. ``check(msg)`` returns None for a good message or a one-line reason.
+The bus knows what the schemas and ``services.constants`` fix (``GENERIC``: 18 joints, 6 legs,
+unit ranges of normalised commands); a receiving service adds the rules only its level knows
+(``Rules``: the sim the joint ranges of its model, the cpg Table 1, the mid level the unit disk of
+z) with ``Node.input(topic, rules=...)``, so the bus builds no robot. A message that fails is
+dropped and counted by the receiving ``Input``; it never reaches an actuator. ``Checker(msg)``
+returns None for a good message or a one-line reason; ``check(msg)`` applies the generic rules alone.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from functools import cache
 
 import numpy as np
@@ -15,8 +21,6 @@ from google.protobuf.descriptor import Descriptor, FieldDescriptor
 from google.protobuf.message import Message
 
 from services.constants import LEG_NAMES, N_JOINTS, N_LEGS
-from services.cpg.morphology import MORPH_MAX, MORPH_MIN, N_MORPH
-from services.sim.model import default_leg_geometry
 
 _FLOATS = (FieldDescriptor.TYPE_DOUBLE, FieldDescriptor.TYPE_FLOAT)
 
@@ -31,18 +35,19 @@ class Rule:
     optional: bool = False
 
 
-def _joint_bounds() -> tuple[tuple[float, ...], tuple[float, ...]]:
-    g = default_leg_geometry()
-    return tuple(g.joint_low_rad.reshape(-1)), tuple(g.joint_high_rad.reshape(-1))
+@dataclass(frozen=True)
+class Rules:
+    """A receiver's own checks of one message type, on top of ``GENERIC``: field rules (a field named in
+    both replaces the generic rule) and a rule across fields (None for a good message, else why not)."""
+
+    fields: Mapping[str, Rule] = field(default_factory=dict)
+    across: Callable[[Message], str | None] | None = None
 
 
-_JL, _JH = _joint_bounds()
-_UNIT = Rule(None, -1.0, 1.0)
-RULES: dict[str, dict[str, Rule]] = {
-    "JointTargets": {"position": Rule(N_JOINTS, _JL, _JH)},
+#: What the schemas and services.constants fix, checked for every receiver.
+GENERIC: dict[str, dict[str, Rule]] = {
+    "JointTargets": {"position": Rule(N_JOINTS)},
     "CpgCommand": {"mu": Rule(N_LEGS, -1.0, 1.0), "omega": Rule(N_LEGS, -1.0, 1.0)},
-    "Skill": {"z": Rule(2, -1.0, 1.0)},
-    "LateralCommand": {"delta_m_p": Rule(N_MORPH, -1.0, 1.0), "z_norm": Rule(None, 0.0, 1.0)},
     "Proprioception": {
         "joint_pos": Rule(N_JOINTS, -math.pi, math.pi),
         "imu_quat": Rule(4, -1.0 - 1e-6, 1.0 + 1e-6),
@@ -58,7 +63,6 @@ RULES: dict[str, dict[str, Rule]] = {
         "angular_velocity": Rule(3),
     },
     "CpgState": {
-        "morphology": Rule(N_MORPH, tuple(MORPH_MIN), tuple(MORPH_MAX)),
         "mu": Rule(N_LEGS, -1.0, 1.0),
         "omega": Rule(N_LEGS, -1.0, 1.0),
         "r": Rule(N_LEGS),
@@ -66,7 +70,6 @@ RULES: dict[str, dict[str, Rule]] = {
         "theta": Rule(N_LEGS),
         "alpha": Rule(N_LEGS),
         "phase": Rule(N_LEGS),
-        "omega_m": Rule(None, 0.0, 8.0 * math.pi + 1e-9),
     },
     "Clock": {"sim_time_s": Rule(None, 0.0), "dt_s": Rule(None, 1e-6, 1.0)},
     "LegDamage": {"fixed_joint_pos": Rule(3, -math.pi, math.pi, optional=True)},
@@ -83,52 +86,65 @@ class _Plan:
     ranged: tuple[tuple[str, bool, Rule, np.ndarray, np.ndarray], ...]  # name, repeated, rule, low, high
 
 
-@cache
-def _plan(desc: Descriptor) -> _Plan:
+def _plan(desc: Descriptor, own: Mapping[str, Rule]) -> _Plan:
     floats = tuple((fd.name, bool(fd.is_repeated)) for fd in desc.fields if fd.type in _FLOATS)
     ranged = []
-    for field, rule in RULES.get(desc.name, {}).items():
-        fd = desc.fields_by_name[field]
+    for name, rule in {**GENERIC.get(desc.name, {}), **own}.items():
+        fd = desc.fields_by_name[name]
         n = rule.size or 1
         low = np.broadcast_to(np.asarray(rule.low, dtype=float), (n,))
         high = np.broadcast_to(np.asarray(rule.high, dtype=float), (n,))
-        ranged.append((field, bool(fd.is_repeated), rule, low, high))
+        ranged.append((name, bool(fd.is_repeated), rule, low, high))
     return _Plan("header" in desc.fields_by_name, floats, tuple(ranged))
 
 
+class Checker:
+    """The checks of one message type for one receiver: ``GENERIC`` and the receiver's ``Rules``."""
+
+    def __init__(self, desc: Descriptor, rules: Rules | None = None) -> None:
+        self.name = desc.name
+        self._plan = _plan(desc, {} if rules is None else rules.fields)
+        self._across = None if rules is None else rules.across
+
+    def __call__(self, msg: Message) -> str | None:
+        """None if ``msg`` is acceptable, else why not (one line)."""
+        plan, name = self._plan, self.name
+        if plan.has_header and not msg.HasField("header"):
+            return f"{name}: no header"
+        for field_name, repeated in plan.float_fields:  # every float at the top level must be finite
+            v = getattr(msg, field_name)
+            if not (np.isfinite(v).all() if repeated else math.isfinite(v)):
+                return f"{name}.{field_name}: non-finite value"
+        for field_name, repeated, rule, low, high in plan.ranged:
+            raw = getattr(msg, field_name)
+            values = np.asarray(raw, dtype=float) if repeated else np.asarray([raw])
+            if rule.size is not None and values.size != rule.size:
+                if rule.optional and values.size == 0:
+                    continue
+                return f"{name}.{field_name}: {values.size} values, expected {rule.size}"
+            bad = np.flatnonzero((values < low) | (values > high))
+            if bad.size:
+                k = int(bad[0])
+                return f"{name}.{field_name}[{k}] = {values[k]} outside [{low[k]}, {high[k]}]"
+        reason = _extra(msg)
+        if reason is None and self._across is not None:
+            reason = self._across(msg)
+        return reason
+
+
+@cache
+def _generic(desc: Descriptor) -> Checker:
+    return Checker(desc)
+
+
 def check(msg: Message) -> str | None:
-    """None if ``msg`` is acceptable, else why not (one line)."""
-    desc = msg.DESCRIPTOR
-    plan = _plan(desc)
-    name = desc.name
-    if plan.has_header and not msg.HasField("header"):
-        return f"{name}: no header"
-    for field, repeated in plan.float_fields:  # every float at the top level must be finite
-        v = getattr(msg, field)
-        if not (np.isfinite(v).all() if repeated else math.isfinite(v)):
-            return f"{name}.{field}: non-finite value"
-    for field, repeated, rule, low, high in plan.ranged:
-        values = np.asarray(getattr(msg, field), dtype=float) if repeated else np.asarray([getattr(msg, field)])
-        if rule.size is not None and values.size != rule.size:
-            if rule.optional and values.size == 0:
-                continue
-            return f"{name}.{field}: {values.size} values, expected {rule.size}"
-        bad = np.flatnonzero((values < low) | (values > high))
-        if bad.size:
-            k = int(bad[0])
-            return f"{name}.{field}[{k}] = {values[k]} outside [{low[k]}, {high[k]}]"
-    return _extra(msg)
-
-
-def _is_repeated(fd: FieldDescriptor) -> bool:
-    return bool(fd.is_repeated)
+    """None if ``msg`` passes the generic checks (``GENERIC``), else why not (one line)."""
+    return _generic(msg.DESCRIPTOR)(msg)
 
 
 def _extra(msg: Message) -> str | None:
-    """Rules that span fields."""
+    """Generic rules that span fields."""
     name = msg.DESCRIPTOR.name
-    if name == "Skill" and math.hypot(*msg.z) > 1.0 + 1e-6:
-        return f"Skill.z norm {math.hypot(*msg.z):.4f} > 1 (z lives in the unit disk, eq. 10)"
     if name == "PrivilegedTerrain" and len(msg.heights) != msg.nx * msg.ny:
         return f"PrivilegedTerrain.heights: {len(msg.heights)} values for a {msg.nx} x {msg.ny} grid"
     if name == "DepthImage" and len(msg.data) != msg.height * msg.step:

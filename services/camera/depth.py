@@ -38,7 +38,7 @@ import cv2
 import mujoco
 import numpy as np
 
-from services.sim.model import scene_path
+from services.robot.model import scene_path
 
 CAMERA_NAME = "head_depth"
 """Name of the camera added to the model, and ``DepthImage.frame_id``."""

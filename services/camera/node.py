@@ -38,7 +38,7 @@ from services.camera.depth import (
     camera_model,
     make_renderer,
 )
-from services.sim.model import SCENES, model_index
+from services.robot.model import SCENES, model_index
 from services.sim.tasks import scene_from_env
 from services.sim.terrain import build_spec
 
@@ -62,7 +62,7 @@ class CameraServiceConfig:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     """sensor noise on the published image (off by default)"""
     scene: str = "flat"
-    """scene of services/sim/model.SCENES that the camera's own copy of the world loads"""
+    """scene of services/robot/model.SCENES that the camera's own copy of the world loads"""
     stale_after_s: float = 1.0
     """a body state older than this [s] means the sim is lost: stop publishing, state WAITING"""
     bus: BusConfig | None = None

@@ -25,12 +25,29 @@ import numpy as np
 
 from services.constants import CPG_DT_S, N_JOINTS, N_LEGS
 from services.cpg import oscillator as osc
-from services.cpg.ik import LegGeometry, ik
+from services.cpg.ik import ik
 from services.cpg.morphology import MORPH_DEFAULT, N_MORPH, clamp_morphology, update_morphology
 from services.cpg.pose import foot_positions_leg_frame, leg_to_body
+from services.robot.geometry import LegGeometry
+from services.robot.initial import JOINT_NOISE_RAD, draw_joint_noise
 
 N_ACTION = 2 * N_LEGS  # a = [μ_1..6, ω_1..6]
 SOFT_START_S = 1.0  # [s] blend time from the home stance to eq. (4) after a reset
+PHASE_NOISE_RAD = 0.05  # [rad] default half-width of the uniform noise on the initial oscillator phases
+
+
+def draw_initial(
+    rng: np.random.Generator,
+    k: int,
+    variant: osc.CpgVariant = osc.CpgVariant.PAPER,
+    joint_noise_rad: float = JOINT_NOISE_RAD,
+    phase_noise_rad: float = PHASE_NOISE_RAD,
+) -> tuple[np.ndarray, osc.OscillatorState]:
+    """Initial-state noise of k robots: joint-angle offsets (k, 18) [rad] added to the home keyframe,
+    then the oscillator state. The one place every runtime draws it, in this order, so the bus sim
+    (the joint draw alone, ``draw_joint_noise``) and the cpg reproduce the in-process start from one seed."""
+    joint = draw_joint_noise(rng, k, joint_noise_rad)
+    return joint, osc.OscillatorState.initial(k, variant, rng, phase_noise_rad)
 
 
 def _smoothstep(x: np.ndarray) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 Positions are foot-centre positions in torso axes relative to each leg's coxa mount [m], shape
 (..., 6, 3); joint angles are (..., 6, 3) [rad] in (coxa, femur, tibia) order, the convention of
-services/sim/assets/hexapod.xml:
+services/robot/assets/hexapod.xml:
 - coxa q0 rotates about torso z, 0 along the mount direction ψ_k (positive counter-clockwise);
 - femur q1 and tibia q2 pitch in the leg's vertical plane, positive = up; q2 is relative to the
   femur, and the knee-up branch (q2 <= 0) is the one taken.
@@ -14,29 +14,11 @@ were reachable.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from services.robot.geometry import LegGeometry
+
 _REACH_MARGIN = 1e-6  # [m] keeps acos away from ±1
-
-
-@dataclass(frozen=True)
-class LegGeometry:
-    """Kinematic constants of the six legs, read from the MJCF by services.sim.model."""
-
-    coxa_m: float  # l_1, coxa joint to femur joint
-    femur_m: float  # l_2, femur joint to tibia joint
-    tibia_m: float  # l_3, tibia joint to foot centre
-    mount_xyz_m: np.ndarray  # (6, 3) coxa joint positions in the torso frame
-    mount_yaw_rad: np.ndarray  # (6,) ψ_k, direction of each coxa at q0 = 0
-    joint_low_rad: np.ndarray  # (6, 3)
-    joint_high_rad: np.ndarray  # (6, 3)
-
-    @property
-    def femur_reach_m(self) -> float:
-        """L = l_1 + l_2 of eq. (4)."""
-        return self.coxa_m + self.femur_m
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:

@@ -35,10 +35,10 @@ from services.bus.config import BusConfig
 from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Input, Node, PeerWatch
 from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
-from services.cpg.cpg import Cpg
+from services.cpg.cpg import Cpg, draw_initial
 from services.cpg.oscillator import CpgVariant
-from services.runtime.vec_runtime import RuntimeConfig, draw_initial
-from services.sim.model import default_leg_geometry
+from services.cpg.rules import LATERAL_COMMAND_RULES
+from services.robot.model import default_leg_geometry
 
 
 @dataclass(frozen=True)
@@ -57,8 +57,6 @@ class CpgNodeConfig:
     """lockstep: longest wait for a live level's command of a decision tick [s]"""
     ramp_s: float = 1.0
     """bumpless start: blend time from the measured joint angles to the CPG's targets [s]"""
-    runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
-    """noise settings shared with the in-process runtime"""
 
 
 def _command_for(inp: Input, tick: int, level: str, watch: PeerWatch, lockstep: bool, timeout_s: float, stop: Stop):
@@ -78,10 +76,10 @@ def _command_for(inp: Input, tick: int, level: str, watch: PeerWatch, lockstep: 
 
 def main(cfg: CpgNodeConfig, bus: BusConfig | None = None) -> int:
     cpg = Cpg(1, default_leg_geometry(), cfg.variant, z_norm=cfg.z_norm)
-    _, cpg.state = draw_initial(np.random.default_rng(cfg.seed), 1, RuntimeConfig(variant=cfg.variant))
+    _, cpg.state = draw_initial(np.random.default_rng(cfg.seed), 1, cfg.variant)
     with stop_on_signals() as stop, Node("cpg", bus if bus is not None else BusConfig.from_env()) as node:
         clock_in, prop_in = node.input("clock"), node.input("proprioception")
-        mid_in, high_in = node.input("cpg_command"), node.input("lateral_command")
+        mid_in, high_in = node.input("cpg_command"), node.input("lateral_command", rules=LATERAL_COMMAND_RULES)
         out_q, out_state = node.output("joint_targets"), node.output("cpg_state", express=False)
         watch = node.watch()
         last_tick, last_msg = -1, None

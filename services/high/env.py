@@ -100,7 +100,8 @@ from services.high.observation import (
 from services.learning.checkpoint import Policy
 from services.mid.lsd import policy_observation
 from services.mid.policy_io import CPG_INITIAL_Z_NORM
-from services.runtime.vec_runtime import FULL_PHYSICS, RuntimeConfig, VecRuntime
+from services.robot.model import FULL_PHYSICS
+from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 from services.sim import tasks as K
 from services.sim.terrain import HeightScanConfig, HeightScanner, build_model, obstacle_geoms, yaw_from_quat
 

@@ -47,6 +47,7 @@ from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Node, Output
 from services.constants import HIGH_PERIOD_TICKS
 from services.cpg.morphology import N_MORPH
+from services.cpg.rules import CPG_STATE_RULES
 from services.high.observation import (  # noqa: F401  (re-exported: checkpoints and tests read them here)
     HIGH_ACT_DIM,
     HIGH_OBS_LAYOUT,
@@ -131,7 +132,7 @@ def main(cfg: HighConfig, stop: Stop | None = None) -> None:
     log.info("loaded %s: %d height samples", cfg.checkpoint, n_heights)
     with stop_on_signals(stop) as stop_event, Node(cfg.name, cfg.bus) as node:
         prop_in = node.input("proprioception")
-        cpg_in = node.input("cpg_state")
+        cpg_in = node.input("cpg_state", rules=CPG_STATE_RULES)
         terrain_in = node.input("privileged_terrain")
         lateral_out = node.output("lateral_command")
         skill_out = node.output("skill")

@@ -41,8 +41,9 @@ from services.bus.config import BusConfig
 from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Input, Node
 from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
+from services.cpg.rules import CPG_STATE_RULES
 from services.learning.checkpoint import load_policy
-from services.mid.policy_io import DecisionGate, action_to_cpg_command, mid_observation, skill_z
+from services.mid.policy_io import SKILL_RULES, DecisionGate, action_to_cpg_command, mid_observation, skill_z
 
 log = logging.getLogger("cns.mid")
 
@@ -96,8 +97,8 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> None:
     log.info("loaded %s (%s)", cfg.checkpoint, policy.meta.get("notes") or policy.meta.get("command", ""))
     with stop_on_signals(stop) as stop_event, Node(cfg.name, cfg.bus) as node:
         prop_in = node.input("proprioception")
-        cpg_in = node.input("cpg_state")
-        skill_in = node.input("skill")
+        cpg_in = node.input("cpg_state", rules=CPG_STATE_RULES)
+        skill_in = node.input("skill", rules=SKILL_RULES)
         clock_in = node.input("clock")
         command_out = node.output("cpg_command")
         peers = node.watch()

@@ -25,6 +25,7 @@ Output a = [μ (6), ω (6)] ∈ [-1, 1]^12, legs LF..RH -> ``CpgCommand(mu, omeg
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -33,6 +34,7 @@ from schemas.cpg_command_pb2 import CpgCommand
 from schemas.cpg_state_pb2 import CpgState
 from schemas.proprioception_pb2 import Proprioception
 from schemas.skill_pb2 import Skill
+from services.bus.validate import Rule, Rules
 from services.constants import N_LEGS
 from services.cpg.cpg import N_ACTION
 from services.cpg.morphology import MORPH_DEFAULT
@@ -48,6 +50,15 @@ MID_ACT_DIM = N_ACTION  # 12 = [μ_1..6, ω_1..6]
 CPG_INITIAL_Z_NORM = 0.5
 #: Bounds of s (34,) used for clipping, those of the skill environment's observation space.
 PROPRIO_LOW, PROPRIO_HIGH = OBS_LOW[:PROPRIO_DIM], OBS_HIGH[:PROPRIO_DIM]
+
+
+def _z_in_unit_disk(msg: Skill) -> str | None:
+    n = math.hypot(*msg.z)
+    return f"Skill.z norm {n:.4f} > 1 (z lives in the unit disk, eq. 10)" if n > 1.0 + 1e-6 else None
+
+
+#: The mid level's own bus check of the Skill it obeys: z (2,) in [-1, 1]^2 and inside the unit disk (eq. 10).
+SKILL_RULES = Rules({"z": Rule(Z_DIM, -1.0, 1.0)}, across=_z_in_unit_disk)
 
 
 def proprio_vector(prop: Proprioception, cpg_state: CpgState | None) -> np.ndarray:

@@ -14,10 +14,12 @@ import mujoco
 import numpy as np
 
 from services.constants import JOINT_NAMES, JOINTS_PER_LEG, LEG_NAMES, N_JOINTS, N_LEGS
-from services.cpg.ik import LegGeometry
+from services.robot.geometry import LegGeometry
 
 ASSETS_DIR = Path(__file__).resolve().parent / "assets"
 SCENES: dict[str, str] = {"flat": "scene_flat.xml"}
+#: The state spec of ``mj_getState``/``mj_setState`` that every runtime saves and restores.
+FULL_PHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
 
 
 def scene_path(scene: str = "flat") -> Path:

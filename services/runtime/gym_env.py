@@ -62,8 +62,9 @@ from services.constants import MID_HZ
 from services.cpg.cpg import N_ACTION
 from services.cpg.morphology import MORPH_DEFAULT, MORPH_MAX, MORPH_MIN, N_MORPH, sample_morphology
 from services.cpg.oscillator import CpgVariant, omega_max_from_z_norm
+from services.robot.model import FULL_PHYSICS
 from services.runtime.observations import PROPRIO, PROPRIO_DIM, SD
-from services.runtime.vec_runtime import FULL_PHYSICS, RuntimeConfig, VecRuntime
+from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 
 ENV_ID = "cns/HexapodSkill-v0"
 Z_DIM = 2

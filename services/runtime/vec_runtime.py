@@ -28,15 +28,14 @@ import mujoco.rollout
 import numpy as np
 
 from services.constants import CPG_DT_S, MID_PERIOD_TICKS, N_JOINTS, N_LEGS
-from services.cpg.cpg import Cpg
-from services.cpg.oscillator import CpgVariant, OscillatorState
+from services.cpg.cpg import PHASE_NOISE_RAD, Cpg, draw_initial
+from services.cpg.oscillator import CpgVariant
+from services.robot.initial import JOINT_NOISE_RAD, reset_to_home
+from services.robot.model import FOOT_CONTACT_SLOTS, FULL_PHYSICS, leg_geometry, load_model, model_index, sensor_layout
 from services.runtime import observations as obs
 from services.runtime.falls import FallDetector
 from services.sim.damage import LegDamage
-from services.sim.model import FOOT_CONTACT_SLOTS, leg_geometry, load_model, model_index, sensor_layout
 from services.sim.terrain import contact_forces_world
-
-FULL_PHYSICS = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
 
 
 @dataclass(frozen=True)
@@ -48,26 +47,17 @@ class RuntimeConfig:
     seed: int = 0
     """seed of the initial-state noise"""
     scene: str = "flat"
-    """scene name of services.sim.model.SCENES"""
+    """scene name of services.robot.model.SCENES"""
     variant: CpgVariant = CpgVariant.PAPER
     """CPG variant (paper, no_alpha, cpg_rl), for the baselines of Fig. 4c"""
     z_norm: float = 0.5
     """initial ‖z‖ on the lateral pathway, sets ω_m = u(‖z‖) Ω"""
-    phase_noise_rad: float = 0.05
+    phase_noise_rad: float = PHASE_NOISE_RAD
     """uniform noise on the initial oscillator phases [rad]"""
-    joint_noise_rad: float = 0.02
+    joint_noise_rad: float = JOINT_NOISE_RAD
     """uniform noise on the initial joint angles [rad]"""
     nthread: int = 2
     """rollout threads (this machine has 2 cores)"""
-
-
-def draw_initial(rng: np.random.Generator, k: int, cfg: RuntimeConfig) -> tuple[np.ndarray, OscillatorState]:
-    """Initial-state noise of k robots: joint-angle offsets (k, 18) [rad] added to the home keyframe,
-    then the oscillator state. The one place both runtimes draw it, in this order, so the bus sim
-    and cpg reproduce the in-process start from the same seed."""
-    j = cfg.joint_noise_rad
-    joint = rng.uniform(-j, j, size=(k, N_JOINTS)) if j > 0.0 else np.zeros((k, N_JOINTS))
-    return joint, OscillatorState.initial(k, cfg.variant, rng, cfg.phase_noise_rad)
 
 
 class VecRuntime:
@@ -97,7 +87,7 @@ class VecRuntime:
         self._qpos = slice(1, 1 + self.model.nq)  # FULLPHYSICS = [time, qpos, qvel, ...]
         self._qvel = slice(1 + self.model.nq, 1 + self.model.nq + self.model.nv)
         home = mujoco.MjData(self.model)
-        mujoco.mj_resetDataKeyframe(self.model, home, mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "home"))
+        reset_to_home(self.model, home)
         self._home_state = np.empty(self.nstate)
         mujoco.mj_getState(self.model, home, self._home_state, FULL_PHYSICS)
         self._home_ctrl = home.ctrl.copy()
@@ -122,7 +112,9 @@ class VecRuntime:
         k = int(mask.sum())
         if k == 0:
             return
-        joint_noise, osc_state = draw_initial(self.rng, k, self.cfg)
+        joint_noise, osc_state = draw_initial(
+            self.rng, k, self.cfg.variant, self.cfg.joint_noise_rad, self.cfg.phase_noise_rad
+        )
         st = np.tile(self._home_state, (k, 1))
         st[:, self._qpos.start + self.index.joint_qpos] += joint_noise
         self.state[mask] = st

@@ -10,7 +10,7 @@ Clocks
   for the cpg's first answer; once the cpg has been seen and is then lost, it steps with the held
   targets every ``lockstep_timeout_s``. In lockstep the bus stack reproduces the in-process
   runtime (``VecRuntime``) for the same seed: same model, same initial noise
-  (``vec_runtime.draw_initial``), same per-step physics, same sensor timing.
+  (``cpg.draw_initial``: the joint draw comes first in the seed's stream), same per-step physics, same sensor timing.
 
 The sim is the Zenoh hub by default (it listens on CNS_ZENOH_HUB); see services/bus/config.py.
 """
@@ -32,10 +32,12 @@ from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
 from services.bus.lifecycle import stop_on_signals
 from services.bus.node import Node
-from services.constants import CPG_DT_S, HIGH_PERIOD_TICKS, N_LEGS
-from services.runtime.vec_runtime import FULL_PHYSICS, RuntimeConfig, draw_initial
+from services.bus.validate import Rule, Rules
+from services.constants import CPG_DT_S, HIGH_PERIOD_TICKS, N_JOINTS, N_LEGS
+from services.robot.geometry import LegGeometry
+from services.robot.initial import JOINT_NOISE_RAD, draw_joint_noise, reset_to_home
+from services.robot.model import FULL_PHYSICS, leg_geometry, load_model, model_index, sensor_layout
 from services.sim.damage import LegDamage
-from services.sim.model import load_model, model_index, sensor_layout
 from services.sim.tasks import TaskScene, target_headings
 from services.sim.terrain import HeightScanner, yaw_from_quat
 
@@ -51,7 +53,7 @@ class SimConfig:
     seed: int = 0
     """seed of the initial-state noise (the same draw as the in-process runtime's robot 0)"""
     scene: str = "flat"
-    """scene of services.sim.model.SCENES"""
+    """scene of services.robot.model.SCENES"""
     lockstep_timeout_s: float = 0.05
     """lockstep: with the cpg lost, step on held targets this often [s]"""
     max_ticks: int = 0
@@ -60,8 +62,15 @@ class SimConfig:
     """legs broken from the start (Fig. 5), e.g. ("LM",)"""
     world: TaskScene | None = None
     """a course of services.sim.tasks (task, environment or user map) instead of ``scene``"""
-    runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
-    """noise settings shared with the in-process runtime (n_robots and nthread are ignored)"""
+    joint_noise_rad: float = JOINT_NOISE_RAD
+    """uniform noise on the initial joint angles [rad], as the in-process runtime draws it"""
+
+
+def joint_target_rules(geometry: LegGeometry) -> Rules:
+    """The sim's own check of JointTargets: each of the 18 targets inside its joint's range [rad] of the
+    MJCF, so an out-of-range command never reaches an actuator (the bus alone knows only the size)."""
+    low, high = tuple(geometry.joint_low_rad.reshape(-1)), tuple(geometry.joint_high_rad.reshape(-1))
+    return Rules({"position": Rule(N_JOINTS, low, high)})
 
 
 class Body:
@@ -74,10 +83,8 @@ class Body:
         self.data = mujoco.MjData(self.model)
         self.index = model_index(self.model)
         self.sensors = sensor_layout(self.model)
-        mujoco.mj_resetDataKeyframe(
-            self.model, self.data, mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "home")
-        )
-        joint_noise, _ = draw_initial(np.random.default_rng(cfg.seed), 1, cfg.runtime)
+        reset_to_home(self.model, self.data)
+        joint_noise = draw_joint_noise(np.random.default_rng(cfg.seed), 1, cfg.joint_noise_rad)
         self.data.qpos[self.index.joint_qpos] += joint_noise[0]
         self.data.ctrl[self.index.actuator] = self.data.qpos[self.index.joint_qpos]  # hold the reset pose
         mujoco.mj_forward(self.model, self.data)
@@ -145,7 +152,7 @@ def main(cfg: SimConfig, bus: BusConfig | None = None) -> int:
     with stop_on_signals() as stop, Node("sim", bus if bus is not None else BusConfig.from_env(is_hub=True)) as node:
         out_clock = node.output("clock")
         out_prop, out_body = node.output("proprioception", express=False), node.output("body_state", express=False)
-        targets = node.input("joint_targets")
+        targets = node.input("joint_targets", rules=joint_target_rules(leg_geometry(body.model)))
         damage_in = node.input("leg_damage")
         out_terrain = node.output("privileged_terrain")
         watch = node.watch()

@@ -31,8 +31,8 @@ import numpy as np
 
 from services.constants import MID_PERIOD_TICKS
 from services.cpg.cpg import Cpg
+from services.robot.model import leg_geometry, model_index
 from services.sim import terrain as T
-from services.sim.model import leg_geometry, model_index
 
 OBSTACLE_X0_M = T.ENV_OBSTACLE_X0_M
 """world x where every task's obstacle begins [m]; the torso starts at x = 0, its head 0.82 m before it"""
@@ -559,7 +559,7 @@ def walking_envelope(
 ) -> WalkingEnvelope:
     """Measure ``WalkingEnvelope`` on the flat scene (deterministic: no noise, home stance of the morphology)."""
     from services.cpg.morphology import MORPH_DEFAULT
-    from services.sim.model import load_model
+    from services.robot.model import load_model
 
     m = np.asarray(MORPH_DEFAULT if morphology is None else morphology, dtype=np.float64)
     model = load_model("flat")
@@ -627,7 +627,7 @@ def tripod_margin_m(w_y: float = 1.3) -> float:
     """Distance [m] from the torso centre back to the edge LH-RM of the support tripod {LF, LH, RM} along -x, with
     every foot at its neutral point p = (0, L w_y, -h) of eq. (4): how far the centre of mass may move back (uphill
     on a slope: z_com tan θ) before the tripod tips, less the stride amplitude 0.75 l at the neutral μ."""
-    from services.sim.model import default_leg_geometry
+    from services.robot.model import default_leg_geometry
 
     geo = default_leg_geometry()
     reach = geo.femur_reach_m * w_y

@@ -36,7 +36,7 @@ from typing import Literal
 import mujoco
 import numpy as np
 
-from services.sim.model import load_model, scene_path
+from services.robot.model import load_model, scene_path
 
 TERRAIN_GROUP = 1
 """geom group of ground, obstacles and walls (the height scan's rays see this group only)"""

@@ -10,7 +10,7 @@
 
   Each physical parameter lives here only: link lengths are the body offsets (coxa 0.045 m,
   femur 0.075 m, tibia 0.130 m to the foot centre), mount positions and yaws are the coxa body
-  pos/euler. services/sim/model.py reads them back for the IK, so the XML is the single source.
+  pos/euler. services/robot/model.py reads them back for the IK, so the XML is the single source.
 
   Servos: position actuators (Dynamixel MX-28-like): kp 20 N m/rad, kv 0.3 N m s/rad, torque
   limit 2.5 N m; joint armature 0.005 kg m^2 (reflected rotor inertia) and damping 0.05 N m s/rad.

@@ -15,10 +15,7 @@ from collections.abc import Callable, Sequence
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from services import __version__
-
-
-class CliError(Exception):
-    """A user-facing error: printed as one line, exit code 2."""
+from services.clitools import CliError
 
 
 def _fraction(text: str) -> float:
@@ -136,19 +133,6 @@ def _cmd_bench_bus(args: argparse.Namespace) -> int:
     return _print_result(bench_bus(n=args.round_trips, ticks=args.ticks), args.json)
 
 
-SERVICES = ("sim", "cpg", "mid", "high", "camera", "recorder")
-
-
-def _cmd_run(args: argparse.Namespace) -> int:
-    import importlib
-
-    try:
-        entry = importlib.import_module(f"services.{args.service}.__main__")
-    except ModuleNotFoundError as e:
-        raise CliError(f"service {args.service!r} is not available in this installation ({e})") from e
-    return int(entry.main(entry.parse(args.args)) or 0)
-
-
 def _cmd_damage(args: argparse.Namespace) -> int:
     import time
 
@@ -230,17 +214,6 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--video", metavar="OUT.mp4", help="render robot 0 headless (MUJOCO_GL=egl or osmesa)")
     w.add_argument("--gait-plot", metavar="OUT.png", help="stance/swing diagram per leg like Fig. 2b")
     w.set_defaults(func=_cmd_walk)
-
-    r = sub.add_parser(
-        "run",
-        help="run one service in the foreground (same as python -m services.NAME)",
-        description="Run one level of the stack as a process on the bus. Arguments after the name go to the "
-        "service (see `cns run NAME --help`). Bus settings come from CNS_ZENOH_HUB, CNS_ZENOH_LISTEN, "
-        "CNS_ZENOH_CONNECT and CNS_ROBOT (docs/bus.md).",
-    )
-    r.add_argument("service", choices=SERVICES, help="which service")
-    r.add_argument("args", nargs=argparse.REMAINDER, help="arguments of the service")
-    r.set_defaults(func=_cmd_run)
 
     d = sub.add_parser(
         "damage",

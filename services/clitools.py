@@ -6,6 +6,10 @@ import argparse
 from collections.abc import Callable, Sequence
 
 
+class CliError(Exception):
+    """A user-facing error: printed as one line, exit code 2."""
+
+
 def standalone_main(
     prog: str, description: str, add_commands: Callable[[argparse._SubParsersAction], None], argv: Sequence[str] | None
 ) -> int:

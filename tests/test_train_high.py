@@ -60,7 +60,7 @@ def test_tiny_training_writes_a_high_checkpoint_and_resumes(tmp_path: Path, mid_
     run = tmp_path / "tiny"
     assert s1["decisions"] == 160 and s1["updates"] > 0 and s1["episodes"] >= 160 // 5
     # what `python -m services.high --checkpoint` and `cns eval tasks --policy` load
-    cfg = high_main.parse_args(["--checkpoint", str(run / "policy.pt")])
+    cfg = high_main.parse(["--checkpoint", str(run / "policy.pt")])
     policy = load_policy(cfg.checkpoint, "high")
     heights = policy.field("heights")
     assert heights.stop - heights.start == 121 and policy.obs_dim == high_obs_dim(121)

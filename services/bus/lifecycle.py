@@ -1,4 +1,5 @@
-"""The shape every service shares (STYLE 6): a stop flag set by SIGINT/SIGTERM, checked by the loop.
+"""The shape every service shares (STYLE 6): a stop flag set by SIGINT/SIGTERM, checked by the loop, and
+the entry point's logging flag.
 
 The flag is a plain attribute, safe to set from a signal handler (a ``threading.Event`` is not: its
 lock may be held by the interrupted main thread) and from another thread (tests, replay workers).
@@ -6,6 +7,8 @@ lock may be held by the interrupted main thread) and from another thread (tests,
 
 from __future__ import annotations
 
+import argparse
+import logging
 import signal
 import threading
 import time
@@ -58,3 +61,16 @@ def stop_on_signals(stop: Stop | None = None, signals: Sequence[signal.Signals] 
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
+
+
+LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
+
+
+def add_log_level(parser: argparse.ArgumentParser) -> None:
+    """``--log-level`` of a service's entry point (``python -m services.NAME``, ``cns run NAME``)."""
+    parser.add_argument("--log-level", default="INFO", choices=LOG_LEVELS, help="logging threshold (default INFO)")
+
+
+def configure_logging(level: str) -> None:
+    """One log format for every service: ``LEVEL logger: message`` on stderr."""
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")

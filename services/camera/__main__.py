@@ -7,15 +7,16 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: headless GL for --renderer gl
 
 import argparse
-import logging
 import sys
 from collections.abc import Sequence
 
+from services.bus.lifecycle import add_log_level, configure_logging
 from services.camera.depth import RENDERERS, CameraConfig, NoiseConfig
 from services.camera.node import CameraServiceConfig, main
 
 
-def parse_args(argv: Sequence[str] | None = None) -> CameraServiceConfig:
+def parse(argv: Sequence[str] | None = None) -> CameraServiceConfig:
+    """The service's settings from its command line (logging is configured here too)."""
     d, dc, dn = CameraServiceConfig(), CameraConfig(), NoiseConfig()
     p = argparse.ArgumentParser(prog="python -m services.camera", description=__doc__)
     p.add_argument("--hz", type=float, default=d.hz, help="frame rate [Hz] of wall time")
@@ -30,7 +31,9 @@ def parse_args(argv: Sequence[str] | None = None) -> CameraServiceConfig:
     p.add_argument("--blur-px", type=int, default=dn.blur_kernel_px, help="Gaussian blur kernel [px], odd")
     p.add_argument("--seed", type=int, default=dn.seed, help="noise seed")
     p.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
+    add_log_level(p)
     a = p.parse_args(argv)
+    configure_logging(a.log_level)
     try:
         return CameraServiceConfig(
             hz=a.hz,
@@ -49,6 +52,4 @@ def parse_args(argv: Sequence[str] | None = None) -> CameraServiceConfig:
 
 
 if __name__ == "__main__":
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s camera %(levelname)s %(message)s")
-    main(parse_args())
-    sys.exit(0)
+    sys.exit(main(parse()))

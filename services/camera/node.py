@@ -65,8 +65,8 @@ class CameraServiceConfig:
     """scene of services/robot/model.SCENES that the camera's own copy of the world loads"""
     stale_after_s: float = 1.0
     """a body state older than this [s] means the sim is lost: stop publishing, state WAITING"""
-    bus: BusConfig | None = None
-    """bus settings; None = from the environment (CNS_ZENOH_HUB, CNS_ROBOT, ...)"""
+    bus: BusConfig = field(default_factory=BusConfig.from_env)
+    """where the service sits on the bus (CNS_ZENOH_HUB, CNS_ROBOT, ...)"""
     max_frames: int | None = None
     """stop after this many published frames (tests, benchmarks); None = run until a signal"""
 
@@ -137,14 +137,15 @@ def decode_depth(msg: DepthImage) -> np.ndarray:
     return np.frombuffer(msg.data, dtype="<f4").reshape(msg.height, msg.width).astype(np.float32)
 
 
-def main(cfg: CameraServiceConfig = CameraServiceConfig()) -> None:
-    """Run the camera service until SIGINT / SIGTERM (or ``cfg.max_frames``)."""
+def main(cfg: CameraServiceConfig, stop: Stop | None = None) -> int:
+    """Run the camera service until SIGINT/SIGTERM, ``stop`` or ``cfg.max_frames``; exit code 0."""
     camera = DepthCamera(cfg)  # before the session: loading the model and a GL context take a while
     try:
-        with stop_on_signals() as stop, Node(SERVICE, cfg.bus) as node:
-            _loop(node, camera, cfg, stop)
+        with stop_on_signals(stop) as stop_event, Node(SERVICE, cfg.bus) as node:
+            _loop(node, camera, cfg, stop_event)
     finally:
         camera.close()
+    return 0
 
 
 def _loop(node: Node, camera: DepthCamera, cfg: CameraServiceConfig, stop: Stop) -> None:

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 
 from services.cpg.node import CpgNodeConfig, main
 from services.cpg.oscillator import CpgVariant
 
 
-def parse(argv: list[str] | None = None) -> CpgNodeConfig:
+def parse(argv: Sequence[str] | None = None) -> CpgNodeConfig:
+    """The service's settings from its command line."""
     p = argparse.ArgumentParser(prog="python -m services.cpg", description=__doc__)
     p.add_argument("--variant", choices=[v.value for v in CpgVariant], default="paper", help="oscillator variant")
     p.add_argument("--seed", type=int, default=0, help="seed of the initial phase noise")

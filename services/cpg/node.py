@@ -57,6 +57,8 @@ class CpgNodeConfig:
     """lockstep: longest wait for a live level's command of a decision tick [s]"""
     ramp_s: float = 1.0
     """bumpless start: blend time from the measured joint angles to the CPG's targets [s]"""
+    bus: BusConfig = field(default_factory=BusConfig.from_env)
+    """where the service sits on the bus (CNS_ZENOH_HUB, CNS_ROBOT, ...)"""
 
 
 def _command_for(inp: Input, tick: int, level: str, watch: PeerWatch, lockstep: bool, timeout_s: float, stop: Stop):
@@ -74,10 +76,11 @@ def _command_for(inp: Input, tick: int, level: str, watch: PeerWatch, lockstep: 
     return msg if msg is not None and msg.header.sim_tick == tick else None
 
 
-def main(cfg: CpgNodeConfig, bus: BusConfig | None = None) -> int:
+def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
+    """Run the cpg until SIGINT/SIGTERM (or ``stop``); exit code 0."""
     cpg = Cpg(1, default_leg_geometry(), cfg.variant, z_norm=cfg.z_norm)
     _, cpg.state = draw_initial(np.random.default_rng(cfg.seed), 1, cfg.variant)
-    with stop_on_signals() as stop, Node("cpg", bus if bus is not None else BusConfig.from_env()) as node:
+    with stop_on_signals(stop) as stop, Node("cpg", cfg.bus) as node:
         clock_in, prop_in = node.input("clock"), node.input("proprioception")
         mid_in, high_in = node.input("cpg_command"), node.input("lateral_command", rules=LATERAL_COMMAND_RULES)
         out_q, out_state = node.output("joint_targets"), node.output("cpg_state", express=False)

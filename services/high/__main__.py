@@ -8,18 +8,17 @@ missing/incompatible checkpoint (one line on stderr).
 from __future__ import annotations
 
 import argparse
-import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from services.bus.config import BusConfig
+from services.bus.lifecycle import Stop, add_log_level, configure_logging
 from services.cpg.morphology import MORPH_NAMES, N_MORPH
 from services.high import commander, node
-from services.learning.checkpoint import CheckpointError
 
 
-def parse_args(argv: Sequence[str] | None = None) -> node.HighConfig | commander.CommanderConfig:
+def parse(argv: Sequence[str] | None = None) -> node.HighConfig | commander.CommanderConfig:
+    """The settings of the mode chosen on the command line (logging is configured here too)."""
     parser = argparse.ArgumentParser(
         prog="python -m services.high", description="high level: teacher policy or commander"
     )
@@ -39,14 +38,13 @@ def parse_args(argv: Sequence[str] | None = None) -> node.HighConfig | commander
         help="commander: δm_p sent with every decision, each in [-1, 1] (eq. 5; default 0 = keep the shape)",
     )
     parser.add_argument("--keyboard", action="store_true", help="commander: teleop from the keyboard (terminal only)")
-    parser.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    add_log_level(parser)
     args = parser.parse_args(argv)
-    logging.basicConfig(level=args.log_level, format="%(levelname)s %(name)s: %(message)s")
-    bus = BusConfig.from_env()
+    configure_logging(args.log_level)
     if args.checkpoint is not None:
         if args.z is not None or args.delta_m is not None or args.keyboard:
             parser.error("--z, --delta-m and --keyboard belong to --commander")
-        return node.HighConfig(checkpoint=args.checkpoint, bus=bus)
+        return node.HighConfig(checkpoint=args.checkpoint)
     if args.keyboard and not sys.stdin.isatty():
         parser.error("--keyboard needs a terminal on stdin")
     try:
@@ -54,24 +52,17 @@ def parse_args(argv: Sequence[str] | None = None) -> node.HighConfig | commander
             z=tuple(args.z) if args.z is not None else defaults["z"].default,
             delta_m_p=tuple(args.delta_m) if args.delta_m is not None else defaults["delta_m_p"].default,
             keyboard=args.keyboard,
-            bus=bus,
         )
     except ValueError as e:
         parser.error(str(e))
 
 
-def run(argv: Sequence[str] | None = None) -> int:
-    cfg = parse_args(argv)
-    try:
-        if isinstance(cfg, node.HighConfig):
-            node.main(cfg)
-        else:
-            commander.main(cfg)
-    except CheckpointError as e:
-        print(f"high: {e}", file=sys.stderr)
-        return 2
-    return 0
+def main(cfg: node.HighConfig | commander.CommanderConfig, stop: Stop | None = None) -> int:
+    """The high level has two modes, each with its own ``main``: the config's type picks one."""
+    if isinstance(cfg, commander.CommanderConfig):
+        return commander.main(cfg, stop)
+    return node.main(cfg, stop)
 
 
 if __name__ == "__main__":
-    sys.exit(run())
+    sys.exit(main(parse()))

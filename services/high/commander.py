@@ -170,8 +170,8 @@ def _read_keys(fd: int) -> list[str]:
     return split_keys(os.read(fd, 64).decode(errors="ignore"))
 
 
-def main(cfg: CommanderConfig, stop: Stop | None = None) -> None:
-    """Run the commander until SIGINT/SIGTERM, ``stop`` or the q key."""
+def main(cfg: CommanderConfig, stop: Stop | None = None) -> int:
+    """Run the commander until SIGINT/SIGTERM, ``stop`` or the q key; exit code 0."""
     if cfg.keyboard and not sys.stdin.isatty():
         raise ValueError("keyboard teleop needs a terminal on stdin")
     teleop = Teleop(cfg)
@@ -205,6 +205,7 @@ def main(cfg: CommanderConfig, stop: Stop | None = None) -> None:
                 print(file=sys.stdout, flush=True)
         node.set_state(ServiceState.SERVICE_STATE_STOPPING)
         node.heartbeat(tick, force=True)
+    return 0
 
 
 def _show(line: str) -> None:

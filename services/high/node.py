@@ -28,6 +28,7 @@ DEGRADED while holding.
 from __future__ import annotations
 
 import logging
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -56,7 +57,7 @@ from services.high.observation import (  # noqa: F401  (re-exported: checkpoints
     high_observation_vector,
     split_action,
 )
-from services.learning.checkpoint import load_policy
+from services.learning.checkpoint import CheckpointError, load_policy
 from services.mid.policy_io import DecisionGate, clip_to_unit_disk, proprio_vector
 
 log = logging.getLogger("cns.high")
@@ -124,10 +125,14 @@ class HighConfig:
             raise ValueError(f"torch_threads must be >= 1, got {self.torch_threads}")
 
 
-def main(cfg: HighConfig, stop: Stop | None = None) -> None:
-    """Run the teacher policy until SIGINT/SIGTERM (or ``stop``); CheckpointError before touching the bus."""
+def main(cfg: HighConfig, stop: Stop | None = None) -> int:
+    """Run the teacher policy until SIGINT/SIGTERM (or ``stop``); exit code 0, or 2 (one line) for a bad checkpoint."""
     torch.set_num_threads(cfg.torch_threads)
-    policy = load_policy(cfg.checkpoint, "high")
+    try:
+        policy = load_policy(cfg.checkpoint, "high")
+    except CheckpointError as e:  # before touching the bus
+        print(f"high: {e}", file=sys.stderr)
+        return 2
     n_heights = policy.field("heights").stop - policy.field("heights").start
     log.info("loaded %s: %d height samples", cfg.checkpoint, n_heights)
     with stop_on_signals(stop) as stop_event, Node(cfg.name, cfg.bus) as node:
@@ -178,3 +183,4 @@ def main(cfg: HighConfig, stop: Stop | None = None) -> None:
             stop_event.wait(cfg.poll_period_s)
         node.set_state(ServiceState.SERVICE_STATE_STOPPING)
         node.heartbeat(tick, force=True)
+    return 0

@@ -1,4 +1,4 @@
-"""``python -m services.launcher up|ps|kill|restart|down``: the launcher commands without the rest of ``cns``."""
+"""``python -m services.launcher run|up|ps|kill|restart|down``: the launcher commands without the rest of ``cns``."""
 
 from __future__ import annotations
 

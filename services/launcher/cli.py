@@ -1,7 +1,7 @@
-"""``cns up | ps | kill | restart | down``: argument parsing of the launcher commands.
+"""``cns run | up | ps | kill | restart | down``: argument parsing of the launcher commands.
 
 The main ``cns`` parser calls ``add_commands(subparsers)``; ``python -m services.launcher`` builds a
-parser of its own with the same commands. Bad arguments or launch files raise ``services.cli.CliError``
+parser of its own with the same commands. Bad arguments or launch files raise ``CliError``
 (one line on stderr, exit code 2).
 """
 
@@ -14,15 +14,18 @@ import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, NoReturn
 
+from services.clitools import CliError
 from services.launcher.config import LOCAL_HOST
 
 if TYPE_CHECKING:
     from services.launcher.client import LauncherClient, ServiceStatus
 
+SERVICES = ("sim", "cpg", "mid", "high", "camera", "recorder")
+"""what ``cns run NAME`` starts: ``services/NAME/__main__.py`` has ``parse(argv) -> config`` and
+``main(config) -> int`` (the exit code), like every service"""
+
 
 def _fail(message: str) -> NoReturn:
-    from services.cli import CliError  # imported late: services.cli imports this module
-
     raise CliError(message)
 
 
@@ -43,6 +46,18 @@ def _signal_name(text: str) -> str:
         return parse_signal(text).name
     except ValueError as e:
         raise argparse.ArgumentTypeError(str(e)) from None
+
+
+# -- cns run -----------------------------------------------------------------------------------------------
+def cmd_run(args: argparse.Namespace) -> int:
+    """One service in the foreground: its entry point's ``main(parse(argv))``."""
+    import importlib
+
+    try:
+        entry = importlib.import_module(f"services.{args.service}.__main__")
+    except ModuleNotFoundError as e:
+        _fail(f"service {args.service!r} is not available in this installation ({e})")
+    return int(entry.main(entry.parse(args.args)))
 
 
 # -- cns up ------------------------------------------------------------------------------------------------
@@ -164,7 +179,18 @@ def _client_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``up``, ``ps``, ``kill``, ``restart`` and ``down`` to a ``cns`` sub-command parser."""
+    """Add ``run``, ``up``, ``ps``, ``kill``, ``restart`` and ``down`` to a ``cns`` sub-command parser."""
+    run = subparsers.add_parser(
+        "run",
+        help="run one service in the foreground (same as python -m services.NAME)",
+        description="Run one level of the stack as a process on the bus. Arguments after the name go to the "
+        "service (see `cns run NAME --help`). Bus settings come from CNS_ZENOH_HUB, CNS_ZENOH_LISTEN, "
+        "CNS_ZENOH_CONNECT and CNS_ROBOT (docs/bus.md).",
+    )
+    run.add_argument("service", choices=SERVICES, help="which service")
+    run.add_argument("args", nargs=argparse.REMAINDER, help="arguments of the service")
+    run.set_defaults(func=cmd_run)
+
     up = subparsers.add_parser(
         "up",
         help="start the services of a launch file and supervise them",
@@ -222,7 +248,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """A stand-alone parser with the launcher commands (``python -m services.launcher``)."""
-    p = argparse.ArgumentParser(prog="cns", description="cns launcher: up, ps, kill, restart, down")
+    p = argparse.ArgumentParser(prog="cns", description="cns launcher: run, up, ps, kill, restart, down")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     add_commands(sub)
@@ -231,8 +257,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``python -m services.launcher``; errors as ``cns`` prints them."""
-    from services.cli import CliError
-
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

@@ -7,17 +7,16 @@ line on stderr).
 from __future__ import annotations
 
 import argparse
-import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from services.bus.config import BusConfig
-from services.learning.checkpoint import CheckpointError
+from services.bus.lifecycle import add_log_level, configure_logging
 from services.mid.node import DEFAULT_Z, MidConfig, main
 
 
-def parse_args(argv: Sequence[str] | None = None) -> MidConfig:
+def parse(argv: Sequence[str] | None = None) -> MidConfig:
+    """The service's settings from its command line (logging is configured here too)."""
     parser = argparse.ArgumentParser(prog="python -m services.mid", description="mid level: skill policy π(a|s, z)")
     parser.add_argument("--checkpoint", type=Path, required=True, help="policy checkpoint of level mid")
     parser.add_argument(
@@ -34,29 +33,16 @@ def parse_args(argv: Sequence[str] | None = None) -> MidConfig:
         default=MidConfig.__dataclass_fields__["lockstep_skill_wait_s"].default,
         help="lockstep: longest wait for the Skill of a high-level tick while the high level is alive [s]",
     )
-    parser.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    add_log_level(parser)
     args = parser.parse_args(argv)
-    logging.basicConfig(level=args.log_level, format="%(levelname)s %(name)s: %(message)s")
+    configure_logging(args.log_level)
     try:
         return MidConfig(
-            checkpoint=args.checkpoint,
-            default_z=(args.z[0], args.z[1]),
-            lockstep_skill_wait_s=args.skill_wait_s,
-            bus=BusConfig.from_env(),
+            checkpoint=args.checkpoint, default_z=(args.z[0], args.z[1]), lockstep_skill_wait_s=args.skill_wait_s
         )
     except ValueError as e:
         parser.error(str(e))
 
 
-def run(argv: Sequence[str] | None = None) -> int:
-    cfg = parse_args(argv)
-    try:
-        main(cfg)
-    except CheckpointError as e:
-        print(f"mid: {e}", file=sys.stderr)
-        return 2
-    return 0
-
-
 if __name__ == "__main__":
-    sys.exit(run())
+    sys.exit(main(parse()))

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import logging
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,7 +43,7 @@ from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Input, Node
 from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
 from services.cpg.rules import CPG_STATE_RULES
-from services.learning.checkpoint import load_policy
+from services.learning.checkpoint import CheckpointError, load_policy
 from services.mid.policy_io import SKILL_RULES, DecisionGate, action_to_cpg_command, mid_observation, skill_z
 
 log = logging.getLogger("cns.mid")
@@ -90,10 +91,14 @@ def is_lockstep(clock: Input, timeout_s: float) -> bool:
     return c is not None and c.mode == ClockMode.CLOCK_MODE_LOCKSTEP and clock.age_s() < timeout_s
 
 
-def main(cfg: MidConfig, stop: Stop | None = None) -> None:
-    """Run the mid service until SIGINT/SIGTERM (or ``stop``); CheckpointError before touching the bus."""
+def main(cfg: MidConfig, stop: Stop | None = None) -> int:
+    """Run the mid service until SIGINT/SIGTERM (or ``stop``); exit code 0, or 2 (one line) for a bad checkpoint."""
     torch.set_num_threads(cfg.torch_threads)
-    policy = load_policy(cfg.checkpoint, "mid")
+    try:
+        policy = load_policy(cfg.checkpoint, "mid")
+    except CheckpointError as e:  # before touching the bus
+        print(f"mid: {e}", file=sys.stderr)
+        return 2
     log.info("loaded %s (%s)", cfg.checkpoint, policy.meta.get("notes") or policy.meta.get("command", ""))
     with stop_on_signals(stop) as stop_event, Node(cfg.name, cfg.bus) as node:
         prop_in = node.input("proprioception")
@@ -157,3 +162,4 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> None:
         node.set_state(ServiceState.SERVICE_STATE_STOPPING)
         node.heartbeat(tick, force=True)
         log.info("stopping after %d commands (%d late decisions)", command_out.sent, gate.late_decisions)
+    return 0

@@ -1,7 +1,8 @@
 """The recorder service: ``python -m services.recorder OUT.mcap [--duration S] [--topics a,b]``.
 
-Same arguments as ``cns record`` (``--recover BROKEN.mcap`` included); exit code 0 after a clean
-stop (SIGINT, SIGTERM or the duration), 2 on bad arguments.
+The recording arguments of ``cns record`` (its ``--recover`` is a tool, not the service: use
+``cns record --recover``); exit code 0 after a clean stop (SIGINT, SIGTERM or the duration), 2 on
+bad arguments.
 """
 
 from __future__ import annotations
@@ -10,22 +11,22 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from services.recorder.cli import add_record_arguments, run_record
+from services.recorder.cli import add_record_arguments, record_config
+from services.recorder.record import RecorderConfig, main
 
 
-def build_parser() -> argparse.ArgumentParser:
+def parse(argv: Sequence[str] | None = None) -> RecorderConfig:
+    """The service's settings from its command line."""
     p = argparse.ArgumentParser(
         prog="python -m services.recorder",
         description="Record every topic of the bus (schemas/topics.yaml) into an MCAP file until SIGINT/SIGTERM.",
     )
-    add_record_arguments(p)
-    return p
-
-
-def run(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    return run_record(parser.parse_args(argv), parser)
+    add_record_arguments(p, recover=False)
+    args = p.parse_args(argv)
+    if not args.out:
+        p.error("OUT.mcap is required")
+    return record_config(args)
 
 
 if __name__ == "__main__":
-    sys.exit(run())
+    sys.exit(main(parse()))

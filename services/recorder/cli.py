@@ -13,9 +13,13 @@ import sys
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from services.bus.config import BusConfig
 from services.clitools import standalone_main
+
+if TYPE_CHECKING:
+    from services.recorder.record import RecorderConfig
 
 
 def _positive_float(text: str) -> float:
@@ -46,13 +50,15 @@ def _error(command: str, message: str) -> int:
 
 
 # -- record --------------------------------------------------------------------------------------------
-def add_record_arguments(p: argparse.ArgumentParser) -> None:
-    """Arguments of ``cns record`` (and ``python -m services.recorder``)."""
+def add_record_arguments(p: argparse.ArgumentParser, recover: bool = True) -> None:
+    """Arguments of ``cns record`` (and, without ``recover``, of ``python -m services.recorder``)."""
     p.add_argument("out", nargs="?", metavar="OUT.mcap", help="output file, or a directory for a timestamped file")
     p.add_argument("--duration", type=_positive_float, metavar="S", help="stop after S seconds (default: Ctrl-C)")
     p.add_argument("--topics", type=_names, metavar="A,B", help="topic names to record (default: all of the table)")
     p.add_argument("--robot", help="robot name in the keys (default: $CNS_ROBOT or phage)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    if not recover:
+        return
     p.add_argument(
         "--recover",
         metavar="BROKEN.mcap",
@@ -65,7 +71,7 @@ def add_record_arguments(p: argparse.ArgumentParser) -> None:
 
 def run_record(args: argparse.Namespace, parser: argparse.ArgumentParser | None = None) -> int:
     """Handler of ``cns record``: recover, or run the recorder service."""
-    from services.recorder.record import RecorderConfig, RecorderError, main, recover
+    from services.recorder.record import RecorderError, main, recover
 
     if args.recover:
         if args.out:
@@ -80,10 +86,16 @@ def run_record(args: argparse.Namespace, parser: argparse.ArgumentParser | None 
         return _error("record", "OUT.mcap is required (or --recover BROKEN.mcap)")
     if args.output:
         return _error("record", "-o/--output goes with --recover")
-    cfg = RecorderConfig(
+    return main(record_config(args))
+
+
+def record_config(args: argparse.Namespace) -> RecorderConfig:
+    """The recorder service's settings from the arguments of ``add_record_arguments`` (``out`` given)."""
+    from services.recorder.record import RecorderConfig  # deferred: mcap and zenoh load here
+
+    return RecorderConfig(
         out=Path(args.out), duration_s=args.duration, topics=args.topics or (), overwrite=args.overwrite, bus=_bus(args)
     )
-    return main(cfg)
 
 
 # -- replay --------------------------------------------------------------------------------------------

@@ -342,17 +342,17 @@ def record(
     )
 
 
-def main(cfg: RecorderConfig) -> int:
-    """Run the recorder service until SIGINT/SIGTERM or the duration; print the summary. Exit code."""
+def main(cfg: RecorderConfig, stop: Stop | None = None) -> int:
+    """Run the recorder service until SIGINT/SIGTERM, ``stop`` or the duration; print the summary. Exit code."""
     try:
-        with stop_on_signals() as stop:
+        with stop_on_signals(stop) as stop_event:
 
             def ready(path: Path) -> None:
                 what = f"{len(recordable_topics(cfg.topics))} topics of robot {cfg.bus.robot}"
                 until = f"for {cfg.duration_s:g} s" if cfg.duration_s is not None else "until Ctrl-C"
                 print(f"recording {what} to {path} {until}", file=sys.stderr, flush=True)
 
-            summary = record(cfg, stop, on_ready=ready)
+            summary = record(cfg, stop_event, on_ready=ready)
     except RecorderError as e:
         print(f"cns record: error: {e}", file=sys.stderr)
         return 2

@@ -5,13 +5,15 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from collections.abc import Sequence
 
 from services.sim.damage import leg_index
 from services.sim.node import SimConfig, main
 from services.sim.tasks import build_task, scene_from_env
 
 
-def parse(argv: list[str] | None = None) -> SimConfig:
+def parse(argv: Sequence[str] | None = None) -> SimConfig:
+    """The service's settings from its command line."""
     p = argparse.ArgumentParser(prog="python -m services.sim", description=__doc__)
     p.add_argument(
         "--clock", choices=["realtime", "lockstep"], default="realtime", help="clock mode (default realtime)"

@@ -30,7 +30,7 @@ from schemas.heartbeat_pb2 import ServiceState
 from schemas.privileged_terrain_pb2 import PrivilegedTerrain
 from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
-from services.bus.lifecycle import stop_on_signals
+from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Node
 from services.bus.validate import Rule, Rules
 from services.constants import CPG_DT_S, HIGH_PERIOD_TICKS, N_JOINTS, N_LEGS
@@ -64,6 +64,8 @@ class SimConfig:
     """a course of services.sim.tasks (task, environment or user map) instead of ``scene``"""
     joint_noise_rad: float = JOINT_NOISE_RAD
     """uniform noise on the initial joint angles [rad], as the in-process runtime draws it"""
+    bus: BusConfig = field(default_factory=lambda: BusConfig.from_env(is_hub=True))
+    """where the service sits on the bus; the sim is the hub (it listens on CNS_ZENOH_HUB)"""
 
 
 def joint_target_rules(geometry: LegGeometry) -> Rules:
@@ -146,10 +148,11 @@ class Body:
         )
 
 
-def main(cfg: SimConfig, bus: BusConfig | None = None) -> int:
+def main(cfg: SimConfig, stop: Stop | None = None) -> int:
+    """Run the sim until SIGINT/SIGTERM, ``stop`` or ``cfg.max_ticks``; exit code 0."""
     body = Body(cfg)
     mode = ClockMode.CLOCK_MODE_LOCKSTEP if cfg.clock == "lockstep" else ClockMode.CLOCK_MODE_REALTIME
-    with stop_on_signals() as stop, Node("sim", bus if bus is not None else BusConfig.from_env(is_hub=True)) as node:
+    with stop_on_signals(stop) as stop, Node("sim", cfg.bus) as node:
         out_clock = node.output("clock")
         out_prop, out_body = node.output("proprioception", express=False), node.output("body_state", express=False)
         targets = node.input("joint_targets", rules=joint_target_rules(leg_geometry(body.model)))

@@ -13,26 +13,67 @@ from pathlib import Path
 from typing import Any
 
 from services.bus.config import BusConfig
-from services.bus.node import Node
+from services.bus.node import Input, Node
+from services.constants import CPG_DT_S
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def free_port() -> int:
+    """A free TCP port on loopback (the hub and control endpoints of one test)."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
 
 
-def wait_for(cond: Callable[[], Any], timeout_s: float, what: str, step_s: float = 0.02) -> Any:
-    """Poll ``cond`` until it returns something truthy; fail with ``what`` after ``timeout_s``."""
+def wait_for(
+    cond: Callable[[], Any],
+    timeout_s: float,
+    what: str,
+    step_s: float = 0.02,
+    every: Callable[[], None] | None = None,
+) -> Any:
+    """Poll ``cond`` every ``step_s`` [s] until it returns something truthy, and return that; fail naming ``what``
+    and the last value after ``timeout_s`` [s]. An AssertionError inside ``cond`` counts as not yet; ``every`` runs
+    before each poll (e.g. publish again)."""
     end = time.monotonic() + timeout_s
+    last: Any = None
     while time.monotonic() < end:
-        v = cond()
-        if v:
-            return v
+        if every is not None:
+            every()
+        try:
+            last = cond()
+        except AssertionError as e:
+            last = e
+        else:
+            if last:
+                return last
         time.sleep(step_s)
-    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}; last: {last!r}")
+
+
+def hold_for(cond: Callable[[], Any], duration_s: float, what: str, step_s: float = 0.02) -> None:
+    """Poll ``cond`` for ``duration_s`` [s]; fail naming ``what`` as soon as it is falsy (a thing that must not
+    happen can only be watched for a while)."""
+    end = time.monotonic() + duration_s
+    while time.monotonic() < end:
+        assert cond(), f"{what} stopped holding within {duration_s} s"
+        time.sleep(step_s)
+
+
+def wait_sim_s(inp: Input[Any], sim_s: float, timeout_s: float, what: str) -> Any:
+    """Poll ``inp`` (a stamped message) until its sim tick is ``sim_s`` [s] of sim time past the one it held at the
+    call; that message. Waits on the sim's clock, not the wall's, so a slow machine does not shorten the interval."""
+    inp.poll()
+    start = inp.latest.header.sim_tick if inp.latest is not None else 0
+    ticks = round(sim_s / CPG_DT_S)
+
+    def past() -> Any:
+        inp.poll()
+        m = inp.latest
+        return m if m is not None and m.header.sim_tick >= start + ticks else None
+
+    return wait_for(past, timeout_s, f"{what} ({sim_s} s of sim time)")
 
 
 class Stack:

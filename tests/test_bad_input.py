@@ -8,6 +8,7 @@ import math
 import time
 
 import numpy as np
+import pytest
 import zenoh
 
 from schemas import message_class
@@ -15,6 +16,8 @@ from schemas.heartbeat_pb2 import Heartbeat
 from schemas.topics import key, load_topics
 from services.bus.node import stamp
 from tests.stack import Stack, wait_for
+
+pytestmark = pytest.mark.stack
 
 
 def _garbage_for(cls_name: str) -> list[bytes]:
@@ -64,16 +67,20 @@ def test_spray_every_key_robot_keeps_walking() -> None:
             for pub, payloads in pubs.values():
                 pub.put(payloads[sent % len(payloads)])
             sent += 1
-            time.sleep(0.002)
-        time.sleep(0.5)
+            time.sleep(0.002)  # the spray's send rate, not a wait
+        dropped: dict[str, dict[str, int]] = {}
+
+        def counted() -> bool:
+            while (s := beats.try_recv()) is not None:
+                hb = Heartbeat()
+                hb.ParseFromString(s.payload.to_bytes())
+                if hb.service in ("sim", "cpg"):
+                    dropped[hb.service] = dict(hb.dropped)
+            return dropped.get("sim", {}).get("joint_targets", 0) > 50 and dropped.get("cpg", {}).get("clock", 0) > 50
+
+        wait_for(counted, 5, "heartbeats counting the garbage")
         assert st.procs["sim"].poll() is None and st.procs["cpg"].poll() is None  # nobody exits
         assert st.alive("sim") and st.alive("cpg")
-        dropped: dict[str, dict[str, int]] = {}
-        while (s := beats.try_recv()) is not None:
-            hb = Heartbeat()
-            hb.ParseFromString(s.payload.to_bytes())
-            if hb.service in ("sim", "cpg"):
-                dropped[hb.service] = dict(hb.dropped)
         assert dropped["sim"]["joint_targets"] > 50  # the sim's one input
         assert dropped["cpg"]["clock"] > 50 and dropped["cpg"]["cpg_command"] > 50
         assert dropped["cpg"]["lateral_command"] > 50

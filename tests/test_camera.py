@@ -10,7 +10,6 @@ import math
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import mujoco
@@ -35,7 +34,7 @@ from services.camera.depth import (
 )
 from services.camera.node import ENCODING, decode_depth
 from services.robot.model import model_index, scene_path
-from tests.stack import free_port, wait_for
+from tests.stack import free_port, hold_for, wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
 CFG = CameraConfig()
@@ -133,6 +132,7 @@ POSES = [
 ]
 
 
+@pytest.mark.maths
 @pytest.mark.parametrize(("xyz", "rpy"), POSES)
 def test_floor_depth_is_the_analytic_z_depth(flat_model: mujoco.MjModel, xyz, rpy) -> None:
     quat = quat_euler(*rpy)
@@ -145,6 +145,7 @@ def test_floor_depth_is_the_analytic_z_depth(flat_model: mujoco.MjModel, xyz, rp
     assert np.isclose(got.max(), CFG.max_range_m)  # the horizon reads max range ("no hit")
 
 
+@pytest.mark.maths
 def test_wall_depth_is_the_distance_to_the_wall(wall_model: mujoco.MjModel) -> None:
     """Torso pitched nose-up by the camera's pitch: the optical axis is level, a wall ahead is one depth."""
     xyz, quat = (0.0, -0.3, 0.35), quat_euler(0.0, -math.radians(CFG.pitch_down_deg), 0.0)
@@ -165,6 +166,7 @@ def test_wall_depth_is_the_distance_to_the_wall(wall_model: mujoco.MjModel) -> N
     assert np.abs(got_gl - want).max() < 0.01
 
 
+@pytest.mark.maths
 def test_gl_floor_depth_is_the_analytic_z_depth(flat_model: mujoco.MjModel) -> None:
     xyz, quat = POSES[1][0], quat_euler(*POSES[1][1])
     want = expected(floor_z_depth(*pixel_rays_world(xyz, quat)))
@@ -174,6 +176,7 @@ def test_gl_floor_depth_is_the_analytic_z_depth(flat_model: mujoco.MjModel) -> N
     assert np.abs(got - want).max() < 0.01
 
 
+@pytest.mark.maths
 def test_raycast_and_gl_agree_with_obstacles_and_legs_in_view(wall_model: mujoco.MjModel) -> None:
     rng = np.random.default_rng(7)
     idx = model_index(wall_model)
@@ -200,6 +203,7 @@ def test_raycast_and_gl_agree_with_obstacles_and_legs_in_view(wall_model: mujoco
     assert (diff[both] < 0.02).mean() > 0.98
 
 
+@pytest.mark.maths
 def test_legs_follow_the_joint_angles(flat_model: mujoco.MjModel) -> None:
     idx = model_index(flat_model)
     q = home_qpos(flat_model, (0.0, 0.0, 0.062), quat_euler(0, 0, 0))
@@ -212,6 +216,7 @@ def test_legs_follow_the_joint_angles(flat_model: mujoco.MjModel) -> None:
     assert np.all(leg[:, right] == home[:, right])  # LF (left front) is seen on the left of the image
 
 
+@pytest.mark.maths
 def test_render_batch_matches_single_renders_and_threads(flat_model: mujoco.MjModel) -> None:
     rng = np.random.default_rng(1)
     qs = np.array(
@@ -228,6 +233,7 @@ def test_render_batch_matches_single_renders_and_threads(flat_model: mujoco.MjMo
         render_batch(flat_model, qs[:, :5], CFG)
 
 
+@pytest.mark.maths
 def test_other_resolution_and_plain_sim_model() -> None:
     """Ray casting needs no camera in the model: the sim's own model works too, at any size."""
     from services.robot.model import load_model
@@ -242,6 +248,7 @@ def test_other_resolution_and_plain_sim_model() -> None:
         GLDepth(model, cfg)
 
 
+@pytest.mark.maths
 def test_bad_camera_configs_are_refused() -> None:
     with pytest.raises(ValueError):
         CameraConfig(min_range_m=3.0, max_range_m=1.0)
@@ -253,6 +260,7 @@ def test_bad_camera_configs_are_refused() -> None:
         NoiseConfig(dropout_fraction=1.5)
 
 
+@pytest.mark.maths
 def test_docs_state_the_camera_defaults() -> None:
     doc = (ROOT / "docs" / "camera.md").read_text()
     x, y, z = CFG.pos_torso_m
@@ -271,6 +279,7 @@ def test_docs_state_the_camera_defaults() -> None:
 # -- noise -----------------------------------------------------------------------------------------
 
 
+@pytest.mark.maths
 def test_noise_is_off_by_default_and_seeded_when_on(flat_model: mujoco.MjModel) -> None:
     with RaycastDepth(flat_model, CFG) as cam:
         clean = cam.render_qpos(home_qpos(flat_model, (0.0, 0.0, 0.062), quat_euler(0, 0, 0)))
@@ -319,6 +328,7 @@ def _proprioception(tick: int, joint_pos: np.ndarray, quat) -> Proprioception:
     return m
 
 
+@pytest.mark.service
 @pytest.mark.parametrize(("renderer", "stop_signal"), [("raycast", signal.SIGTERM), ("gl", signal.SIGINT)])
 def test_service_publishes_depth_drops_garbage_and_exits_on_signal(
     flat_model: mujoco.MjModel, renderer: str, stop_signal: signal.Signals
@@ -353,10 +363,7 @@ def test_service_publishes_depth_drops_garbage_and_exits_on_signal(
 
         # no body state yet: it idles, beating, in WAITING, and publishes nothing
         wait_for(lambda: (b := beat()) is not None and b.state == ServiceState.SERVICE_STATE_WAITING, 30, "WAITING")
-        t_end = time.monotonic() + 0.3
-        while time.monotonic() < t_end:
-            assert depth_in.poll() is None
-            time.sleep(0.02)
+        hold_for(lambda: depth_in.poll() is None, 0.3, "no depth image while WAITING")
         assert proc.poll() is None
 
         tick = [100]
@@ -409,8 +416,8 @@ def test_service_publishes_depth_drops_garbage_and_exits_on_signal(
         wait_for(lambda: (b := beat()) is not None and b.state == ServiceState.SERVICE_STATE_WAITING, 5, "WAITING")
         while depth_in.poll() is not None:
             pass
-        time.sleep(0.3)
-        assert depth_in.poll() is None and proc.poll() is None
+        hold_for(lambda: depth_in.poll() is None, 0.3, "no depth image after the sim went silent")
+        assert proc.poll() is None
 
         proc.send_signal(stop_signal)
         assert proc.wait(15) == 0

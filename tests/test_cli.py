@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.service
+
 WALK_KEYS = {
     "distance_m",
     "forward_m",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from schemas.leg_damage_pb2 import LegDamage
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
@@ -10,6 +11,7 @@ from services.sim.damage import FOLDED_RAD, leg_index
 from tests.stack import Stack, wait_for
 
 
+@pytest.mark.maths
 def test_broken_leg_holds_still_in_process() -> None:
     k = leg_index("LM")
     with VecRuntime(RuntimeConfig(n_robots=2, seed=1)) as rt:
@@ -30,6 +32,7 @@ def test_broken_leg_holds_still_in_process() -> None:
         assert not np.allclose(s[1, 3 * k : 3 * k + 3], FOLDED_RAD)
 
 
+@pytest.mark.stack
 def test_leg_damage_command_on_the_bus() -> None:
     k = leg_index("RF")
     with Stack() as st:

@@ -24,6 +24,8 @@ from services.runtime.gym_env import (
 from services.runtime.observations import PROPRIO, SD, up_z
 from services.runtime.vec_runtime import VecRuntime
 
+pytestmark = pytest.mark.maths
+
 Z_SLICE = slice(OBS_DIM - 2, OBS_DIM)
 UPSIDE_DOWN_QUAT = np.array([0.0, 1.0, 0.0, 0.0])  # 180° about x
 

@@ -36,6 +36,8 @@ from services.sim import tasks as K
 from services.sim.node import Body, SimConfig
 from tests.stack import steady_mid_checkpoint
 
+pytestmark = pytest.mark.maths
+
 
 @pytest.fixture(scope="module")
 def random_mid(tmp_path_factory: pytest.TempPathFactory) -> Path:

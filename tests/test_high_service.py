@@ -12,6 +12,8 @@ import pytest
 from services.sim import tasks
 from tests.stack import ROOT, Stack
 
+pytestmark = pytest.mark.stack
+
 MID = ROOT / "checkpoints" / "mid" / "policy.pt"
 TEACHER = ROOT / "checkpoints" / "high" / "alley" / "policy.pt"
 KILL_X_M = 1.4  # the kill: once the torso is this far along, inside the alley (x 1.0-2.2 m): mid-crossing

@@ -174,6 +174,7 @@ def line_index(text: str, needle: str) -> int:
 GOOD = {"services": {"a": {"module": EXAMPLE}, "b": {"module": EXAMPLE, "depends_on": {"a": "healthy"}}}}
 
 
+@pytest.mark.maths
 @pytest.mark.parametrize(
     ("change", "needle"),
     [
@@ -211,6 +212,7 @@ def test_launch_file_errors_are_one_line_naming_file_and_key(change: dict[str, A
     assert needle in msg and "\n" not in msg and msg.startswith("f.yaml: ")
 
 
+@pytest.mark.maths
 @pytest.mark.parametrize(
     ("text", "needle"),
     [
@@ -226,12 +228,14 @@ def test_yaml_problems_are_one_line(text: str, needle: str) -> None:
     assert needle in str(e.value) and "\n" not in str(e.value)
 
 
+@pytest.mark.maths
 def test_yaml_no_is_restart_no_and_env_defaults_expand() -> None:
     text = "robot: ${R:-r2}\nservices:\n  a: {module: x, restart: no, env: {N: '${N:-3}'}}\n"
     launch = parse_launch(text, "f.yaml", environ={})
     assert launch.robot == "r2" and launch.services[0].restart == "no" and launch.services[0].env["N"] == "3"
 
 
+@pytest.mark.maths
 def test_default_launch_file_enables_levels_by_checkpoint(tmp_path: Path) -> None:
     launch = parse_launch(
         default_launch_text() + f"\nroot: {tmp_path}\n", "default.yaml", environ={"CNS_TASK": "alley"}
@@ -262,6 +266,7 @@ def test_default_launch_file_enables_levels_by_checkpoint(tmp_path: Path) -> Non
     assert recorder.skip is None or recorder.skip.startswith("optional: module services.recorder")
 
 
+@pytest.mark.maths
 def test_body_track_forward_along_initial_heading_and_falls() -> None:
     t = BodyTrack()
     yaw = math.radians(90)
@@ -275,6 +280,7 @@ def test_body_track_forward_along_initial_heading_and_falls() -> None:
     assert BodyTrack().metrics() == {"distance_m": None, "forward_m": None, "fell": None}
 
 
+@pytest.mark.maths
 def test_body_track_on_a_task_reports_success_and_time_to_goal() -> None:
     from schemas.header_pb2 import Header
 
@@ -295,6 +301,7 @@ def test_body_track_on_a_task_reports_success_and_time_to_goal() -> None:
     assert "success" not in BodyTrack().metrics()
 
 
+@pytest.mark.service
 def test_zenoh_query_can_be_replied_later_from_another_thread() -> None:
     """The launcher's design rests on this: queries are answered from its main loop, not Zenoh's thread."""
     from services.bus.config import BusConfig
@@ -347,6 +354,7 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
         assert s.close() == [], "processes were left behind"
 
 
+@pytest.mark.stack
 def test_starts_in_dependency_order(stack: Stack) -> None:
     for name in ("hub", "a", "b", "c"):
         stack.wait_state(name, "healthy")
@@ -358,6 +366,7 @@ def test_starts_in_dependency_order(stack: Stack) -> None:
     assert (stack.tmp / "runs").is_dir() and list((stack.tmp / "runs").glob("*/b.log"))
 
 
+@pytest.mark.stack
 def test_healthy_timeout_fails_the_dependent_with_a_clear_line(stack: Stack) -> None:
     stack.wait_state("blocked", "failed")
     assert stack.ps()["slow"].state == "starting"
@@ -365,6 +374,7 @@ def test_healthy_timeout_fails_the_dependent_with_a_clear_line(stack: Stack) -> 
     assert "slow not healthy 1 s after its start (no liveliness token cns/phage/alive/slow)" in line
 
 
+@pytest.mark.stack
 def test_restarts_back_off_and_give_up_after_max_restarts(stack: Stack) -> None:
     flaky = stack.wait_state("flaky", "failed", timeout_s=30.0)
     assert flaky.restarts == 2 and flaky.exit_code == 1 and flaky.pid == 0
@@ -375,6 +385,7 @@ def test_restarts_back_off_and_give_up_after_max_restarts(stack: Stack) -> None:
     assert "flaky exited with code 1; gave up after 2 restarts" in out
 
 
+@pytest.mark.stack
 def test_ps_over_zenoh_from_a_separate_process(stack: Stack) -> None:
     cmd = [sys.executable, "-m", "services.launcher", "ps", "--json", "--hub", stack.hub, "--connect", stack.control]
     out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=30, env=stack.env())
@@ -384,6 +395,7 @@ def test_ps_over_zenoh_from_a_separate_process(stack: Stack) -> None:
     assert all(r["host"] == "local" for r in rows) and all(r["pid"] > 0 for r in rows if r["state"] == "healthy")
 
 
+@pytest.mark.stack
 def test_kill_with_on_failure_restarts_and_counts(stack: Stack) -> None:
     before = stack.wait_state("a", "healthy")
     stack.client.kill("a", "KILL")
@@ -393,6 +405,7 @@ def test_kill_with_on_failure_restarts_and_counts(stack: Stack) -> None:
     assert after.restarts == before.restarts + 1 and after.exit_code == -signal.SIGKILL
 
 
+@pytest.mark.stack
 def test_kill_with_policy_no_stays_down_until_restart(stack: Stack) -> None:
     stack.wait_state("b", "healthy")
     stack.client.kill("b", "KILL")
@@ -407,6 +420,7 @@ def test_kill_with_policy_no_stays_down_until_restart(stack: Stack) -> None:
     assert stack.wait_state("b", "healthy").restarts == 1
 
 
+@pytest.mark.stack
 def test_stop_and_cont_are_not_failures(stack: Stack) -> None:
     before = stack.wait_state("a", "healthy")
     stack.client.kill("a", "STOP")
@@ -422,6 +436,7 @@ def test_stop_and_cont_are_not_failures(stack: Stack) -> None:
     assert after.restarts == before.restarts
 
 
+@pytest.mark.stack
 def test_restart_escalates_to_kill_when_term_is_ignored(stack: Stack) -> None:
     before = stack.wait_state("c", "healthy")
     stack.client.restart("c")
@@ -430,12 +445,14 @@ def test_restart_escalates_to_kill_when_term_is_ignored(stack: Stack) -> None:
     assert "c still running 0.5 s after SIGTERM: SIGKILL" in stack.output()
 
 
+@pytest.mark.stack
 def test_ps_still_answers_without_the_hub(stack: Stack) -> None:
     stack.client.kill("hub", "KILL")  # restart: no
     stack.wait_state("hub", "exited")
     assert stack.ps()["a"].state == "healthy"  # the launcher still sees its services
 
 
+@pytest.mark.stack
 def test_down_stops_everything_in_reverse_order_and_exits_0(stack: Stack) -> None:
     pids = [s.pid for s in stack.ps().values() if s.pid]
     rows = stack.client.down()
@@ -451,6 +468,7 @@ def test_down_stops_everything_in_reverse_order_and_exits_0(stack: Stack) -> Non
 
 
 # -- whole runs ----------------------------------------------------------------------------------------
+@pytest.mark.stack
 def test_duration_json_summary(tmp_path: Path) -> None:
     s = Stack(
         tmp_path,
@@ -492,6 +510,7 @@ def test_duration_json_summary(tmp_path: Path) -> None:
         assert s.close() == []
 
 
+@pytest.mark.stack
 def test_one_launcher_per_host(tmp_path: Path) -> None:
     control_b = f"tcp/127.0.0.1:{free_port()}"
     s = Stack(
@@ -525,6 +544,7 @@ def cns(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedPr
     return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=30, env=env)
 
 
+@pytest.mark.service
 def test_cli_errors_are_one_line_exit_2(tmp_path: Path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("services:\n  a: {module: x, restart: sometimes}\n")

@@ -14,6 +14,8 @@ from services.mid.lsd import policy_observation
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 from tests.stack import ROOT, Stack
 
+pytestmark = pytest.mark.stack
+
 CHECKPOINT = ROOT / "checkpoints" / "mid" / "policy.pt"
 SECONDS = 10.0
 TICKS = round(SECONDS / 0.005)

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+import pytest
 
 from services.constants import JOINT_NAMES, LEG_NAMES
 from services.cpg.cpg import Cpg
 from services.robot.model import foot_radius_m, leg_geometry, load_model, model_index, sensor_layout
+
+pytestmark = pytest.mark.maths
 
 
 def test_counts_and_names() -> None:

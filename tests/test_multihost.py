@@ -14,9 +14,12 @@ import pytest
 
 from tests.stack import ROOT, steady_mid_checkpoint
 
-pytestmark = pytest.mark.skipif(
-    os.geteuid() != 0 or shutil.which("ip") is None, reason="needs root and iproute2 for network namespaces"
-)
+pytestmark = [
+    pytest.mark.stack,
+    pytest.mark.skipif(
+        os.geteuid() != 0 or shutil.which("ip") is None, reason="needs root and iproute2 for network namespaces"
+    ),
+]
 
 ADDR_A, ADDR_B = "10.77.0.1", "10.77.0.2"
 
@@ -105,6 +108,7 @@ def test_two_launchers_on_two_hosts(two_hosts, tmp_path) -> None:
         head
         + textwrap.dedent(
             f"""
+            runs: {tmp_path / "runs"}
             services:
               sim: {{module: services.sim, host: body}}
               camera: {{module: services.camera, host: body, depends_on: {{sim: healthy}}}}

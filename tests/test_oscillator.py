@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from services.constants import TRIPOD_A, TRIPOD_B
 from services.cpg import oscillator as osc
+
+pytestmark = pytest.mark.maths
 
 
 def _run(s: osc.OscillatorState, seconds: float, mu, omega, omega_m, variant=osc.CpgVariant.PAPER, dt=0.005):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -10,6 +11,8 @@ from services.cpg.ik import fk, ik
 from services.cpg.morphology import MORPH_MAX, MORPH_MIN, update_morphology
 from services.cpg.pose import STRIDE_LIMIT_M, foot_positions_leg_frame, leg_to_body, stride_amplitude
 from services.robot.model import default_leg_geometry
+
+pytestmark = pytest.mark.maths
 
 GEO = default_leg_geometry()
 L = GEO.coxa_m + GEO.femur_m

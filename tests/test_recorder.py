@@ -186,6 +186,7 @@ def summary_of(path: Path) -> Summary:
 
 
 # -- recording -------------------------------------------------------------------------------------------
+@pytest.mark.service
 def test_record_every_topic_sigint(hub: Hub, recorders: list[Recorder], tmp_path: Path) -> None:
     out = tmp_path / "run.mcap"
     rec = Recorder(hub, out)
@@ -251,6 +252,7 @@ def test_record_every_topic_sigint(hub: Hub, recorders: list[Recorder], tmp_path
     assert summary.statistics.message_count == sum(len(v) for v in got.values())
 
 
+@pytest.mark.service
 def test_sigterm_topics_subset_gives_valid_file(hub: Hub, recorders: list[Recorder], tmp_path: Path) -> None:
     out = tmp_path / "clock.mcap"
     rec = Recorder(hub, out, "--topics", "clock")
@@ -266,6 +268,7 @@ def test_sigterm_topics_subset_gives_valid_file(hub: Hub, recorders: list[Record
     assert summary.statistics.message_count == 25
 
 
+@pytest.mark.service
 def test_duration_stops_by_itself(hub: Hub, recorders: list[Recorder], tmp_path: Path) -> None:
     out = tmp_path / "short.mcap"
     rec = Recorder(hub, out, "--duration", "0.5", "--topics", "clock,heartbeat")
@@ -274,6 +277,7 @@ def test_duration_stops_by_itself(hub: Hub, recorders: list[Recorder], tmp_path:
     assert summary_of(out).statistics.message_count >= 1  # at least the recorder's own heartbeat
 
 
+@pytest.mark.service
 def test_sigkill_then_recover(hub: Hub, recorders: list[Recorder], tmp_path: Path) -> None:
     out = tmp_path / "killed.mcap"
     rec = Recorder(hub, out)
@@ -325,6 +329,7 @@ def _write_recording(path: Path, n: int, period_ns: int, chunk_size_bytes: int =
     return payloads
 
 
+@pytest.mark.maths
 def test_recover_torn_chunk(tmp_path: Path) -> None:
     whole, torn, fixed = tmp_path / "whole.mcap", tmp_path / "torn.mcap", tmp_path / "fixed.mcap"
     _write_recording(whole, 500, 1_000_000, chunk_size_bytes=8 * 1024)
@@ -349,6 +354,7 @@ def _listen(session: zenoh.Session) -> tuple[zenoh.Subscriber, list[tuple[str, b
     return session.declare_subscriber(f"cns/{ROBOT}/sim/*", on_sample), got
 
 
+@pytest.mark.service
 def test_replay_republishes_payloads_with_timing(hub: Hub, tmp_path: Path) -> None:
     path = tmp_path / "in.mcap"
     payloads = _write_recording(path, 20, 10_000_000)  # 20 x 10 ms = 0.19 s recorded
@@ -366,6 +372,7 @@ def test_replay_republishes_payloads_with_timing(hub: Hub, tmp_path: Path) -> No
         sub.undeclare()
 
 
+@pytest.mark.service
 def test_replay_loop_and_topics(hub: Hub, tmp_path: Path) -> None:
     path = tmp_path / "in.mcap"
     _write_recording(path, 10, 1_000_000)
@@ -386,6 +393,7 @@ def test_replay_loop_and_topics(hub: Hub, tmp_path: Path) -> None:
 
 
 # -- command line ------------------------------------------------------------------------------------------
+@pytest.mark.maths
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
@@ -415,6 +423,7 @@ def test_bad_arguments_give_one_line(
     assert needle in err and len(err.strip().splitlines()) == 1, err
 
 
+@pytest.mark.maths
 def test_output_path(tmp_path: Path) -> None:
     bus = BusConfig(robot="r2")
     assert output_path(RecorderConfig(out=tmp_path, bus=bus)).name.startswith("cns_r2_")  # directory: timestamped
@@ -423,6 +432,7 @@ def test_output_path(tmp_path: Path) -> None:
     assert output_path(RecorderConfig(out=tmp_path / "run.mcap", overwrite=True, bus=bus)) == tmp_path / "run.mcap"
 
 
+@pytest.mark.service
 def test_replay_refuses_live_sim_from_the_command_line(hub: Hub, tmp_path: Path) -> None:
     path = tmp_path / "in.mcap"
     _write_recording(path, 3, 1_000_000)

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from services.cpg.morphology import morphology_from_kwargs
 from services.runtime.observations import PROPRIO_DIM, SD_DIM
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 from services.runtime.walk import WalkConfig, walk
+
+pytestmark = pytest.mark.maths
 
 
 def test_walks_forward_and_backward() -> None:

@@ -24,6 +24,8 @@ import schemas
 from schemas import topics as tp
 from services import constants
 
+pytestmark = pytest.mark.maths
+
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMAS = ROOT / "schemas"
 REGISTRY = schemas.registry()

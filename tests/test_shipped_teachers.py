@@ -10,6 +10,8 @@ import pytest
 
 from services.learning.checkpoint import load_policy
 
+pytestmark = pytest.mark.maths
+
 ROOT = Path(__file__).resolve().parents[1]
 HIGH = ROOT / "checkpoints" / "high"
 MID = ROOT / "checkpoints" / "mid" / "policy.pt"

@@ -6,10 +6,13 @@ import signal
 import time
 
 import numpy as np
+import pytest
 
 from services.runtime.observations import up_z
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
-from tests.stack import Stack, steady_mid_checkpoint, wait_for
+from tests.stack import Stack, steady_mid_checkpoint, wait_for, wait_sim_s
+
+pytestmark = pytest.mark.stack
 
 NOMINAL_HEIGHT_M = 0.062  # home keyframe torso height
 
@@ -56,8 +59,7 @@ def test_kill_and_restart_cpg_realtime() -> None:
         st.wait_alive("cpg")
         wait_for(lambda: body.poll() and body.latest.header.sim_tick > 400, 30, "2 s of walking")
         x0 = _torso(body)[0][0]
-        time.sleep(1.0)
-        body.poll()
+        wait_sim_s(body, 1.0, 10, "a second of walking")
         assert _torso(body)[0][0] - x0 > 0.1  # walking forward
 
         st.signal("cpg", signal.SIGKILL)
@@ -162,8 +164,7 @@ def test_kill_high_keeps_walking_and_kill_mid_falls_back_to_the_tripod(tmp_path)
 
         st.signal("high", signal.SIGKILL)
         wait_for(lambda: not st.alive("high"), 2.0, "high loss to be seen")
-        time.sleep(1.0)
-        cpg_state.poll()
+        wait_sim_s(cpg_state, 1.0, 10, "the cpg going on without high")
         assert abs(cpg_state.latest.omega_m - 0.92 * 8 * np.pi) < 1e-6  # cpg keeps the last ω_m
         assert st.procs["mid"].poll() is None and st.procs["cpg"].poll() is None
 
@@ -178,8 +179,7 @@ def test_kill_high_keeps_walking_and_kill_mid_falls_back_to_the_tripod(tmp_path)
         )
         body.poll()
         x0 = body.latest.position[0]
-        time.sleep(2.0)
-        body.poll()
+        wait_sim_s(body, 2.0, 20, "two seconds on the tripod")
         assert body.latest.position[0] - x0 > 0.3  # the tripod from α alone walks forward
         assert _torso(body)[1] > 0.9
 

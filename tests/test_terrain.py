@@ -15,6 +15,8 @@ from services.robot.model import FOOT_CONTACT_SLOTS, load_model, model_index, se
 from services.sim import tasks as K
 from services.sim import terrain as T
 
+pytestmark = pytest.mark.maths
+
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "terrain.md"
 
 

@@ -22,6 +22,8 @@ from services.learning.checkpoint import load_policy, random_policy_checkpoint
 from services.learning.sac import SacConfig
 from services.sim.tasks import Task
 
+pytestmark = pytest.mark.maths
+
 TINY = HighSacConfig(
     task="gap",
     n_robots=4,
@@ -107,7 +109,7 @@ def test_step_conditioned_critic_and_stored_transitions(mid_ckpt: Path) -> None:
         # the decision index within the episode, a new episode after T (robots that fell early restart sooner)
         assert any(list(step[:, k]) == [0, 1, 2, 3, 4, 0] for k in range(4))
         not_done = tr.buffer.data["not_done"][:n].reshape(6, 4)
-        assert np.all(not_done[step == 4] == 0.0)  # time-up at the 5th decision terminates (finite horizon, eq. 11)
+        assert np.all(not_done[step == 4] == 0.0)  # time-up at the 5th decision terminates (finite horizon, eq. (11))
         o = torch.zeros(2, obs_dim)
         x = tr.critic_input(o, torch.tensor([0.0, 4.0]), torch.tensor([1.0, 5.0]))
         assert x.shape == (2, obs_dim + 2) and torch.allclose(x[:, -2:], torch.tensor([[0.0, 0.2], [0.8, 1.0]]))

@@ -1,4 +1,4 @@
-"""Mid-level skill discovery (LSD + SAC, Methods §3.3, eq. 6–10): the trainer, its checkpoints, the
+"""Mid-level skill discovery (LSD + SAC, Methods §3.3, eq. (6)–(10)): the trainer, its checkpoints, the
 reward, φ's Lipschitz constraint, eq. (10) sampling and the Fig. 3b/3c evaluation. Tiny sizes: fast."""
 
 from __future__ import annotations
@@ -37,6 +37,8 @@ from services.mid.lsd import (
 from services.mid.policy_io import MID_OBS_DIM, mid_observation
 from services.runtime.gym_env import W_VZ, sample_z
 from services.runtime.observations import SD
+
+pytestmark = pytest.mark.maths
 
 TINY = LsdConfig(
     n_robots=4,

@@ -1,0 +1,67 @@
+"""The high service as a subprocess on a test bus that plays its neighbours: the commander publishes its fixed
+command; a policy decides from the privileged terrain and holds without it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from schemas.heartbeat_pb2 import ServiceState
+from schemas.privileged_terrain_pb2 import PrivilegedTerrain
+from services.cpg.morphology import N_MORPH
+from services.high.node import command_messages, high_observation
+from services.learning.checkpoint import load_policy, random_policy_checkpoint
+from tests.messages import home_proprioception
+from tests.service_bus import Bus, next_message, service, stop
+
+pytestmark = pytest.mark.service
+
+
+def test_high_commander_publishes_the_command() -> None:
+    bus = Bus("high")
+    try:
+        lateral_in, skill_in = bus.node.input("lateral_command"), bus.node.input("skill")
+        args = ("services.high", "--commander", "--z", "0.8", "0.0", "--delta-m", "0", "0", "0", "0", "0.5")
+        with service(bus, *args) as proc:
+            for tick in (120, 121, 240):  # 121 is no decision tick
+                bus.out["proprioception"].put(home_proprioception(tick), tick)
+                if tick % 120:
+                    continue
+                lateral = next_message(lateral_in, tick, f"the LateralCommand of tick {tick}")
+                skill = next_message(skill_in, tick, f"the Skill of tick {tick}")
+                assert list(skill.z) == [0.8, 0.0]
+                assert list(lateral.delta_m_p) == [0, 0, 0, 0, 0.5] and lateral.z_norm == pytest.approx(0.8)
+                assert not lateral.HasField("omega_m")
+            rc, err = stop(proc)
+            assert rc == 0, err
+    finally:
+        bus.close()
+
+
+def test_high_policy_decides_and_holds_without_terrain(tmp_path: Path) -> None:
+    bus = Bus("high")
+    try:
+        ckpt = random_policy_checkpoint(tmp_path / "high.pt", "high", seed=5, n_heights=6)
+        policy = load_policy(ckpt, "high")
+        lateral_in, skill_in = bus.node.input("lateral_command"), bus.node.input("skill")
+        terrain = PrivilegedTerrain(nx=2, ny=3, spacing_m=0.1, heights=[-0.05, -0.04, -0.06, -0.05, -0.03, -0.05])
+        terrain.target_heading.extend([0.3, -1.2])
+        with service(bus, "services.high", "--checkpoint", str(ckpt)) as proc:
+            bus.out["privileged_terrain"].put(terrain, 120)
+            bus.out["proprioception"].put(home_proprioception(120), 120)
+            lateral = next_message(lateral_in, 120, "the LateralCommand of tick 120")
+            skill = next_message(skill_in, 120, "the Skill of tick 120")
+            a = policy(high_observation(home_proprioception(120), None, terrain, 6))
+            expected_lateral, expected_skill = command_messages(a[:N_MORPH], a[N_MORPH:])
+            assert list(lateral.delta_m_p) == list(expected_lateral.delta_m_p)
+            assert list(skill.z) == list(expected_skill.z) and lateral.z_norm == expected_lateral.z_norm
+            bus.out["proprioception"].put(home_proprioception(240), 240)  # no terrain of tick 240: hold
+            held = next_message(lateral_in, 240, "the held LateralCommand")
+            assert list(held.delta_m_p) == [0.0] * N_MORPH and held.z_norm == lateral.z_norm
+            assert list(next_message(skill_in, 240, "the held Skill").z) == list(skill.z)
+            bus.wait_state(ServiceState.SERVICE_STATE_DEGRADED, sim_tick=241)
+            rc, err = stop(proc)
+            assert rc == 0, err
+    finally:
+        bus.close()

@@ -128,10 +128,10 @@ def steady_mid_checkpoint(tmp_path: Path) -> Path:
 
     from services.learning.checkpoint import save_policy
     from services.learning.networks import TanhGaussianActor
-    from services.mid.policy_io import MID_ACT_DIM, MID_OBS_DIM, MID_OBS_LAYOUT
+    from services.mid.policy_io import MID_ACT_DIM, MID_OBS_DIM, MID_OBS_LAYOUT, MID_SPEC
 
     actor = TanhGaussianActor(MID_OBS_DIM, MID_ACT_DIM, hidden=(32, 32))
     with torch.no_grad():
         actor.mean.weight.zero_()
         actor.mean.bias.copy_(torch.atanh(torch.tensor([-0.5] * 6 + [-0.95] * 6)))
-    return save_policy(tmp_path / "steady.pt", actor, "mid", MID_OBS_LAYOUT, notes="constant output, not trained")
+    return save_policy(tmp_path / "steady.pt", actor, MID_SPEC, MID_OBS_LAYOUT, notes="constant output, not trained")

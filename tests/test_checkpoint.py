@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 
+from services.high.observation import HIGH_SPEC
 from services.learning.checkpoint import (
     FORMAT_VERSION,
     RANDOM_INIT_NOTE,
@@ -21,7 +22,7 @@ from services.learning.checkpoint import (
     save_policy,
 )
 from services.learning.networks import TanhGaussianActor
-from services.mid.policy_io import MID_OBS_DIM, MID_OBS_LAYOUT
+from services.mid.policy_io import MID_OBS_DIM, MID_OBS_LAYOUT, MID_SPEC
 
 pytestmark = pytest.mark.maths
 
@@ -33,8 +34,8 @@ def _actor(seed: int = 0, obs_dim: int = MID_OBS_DIM, act_dim: int = 12) -> Tanh
 
 def test_round_trip_gives_the_torch_module_outputs(tmp_path: Path) -> None:
     actor = _actor(1)
-    path = save_policy(tmp_path / "mid.pt", actor, "mid", MID_OBS_LAYOUT, command="pytest", seed=1, notes="test")
-    policy = load_policy(path, "mid")
+    path = save_policy(tmp_path / "mid.pt", actor, MID_SPEC, MID_OBS_LAYOUT, command="pytest", seed=1, notes="test")
+    policy = load_policy(path, MID_SPEC)
     o = np.random.default_rng(0).normal(size=(5, MID_OBS_DIM)).astype(np.float32)
     expected = np.stack([actor.act(torch.from_numpy(row), deterministic=True).numpy() for row in o]).astype(float)
     assert np.array_equal(policy(o), expected)  # row by row: independent of the batch size
@@ -44,45 +45,45 @@ def test_round_trip_gives_the_torch_module_outputs(tmp_path: Path) -> None:
     assert np.array_equal(expected[0], torch.tanh(actor(torch.from_numpy(o[0]))[0]).detach().numpy())
     assert policy.meta["command"] == "pytest" and policy.meta["seed"] == 1 and policy.meta["notes"] == "test"
     assert policy.obs_layout == MID_OBS_LAYOUT and policy.field("z") == slice(34, 36)
-    assert np.all(np.abs(load_policy(path, "mid", deterministic=False)(o)) <= 1.0)
+    assert np.all(np.abs(load_policy(path, MID_SPEC, deterministic=False)(o)) <= 1.0)
 
 
 def test_obs_norm_round_trip(tmp_path: Path) -> None:
     actor = _actor(2)
     rng = np.random.default_rng(1)
     mean, std = rng.normal(size=MID_OBS_DIM), rng.uniform(0.5, 2.0, size=MID_OBS_DIM)
-    path = save_policy(tmp_path / "n.pt", actor, "mid", MID_OBS_LAYOUT, obs_norm=ObsNorm(mean, std, clip=3.0))
+    path = save_policy(tmp_path / "n.pt", actor, MID_SPEC, MID_OBS_LAYOUT, obs_norm=ObsNorm(mean, std, clip=3.0))
     o = rng.normal(size=(4, MID_OBS_DIM)).astype(np.float32)
     x = (
         (torch.from_numpy(o) - torch.tensor(mean, dtype=torch.float32)) / torch.tensor(std, dtype=torch.float32)
     ).clamp(-3.0, 3.0)
-    assert np.array_equal(load_policy(path, "mid")(o), np.stack([actor.act(r).numpy() for r in x]).astype(float))
+    assert np.array_equal(load_policy(path, MID_SPEC)(o), np.stack([actor.act(r).numpy() for r in x]).astype(float))
 
 
 def test_random_init_checkpoint(tmp_path: Path) -> None:
-    a = load_policy(random_policy_checkpoint(tmp_path / "a.pt", "mid", seed=7), "mid")
-    b = load_policy(random_policy_checkpoint(tmp_path / "b.pt", "mid", seed=7), "mid")
-    c = load_policy(random_policy_checkpoint(tmp_path / "c.pt", "mid", seed=8), "mid")
+    a = load_policy(random_policy_checkpoint(tmp_path / "a.pt", MID_SPEC, seed=7), MID_SPEC)
+    b = load_policy(random_policy_checkpoint(tmp_path / "b.pt", MID_SPEC, seed=7), MID_SPEC)
+    c = load_policy(random_policy_checkpoint(tmp_path / "c.pt", MID_SPEC, seed=8), MID_SPEC)
     o = np.random.default_rng(2).normal(size=MID_OBS_DIM)
     assert a.meta["notes"] == RANDOM_INIT_NOTE and a.meta["seed"] == 7
     assert np.array_equal(a(o), b(o)) and not np.array_equal(a(o), c(o))
-    high = load_policy(random_policy_checkpoint(tmp_path / "h.pt", "high", seed=0, n_heights=6), "high")
+    high = load_policy(random_policy_checkpoint(tmp_path / "h.pt", HIGH_SPEC, seed=0, n_heights=6), HIGH_SPEC)
     assert high.obs_dim == 34 + 6 + 2 and high.act_dim == 7
     with pytest.raises(ValueError, match="n_heights"):
-        random_policy_checkpoint(tmp_path / "h2.pt", "high")
+        random_policy_checkpoint(tmp_path / "h2.pt", HIGH_SPEC)
 
 
 def test_save_refuses_what_load_would_refuse(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="obs layout does not match"):
-        save_policy(tmp_path / "x.pt", _actor(), "mid", MID_OBS_LAYOUT[:-1])
+        save_policy(tmp_path / "x.pt", _actor(), MID_SPEC, MID_OBS_LAYOUT[:-1])
     with pytest.raises(ValueError, match="needs 36 -> 12"):
-        save_policy(tmp_path / "x.pt", _actor(act_dim=7), "mid", MID_OBS_LAYOUT)
+        save_policy(tmp_path / "x.pt", _actor(act_dim=7), MID_SPEC, MID_OBS_LAYOUT)
     assert not (tmp_path / "x.pt").exists()
 
 
 def _ckpt(tmp_path: Path, name: str = "ok.pt", **changes: Any) -> Path:
     """A valid random mid checkpoint, with entries of its dict replaced (None deletes)."""
-    path = random_policy_checkpoint(tmp_path / name, "mid", seed=0, hidden=(16,))
+    path = random_policy_checkpoint(tmp_path / name, MID_SPEC, seed=0, hidden=(16,))
     d = torch.load(path, weights_only=True)
     for k, v in changes.items():
         if v is None:
@@ -109,7 +110,7 @@ def _bad_files(tmp: Path) -> dict[str, tuple[Path, str]]:
     (tmp / "empty.pt").write_bytes(b"")
     torch.save({"x": _Foo()}, tmp / "object.pt")
     torch.save([1, 2, 3], tmp / "list.pt")
-    high = random_policy_checkpoint(tmp / "high.pt", "high", seed=0, n_heights=4, hidden=(16,))
+    high = random_policy_checkpoint(tmp / "high.pt", HIGH_SPEC, seed=0, n_heights=4, hidden=(16,))
     layout = [list(r) for r in MID_OBS_LAYOUT]
     return {
         "missing": (tmp / "nope.pt", "no such checkpoint file"),
@@ -147,7 +148,7 @@ def _bad_files(tmp: Path) -> dict[str, tuple[Path, str]]:
 def test_every_checkpoint_error_is_one_clear_line(tmp_path: Path) -> None:
     for case, (path, needle) in _bad_files(tmp_path).items():
         with pytest.raises(CheckpointError) as info:
-            load_policy(path, "mid")
+            load_policy(path, MID_SPEC)
         msg = str(info.value)
         assert "\n" not in msg and msg.startswith(f"{path}: "), (case, msg)
         assert needle in msg, (case, msg)

@@ -28,8 +28,10 @@ from services.cpg.oscillator import omega_max_from_z_norm
 from services.high import rewards as R
 from services.high.env import HighEnvConfig, HighTaskEnv
 from services.high.node import high_observation
+from services.high.observation import HIGH_SPEC
 from services.high.scripted import Calibration, ScriptedController, calibrate
 from services.learning.checkpoint import RANDOM_INIT_NOTE, load_policy, random_policy_checkpoint
+from services.mid.policy_io import MID_SPEC
 from services.recorder.record import McapSink
 from services.robot.model import FULL_PHYSICS, leg_geometry, load_model
 from services.sim import tasks as K
@@ -41,7 +43,7 @@ pytestmark = pytest.mark.maths
 
 @pytest.fixture(scope="module")
 def random_mid(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return random_policy_checkpoint(tmp_path_factory.mktemp("mid") / "mid_random.pt", "mid", seed=0)
+    return random_policy_checkpoint(tmp_path_factory.mktemp(MID_SPEC) / "mid_random.pt", MID_SPEC, seed=0)
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -101,7 +103,7 @@ def _bus_observation(env: HighTaskEnv, i: int) -> np.ndarray:
 
 
 def test_env_reset_step_shapes_lanes_and_the_bus_observation(random_mid: Path) -> None:
-    mid = load_policy(random_mid, "mid")
+    mid = load_policy(random_mid, MID_SPEC)
     cfg = HighEnvConfig(n_robots=3, tasks=("gap", "alley"))
     with HighTaskEnv(mid, cfg, task_of=np.array(["gap", "alley", "alley"]), level=np.array([1, 5, 2])) as env:
         obs = env.observe()
@@ -132,7 +134,7 @@ def test_env_reset_step_shapes_lanes_and_the_bus_observation(random_mid: Path) -
 
 
 def test_episode_end_idle_and_curriculum_reset(random_mid: Path) -> None:
-    mid = load_policy(random_mid, "mid")
+    mid = load_policy(random_mid, MID_SPEC)
     with HighTaskEnv(mid, HighEnvConfig(n_robots=2, tasks=("slope",), episode_s=1.2), level=1) as env:
         env.targets_m[0] = env.torso_xy_m[0]  # robot 0 stands on both its targets: success at the first mid step
         a = np.zeros((2, 7))
@@ -163,7 +165,7 @@ def test_calibration_inverse_of_a_rotated_and_warped_map() -> None:
 
 
 def test_scripted_controller_plumbing_with_a_random_mid(random_mid: Path) -> None:
-    mid = load_policy(random_mid, "mid")
+    mid = load_policy(random_mid, MID_SPEC)
     cal = calibrate(mid, directions=6, seconds=1.5, settle_s=0.5)
     assert cal.z_angle_rad.shape == cal.heading_rad.shape == cal.speed_m_s.shape == (6,)
     with HighTaskEnv(mid, HighEnvConfig(n_robots=2, tasks=("stairs",)), level=1) as env:
@@ -178,7 +180,7 @@ def test_scripted_controller_plumbing_with_a_random_mid(random_mid: Path) -> Non
 def test_scripted_controller_reaches_the_final_target_with_a_walking_stand_in(tmp_path: Path) -> None:
     """A constant-output mid network (a steady tripod that cannot steer) and both targets on the course axis: the
     whole chain (calibration, decisions, mid steps, success detection) on gap level 1. Steering is not tested."""
-    mid = load_policy(steady_mid_checkpoint(tmp_path), "mid")
+    mid = load_policy(steady_mid_checkpoint(tmp_path), MID_SPEC)
     cal = calibrate(mid, directions=4, seconds=2.0)
     cfg = HighEnvConfig(n_robots=2, tasks=("gap",), target_ranges=K.ON_AXIS, episode_s=20.0)
     with HighTaskEnv(mid, cfg, level=1) as env:
@@ -215,7 +217,7 @@ def test_eval_tasks_end_to_end(
     assert (r["robots"], r["seconds"], r["runs"]) == (2, 3.0, 1) and r["wall_s"] > 0
     assert Path(r["png"]).read_bytes()[:4] == b"\x89PNG" and json.loads(Path(r["json"]).read_text()) == r
 
-    high = random_policy_checkpoint(tmp_path / "high_random.pt", "high", seed=1, n_heights=121)
+    high = random_policy_checkpoint(tmp_path / "high_random.pt", HIGH_SPEC, seed=1, n_heights=121)
     rc, out, err = _eval(
         capsys, *common, "--policy", str(high), "--mid-checkpoint", str(random_mid), "--out", str(tmp_path / "h")
     )
@@ -295,7 +297,7 @@ def test_plot_morph_from_a_recording(tmp_path: Path, capsys: pytest.CaptureFixtu
 
 
 def test_eq17_per_contact_sees_the_alley_walls_that_the_net_foot_force_hides(random_mid: Path) -> None:
-    mid = load_policy(random_mid, "mid")
+    mid = load_policy(random_mid, MID_SPEC)
     r_s = {}
     for mode in ("net", "contact"):
         cfg = HighEnvConfig(n_robots=2, tasks=("alley",), collision_force=mode)  # type: ignore[arg-type]

@@ -11,6 +11,7 @@ from schemas.heartbeat_pb2 import ServiceState
 from schemas.privileged_terrain_pb2 import PrivilegedTerrain
 from services.cpg.morphology import N_MORPH
 from services.high.node import command_messages, high_observation
+from services.high.observation import HIGH_SPEC
 from services.learning.checkpoint import load_policy, random_policy_checkpoint
 from tests.messages import home_proprioception
 from tests.service_bus import Bus, next_message, service, stop
@@ -42,8 +43,8 @@ def test_high_commander_publishes_the_command() -> None:
 def test_high_policy_decides_and_holds_without_terrain(tmp_path: Path) -> None:
     bus = Bus("high")
     try:
-        ckpt = random_policy_checkpoint(tmp_path / "high.pt", "high", seed=5, n_heights=6)
-        policy = load_policy(ckpt, "high")
+        ckpt = random_policy_checkpoint(tmp_path / "high.pt", HIGH_SPEC, seed=5, n_heights=6)
+        policy = load_policy(ckpt, HIGH_SPEC)
         lateral_in, skill_in = bus.node.input("lateral_command"), bus.node.input("skill")
         terrain = PrivilegedTerrain(nx=2, ny=3, spacing_m=0.1, heights=[-0.05, -0.04, -0.06, -0.05, -0.03, -0.05])
         terrain.target_heading.extend([0.3, -1.2])

@@ -19,8 +19,9 @@ from schemas.proprioception_pb2 import Proprioception
 from schemas.skill_pb2 import Skill
 from services.bus.config import BusConfig
 from services.bus.node import Node, stamp
+from services.high.observation import HIGH_SPEC
 from services.learning.checkpoint import load_policy, random_policy_checkpoint
-from services.mid.policy_io import mid_observation
+from services.mid.policy_io import MID_SPEC, mid_observation
 from tests.messages import cpg_state_message, home_proprioception
 from tests.service_bus import POLL_S, WAIT_S, Bus, beating, next_message, service, stop
 from tests.stack import ROOT, free_port, wait_for
@@ -39,8 +40,8 @@ def mid_bus() -> Iterator[Bus]:
 
 def test_mid_service(tmp_path: Path, mid_bus: Bus) -> None:
     bus = mid_bus
-    ckpt = random_policy_checkpoint(tmp_path / "mid.pt", "mid", seed=3)
-    policy = load_policy(ckpt, "mid")
+    ckpt = random_policy_checkpoint(tmp_path / "mid.pt", MID_SPEC, seed=3)
+    policy = load_policy(ckpt, MID_SPEC)
     commands = bus.node.input("cpg_command")
     state = cpg_state_message(11, np.array([0.08, 0.04, 0.035, 0.06, 1.25]), z_norm=0.6)
 
@@ -109,7 +110,7 @@ def test_mid_service(tmp_path: Path, mid_bus: Bus) -> None:
 
 
 def test_mid_refuses_a_missing_or_incompatible_checkpoint(tmp_path: Path) -> None:
-    high = random_policy_checkpoint(tmp_path / "high.pt", "high", seed=0, n_heights=4, hidden=(16,))
+    high = random_policy_checkpoint(tmp_path / "high.pt", HIGH_SPEC, seed=0, n_heights=4, hidden=(16,))
     cases = {tmp_path / "missing.pt": "no such checkpoint file", high: "expected a 'mid' policy"}
     env = {**os.environ, "CNS_ZENOH_HUB": f"tcp/127.0.0.1:{free_port()}", "PYTHONPATH": str(ROOT)}
     procs = {

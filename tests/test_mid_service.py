@@ -11,6 +11,7 @@ import pytest
 
 from services.learning.checkpoint import load_policy
 from services.mid.lsd import policy_observation
+from services.mid.policy_io import MID_SPEC
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 from tests.stack import ROOT, Stack
 
@@ -23,7 +24,7 @@ TICKS = round(SECONDS / 0.005)
 
 def inprocess_xy(z: tuple[float, float], seconds: float, seed: int = 0) -> np.ndarray:
     """Torso xy path (steps, 2) of one default-morphology robot under the policy with skill z, as training runs it."""
-    policy = load_policy(CHECKPOINT, "mid")
+    policy = load_policy(CHECKPOINT, MID_SPEC)
     z_arr = np.asarray(z, dtype=float)
     norm = float(np.linalg.norm(z_arr))
     with VecRuntime(RuntimeConfig(n_robots=1, seed=seed, z_norm=norm)) as rt:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from services.high.observation import HIGH_SPEC
 from services.learning.checkpoint import load_policy
 
 pytestmark = pytest.mark.maths
@@ -20,7 +21,7 @@ MID = ROOT / "checkpoints" / "mid" / "policy.pt"
 @pytest.mark.parametrize("task", ["stairs", "gap", "alley", "slope"])
 def test_shipped_teacher_matches_its_folder_card_and_mid_policy(task: str) -> None:
     folder = HIGH / task
-    policy = load_policy(folder / "policy.pt", "high")  # CheckpointError if it cannot serve the high level
+    policy = load_policy(folder / "policy.pt", HIGH_SPEC)  # CheckpointError if it cannot serve the high level
     meta = policy.meta
     assert meta["task"] == task
     # a teacher is only valid on the exact mid policy it was trained on: the one shipped beside it

@@ -109,10 +109,11 @@ def test_lockstep_parity_with_a_mid_policy(tmp_path) -> None:
     """sim + cpg + mid (a randomly initialised, real network) in lockstep vs the in-process runtime."""
     from services.learning.checkpoint import load_policy, random_policy_checkpoint
     from services.mid.node import DEFAULT_Z
+    from services.mid.policy_io import MID_SPEC
     from services.runtime.gym_env import OBS_HIGH, OBS_LOW
 
     ckpt = tmp_path / "mid.pt"
-    random_policy_checkpoint(ckpt, "mid", seed=5)
+    random_policy_checkpoint(ckpt, MID_SPEC, seed=5)
     ticks, seed = 2000, 4
     with Stack() as st:
         body = st.probe.input("body_state")
@@ -126,7 +127,7 @@ def test_lockstep_parity_with_a_mid_policy(tmp_path) -> None:
             m = body.wait(0.2)
             last = m if m is not None else last
         assert sim.returncode == 0
-    policy = load_policy(ckpt, "mid")
+    policy = load_policy(ckpt, MID_SPEC)
     z = np.asarray(DEFAULT_Z)
     with VecRuntime(RuntimeConfig(n_robots=1, seed=seed)) as rt:
         blocks, rest = divmod(ticks, 12)
@@ -145,9 +146,10 @@ def test_lockstep_parity_with_a_mid_policy(tmp_path) -> None:
 
 def _mid_checkpoint(tmp_path):
     from services.learning.checkpoint import random_policy_checkpoint
+    from services.mid.policy_io import MID_SPEC
 
     ckpt = tmp_path / "mid.pt"
-    random_policy_checkpoint(ckpt, "mid", seed=5)
+    random_policy_checkpoint(ckpt, MID_SPEC, seed=5)
     return ckpt
 
 

@@ -15,11 +15,12 @@ import torch
 from services import cli
 from services.high import __main__ as high_main
 from services.high import train as high_train
-from services.high.observation import HIGH_ACT_DIM, high_obs_dim
+from services.high.observation import HIGH_ACT_DIM, HIGH_SPEC, high_obs_dim
 from services.high.rewards import TASK_WEIGHTS
 from services.high.teacher import HighSacConfig, TeacherTrainer, layout_slice
 from services.learning.checkpoint import load_policy, random_policy_checkpoint
 from services.learning.sac import SacConfig
+from services.mid.policy_io import MID_SPEC
 from services.sim.tasks import Task
 
 pytestmark = pytest.mark.maths
@@ -40,7 +41,7 @@ TINY = HighSacConfig(
 
 @pytest.fixture(scope="module")
 def mid_ckpt(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return random_policy_checkpoint(tmp_path_factory.mktemp("mid") / "mid.pt", "mid", seed=0, hidden=(32, 32))
+    return random_policy_checkpoint(tmp_path_factory.mktemp(MID_SPEC) / "mid.pt", MID_SPEC, seed=0, hidden=(32, 32))
 
 
 def _run(tmp_path: Path, mid: Path, total: int, **kw: object) -> high_train.TrainHighConfig:
@@ -63,7 +64,7 @@ def test_tiny_training_writes_a_high_checkpoint_and_resumes(tmp_path: Path, mid_
     assert s1["decisions"] == 160 and s1["updates"] > 0 and s1["episodes"] >= 160 // 5
     # what `python -m services.high --checkpoint` and `cns eval tasks --policy` load
     cfg = high_main.parse(["--checkpoint", str(run / "policy.pt")])
-    policy = load_policy(cfg.checkpoint, "high")
+    policy = load_policy(cfg.checkpoint, HIGH_SPEC)
     heights = policy.field("heights")
     assert heights.stop - heights.start == 121 and policy.obs_dim == high_obs_dim(121)
     assert policy.obs_norm is not None and policy.meta["decisions"] == 160 and policy.meta["seed"] == TINY.seed
@@ -82,20 +83,20 @@ def test_tiny_training_writes_a_high_checkpoint_and_resumes(tmp_path: Path, mid_
         high_train.train_high(_run(tmp_path, mid_ckpt, 160))
     with pytest.raises(ValueError, match=r"teacher\.batch_size"):  # resume keeps the algorithm's config
         high_train.train_high(replace(_run(tmp_path, mid_ckpt, 240, resume=True), teacher=replace(TINY, batch_size=8)))
-    other_mid = random_policy_checkpoint(tmp_path / "other_mid.pt", "mid", seed=5, hidden=(32, 32))
+    other_mid = random_policy_checkpoint(tmp_path / "other_mid.pt", MID_SPEC, seed=5, hidden=(32, 32))
     with pytest.raises(ValueError, match="another mid policy"):
         high_train.train_high(_run(tmp_path, other_mid, 240, resume=True))
 
     s2 = high_train.train_high(_run(tmp_path, mid_ckpt, 240, resume=True), command="pytest resume")
     assert s2["decisions"] == 240 and s2["updates"] > s1["updates"] and s2["episodes"] > s1["episodes"]
-    meta = load_policy(run / "policy.pt", "high").meta
+    meta = load_policy(run / "policy.pt", HIGH_SPEC).meta
     assert meta["commands"] == ["pytest first", "pytest resume"] and meta["decisions"] == 240
     assert len((run / "log.csv").read_text().strip().splitlines()) == 1 + 240 // 40
     assert sorted(p.name for p in (run / "checkpoints").iterdir())[-1] == "policy_000000240.pt"
 
 
 def test_step_conditioned_critic_and_stored_transitions(mid_ckpt: Path) -> None:
-    tr = TeacherTrainer(replace(TINY, learning_starts=1_000), load_policy(mid_ckpt, "mid"))
+    tr = TeacherTrainer(replace(TINY, learning_starts=1_000), load_policy(mid_ckpt, MID_SPEC))
     try:
         obs_dim = tr.obs_dim
         assert tr.sac.actor.obs_dim == obs_dim  # the deployed actor needs no clock

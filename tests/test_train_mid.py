@@ -34,7 +34,7 @@ from services.mid.lsd import (
     phi_input_index,
     policy_observation,
 )
-from services.mid.policy_io import MID_OBS_DIM, mid_observation
+from services.mid.policy_io import MID_OBS_DIM, MID_SPEC, mid_observation
 from services.runtime.gym_env import W_VZ, sample_z
 from services.runtime.observations import SD
 
@@ -70,7 +70,7 @@ def test_tiny_training_writes_a_mid_checkpoint_and_resumes(tmp_path: Path) -> No
     s1 = mid_train.train_mid(_tiny_run(tmp_path, 400), command="pytest first")
     run = tmp_path / "tiny"
     assert s1["env_steps"] == 400 and s1["updates"] > 0
-    policy = load_policy(run / "policy.pt", "mid")  # what python -m services.mid --checkpoint does
+    policy = load_policy(run / "policy.pt", MID_SPEC)  # what python -m services.mid --checkpoint does
     assert policy.obs_norm is not None and policy.meta["env_steps"] == 400 and policy.meta["seed"] == TINY.seed
     assert policy.meta["command"] == "pytest first" and policy.meta["lsd_config"]["phi_input"] == "xy"
     a = policy(np.zeros(MID_OBS_DIM, dtype=np.float32))
@@ -86,7 +86,7 @@ def test_tiny_training_writes_a_mid_checkpoint_and_resumes(tmp_path: Path) -> No
 
     s2 = mid_train.train_mid(_tiny_run(tmp_path, 600, resume=True), command="pytest resume")
     assert s2["env_steps"] == 600 and s2["updates"] > s1["updates"]
-    meta = load_policy(run / "policy.pt", "mid").meta
+    meta = load_policy(run / "policy.pt", MID_SPEC).meta
     assert meta["commands"] == ["pytest first", "pytest resume"] and meta["env_steps"] == 600
     assert len((run / "log.csv").read_text().strip().splitlines()) > len(rows)
     assert sorted(p.name for p in (run / "checkpoints").iterdir())[-1] == "policy_0000000600.pt"
@@ -274,7 +274,7 @@ def test_fused_twin_critic_matches_two_mlps() -> None:
 
 
 def test_eval_skills_on_a_random_checkpoint(tmp_path: Path) -> None:
-    ckpt = random_policy_checkpoint(tmp_path / "mid.pt", "mid", seed=0, hidden=(32, 32))
+    ckpt = random_policy_checkpoint(tmp_path / "mid.pt", MID_SPEC, seed=0, hidden=(32, 32))
     out = mid_eval.eval_skills(
         mid_eval.EvalSkillsConfig(
             checkpoint=str(ckpt), robots=24, seconds=0.6, out_dir=str(tmp_path / "ev"), progress=False

@@ -6,7 +6,7 @@ episode of ``seconds`` (the default 60 s = 100 decisions) in one ``HighTaskEnv``
 side in the arena), under the frozen mid policy; ``runs`` such experiments, run r with seed ``seed + r`` (its own
 targets and initial-state noise). The high level is ``scripted`` (``services.high.scripted``: default morphology,
 ‖z‖ = 1, z steered towards the targets through a calibration of the mid policy) or a teacher checkpoint
-(``load_policy(path, "high")``, deterministic: tanh of the mean, as the high service acts), or a folder of
+(``load_policy(path, HIGH_SPEC)``, deterministic: tanh of the mean, as the high service acts), or a folder of
 teachers, one per task, ``<folder>/<task>/policy.pt`` (the shipped ``checkpoints/high``, the default): each task's
 robots are then driven by that task's teacher, as ``cns up --task T`` picks ``checkpoints/high/T/policy.pt``.
 
@@ -24,7 +24,7 @@ JSON (``tasks.json`` in ``out_dir``, also printed with ``--json``)::
 - ``collisions_per_min``: non-foot contacts with an obstacle begun (``HighTaskEnv``) over all the cell's robots
   and runs, divided by their summed episode time [min] (until success, fall or time-up);
 - ``policy_note`` / ``mid_note``: the checkpoint's meta notes ("random init, not trained" for the plumbing
-  policies of ``services.learning.checkpoint random``), "" for scripted.
+  policies of ``python -m services.tools.checkpoint random``), "" for scripted.
 
 ``tasks.png``: Fig. 4c's layout, one panel per task, success per level (bars, mean ± std over runs).
 """
@@ -116,14 +116,15 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     from tqdm import tqdm
 
     from services.high.env import HighEnvConfig, HighTaskEnv
-    from services.high.observation import HIGH_ACT_DIM
+    from services.high.observation import HIGH_ACT_DIM, HIGH_SPEC
     from services.high.scripted import ScriptedConfig, ScriptedController, calibration_for
     from services.learning.checkpoint import CheckpointError, load_policy
+    from services.mid.policy_io import MID_SPEC
 
     torch.set_num_threads(1)  # small batches: more threads only spin against the physics threads
     teachers = {} if cfg.policy == SCRIPTED else teacher_paths(cfg.policy, cfg.tasks)
-    mid = load_policy(cfg.mid_checkpoint, "mid")
-    loaded = {path: load_policy(path, "high") for path in sorted(set(teachers.values()))}
+    mid = load_policy(cfg.mid_checkpoint, MID_SPEC)
+    loaded = {path: load_policy(path, HIGH_SPEC) for path in sorted(set(teachers.values()))}
     high = {t: loaded[path] for t, path in teachers.items()}
     env_cfg_kw = dict(cfg.env_overrides)
     from services.sim.terrain import HeightScanConfig

@@ -52,6 +52,7 @@ from services.cpg.rules import CPG_STATE_RULES
 from services.high.observation import (  # noqa: F401  (re-exported: checkpoints and tests read them here)
     HIGH_ACT_DIM,
     HIGH_OBS_LAYOUT,
+    HIGH_SPEC,
     N_TARGETS,
     decode_action,
     high_observation_vector,
@@ -129,7 +130,7 @@ def main(cfg: HighConfig, stop: Stop | None = None) -> int:
     """Run the teacher policy until SIGINT/SIGTERM (or ``stop``); exit code 0, or 2 (one line) for a bad checkpoint."""
     torch.set_num_threads(cfg.torch_threads)
     try:
-        policy = load_policy(cfg.checkpoint, "high")
+        policy = load_policy(cfg.checkpoint, HIGH_SPEC)
     except CheckpointError as e:  # before touching the bus
         print(f"high: {e}", file=sys.stderr)
         return 2

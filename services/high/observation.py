@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from services.cpg.morphology import N_MORPH
+from services.learning.checkpoint import PolicySpec
 from services.mid.policy_io import clip_proprio
 from services.runtime.gym_env import Z_DIM
 from services.runtime.observations import PROPRIO_DIM, PROPRIO_LAYOUT
@@ -44,6 +45,8 @@ HIGH_OBS_LAYOUT: tuple[tuple[str, int | None], ...] = (
     ("target_heading", N_TARGETS),
 )
 HIGH_ACT_DIM = N_MORPH + Z_DIM  # a^h = [δm_p (5), z (2)] ∈ R^7
+#: What a high checkpoint must be: written and read against it (``save_policy``, ``load_policy``).
+HIGH_SPEC = PolicySpec("high", HIGH_OBS_LAYOUT, HIGH_ACT_DIM)
 
 
 def high_obs_dim(n_heights: int) -> int:

@@ -233,6 +233,7 @@ def log_row(tr: TeacherTrainer, window: Sequence[EpisodeRecord], wall_s: float, 
 
 def save(run: RunDir, tr: TeacherTrainer, mid: MidInfo, last: dict[str, float]) -> Path:
     """Policy (latest + snapshot), train state and (optionally) the replay buffer."""
+    from services.high.observation import HIGH_SPEC
     from services.learning.checkpoint import save_policy
 
     cfg: TrainHighConfig = run.cfg
@@ -264,7 +265,7 @@ def save(run: RunDir, tr: TeacherTrainer, mid: MidInfo, last: dict[str, float]) 
         return save_policy(
             path,
             tr.sac.actor,
-            "high",
+            HIGH_SPEC,
             tr.layout,
             obs_norm=tr.normalise.frozen(),
             command=run.commands[-1],
@@ -299,12 +300,13 @@ def train_high(cfg: TrainHighConfig, command: str | None = None) -> dict[str, An
 
     from services.high.teacher import TeacherTrainer
     from services.learning.checkpoint import invocation, load_policy
+    from services.mid.policy_io import MID_SPEC
 
     name = cfg.name or f"{cfg.teacher.task}-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
     cfg = replace(cfg, name=name)
     run_path = Path(cfg.runs_dir) / name
     torch.set_num_threads(cfg.torch_threads)
-    mid_policy = load_policy(cfg.mid_checkpoint, "mid")  # CheckpointError (one line) if it cannot serve
+    mid_policy = load_policy(cfg.mid_checkpoint, MID_SPEC)  # CheckpointError (one line) if it cannot serve
     mid = MidInfo(file_sha256(cfg.mid_checkpoint), str(mid_policy.meta.get("notes", "") or ""))
 
     def same_mid(state: dict[str, Any]) -> None:

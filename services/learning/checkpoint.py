@@ -21,16 +21,14 @@ runs code.
 Every way a file can be unusable raises ``CheckpointError`` whose message is one line naming the
 file and what is wrong with it (design brief §7, STYLE.md item 10).
 
-As a command (writes plumbing checkpoints and shows what a file holds)::
-
-    python -m services.learning.checkpoint random mid policies/random_mid.pt --seed 0
-    python -m services.learning.checkpoint random high policies/random_high.pt --n-heights 121
-    python -m services.learning.checkpoint show policies/random_mid.pt
+The level that reads or writes a checkpoint passes its ``PolicySpec`` (its name, observation layout
+and action size: ``services.mid.policy_io.MID_SPEC``, ``services.high.observation.HIGH_SPEC``), so this
+library imports no level. ``python -m services.tools.checkpoint`` writes plumbing checkpoints and shows
+what a file holds.
 """
 
 from __future__ import annotations
 
-import argparse
 import datetime as dt
 import os
 import pickle
@@ -72,6 +70,22 @@ class CheckpointError(Exception):
 
 
 @dataclass(frozen=True)
+class PolicySpec:
+    """What a level's policy is, as the level's code defines it; checkpoints are written and read against it."""
+
+    level: Level
+    """the level's name, stored in the checkpoint's ``level``"""
+    obs_layout: tuple[LayoutRow, ...]
+    """the observation layout the level's code builds (a None size: any >= 1, fixed by the checkpoint)"""
+    act_dim: int
+    """action size (12 for mid: a = [μ, ω]; 7 for high: a^h = [δm_p, z])"""
+
+    def __post_init__(self) -> None:
+        if self.level not in LEVELS:
+            raise ValueError(f"unknown level {self.level!r}; expected one of {LEVELS}")
+
+
+@dataclass(frozen=True)
 class ObsNorm:
     """Observation normalisation applied before the network: clip((o − mean) / std, ±clip)."""
 
@@ -81,32 +95,6 @@ class ObsNorm:
     """(obs_dim,) standard deviation, > 0"""
     clip: float | None = None
     """bound of the normalised observation [-]; None = no clipping"""
-
-
-def expected_obs_layout(level: Level) -> tuple[LayoutRow, ...]:
-    """The observation layout the current code builds for a level (imported from the level)."""
-    if level == "mid":
-        from services.mid.policy_io import MID_OBS_LAYOUT
-
-        return MID_OBS_LAYOUT
-    if level == "high":
-        from services.high.node import HIGH_OBS_LAYOUT
-
-        return HIGH_OBS_LAYOUT
-    raise ValueError(f"unknown level {level!r}; expected one of {LEVELS}")
-
-
-def expected_act_dim(level: Level) -> int:
-    """Action size of a level: 12 for mid (a = [μ, ω]), 7 for high (a^h = [δm_p, z])."""
-    if level == "mid":
-        from services.mid.policy_io import MID_ACT_DIM
-
-        return MID_ACT_DIM
-    if level == "high":
-        from services.high.node import HIGH_ACT_DIM
-
-        return HIGH_ACT_DIM
-    raise ValueError(f"unknown level {level!r}; expected one of {LEVELS}")
 
 
 def format_layout(layout: Sequence[Sequence[Any]]) -> str:
@@ -216,7 +204,7 @@ def _plain_meta(path: Path, meta: Mapping[str, Any]) -> dict[str, Any]:
 def save_policy(
     path: str | Path,
     actor: TanhGaussianActor,
-    level: Level,
+    spec: PolicySpec,
     obs_layout: Sequence[tuple[str, int]],
     *,
     obs_norm: ObsNorm | None = None,
@@ -225,18 +213,19 @@ def save_policy(
     notes: str = "",
     extra_meta: Mapping[str, Any] | None = None,
 ) -> Path:
-    """Write ``actor`` as a checkpoint of ``level`` (atomically: a temporary file, then a rename).
+    """Write ``actor`` as a checkpoint of the level of ``spec`` (atomically: a temporary file, then a rename).
 
-    ``obs_layout`` must fit the level's layout in the current code (``expected_obs_layout``) and
-    ``actor`` its sizes, so that no checkpoint is written that ``load_policy`` would refuse.
-    ``command`` defaults to this process's command line.
+    ``obs_layout`` (the concrete layout, every size filled in) must fit ``spec.obs_layout`` and ``actor``
+    its sizes, so that no checkpoint is written that ``load_policy`` would refuse. ``command`` defaults
+    to this process's command line.
     """
     path = Path(path)
+    level = spec.level
     layout = [[str(n), int(s)] for n, s in obs_layout]
-    why = layout_mismatch(layout, expected_obs_layout(level))
+    why = layout_mismatch(layout, spec.obs_layout)
     if why is not None:
         raise ValueError(f"{path}: {why}")
-    obs_dim, act_dim = sum(s for _, s in layout), expected_act_dim(level)
+    obs_dim, act_dim = sum(s for _, s in layout), spec.act_dim
     if (actor.obs_dim, actor.act_dim) != (obs_dim, act_dim):
         raise ValueError(
             f"{path}: actor is {actor.obs_dim} -> {actor.act_dim}, the {level} level needs {obs_dim} -> {act_dim}"
@@ -321,23 +310,22 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     return ckpt
 
 
-def load_policy(path: str | Path, level: Level, deterministic: bool = True) -> Policy:
-    """The policy of a checkpoint for ``level``; CheckpointError (one line) if it cannot serve it."""
-    if level not in LEVELS:
-        raise ValueError(f"unknown level {level!r}; expected one of {LEVELS}")
+def load_policy(path: str | Path, spec: PolicySpec, deterministic: bool = True) -> Policy:
+    """The policy of a checkpoint for the level of ``spec``; CheckpointError (one line) if it cannot serve it."""
+    level = spec.level
     path = Path(path)
     ckpt = read_checkpoint(path)
     if ckpt["level"] != level:
         raise CheckpointError(path, f"is a {ckpt['level']!r} policy, expected a {level!r} policy")
-    why = layout_mismatch(ckpt["obs_layout"], expected_obs_layout(level))
+    why = layout_mismatch(ckpt["obs_layout"], spec.obs_layout)
     if why is not None:
         raise CheckpointError(path, why)
     layout = tuple((str(n), int(s)) for n, s in ckpt["obs_layout"])
     obs_dim = sum(s for _, s in layout)
     if ckpt["obs_dim"] != obs_dim:
         raise CheckpointError(path, f"obs_dim {ckpt['obs_dim']} differs from the sum of obs_layout sizes {obs_dim}")
-    if ckpt["act_dim"] != expected_act_dim(level):
-        raise CheckpointError(path, f"act_dim {ckpt['act_dim']}, the {level} level acts with {expected_act_dim(level)}")
+    if ckpt["act_dim"] != spec.act_dim:
+        raise CheckpointError(path, f"act_dim {ckpt['act_dim']}, the {level} level acts with {spec.act_dim}")
     net = ckpt["network"]
     if not isinstance(net, dict) or net.get("type") != TanhGaussianActor.__name__:
         raise CheckpointError(path, f"network type {net.get('type') if isinstance(net, dict) else net!r} is unknown")
@@ -372,61 +360,27 @@ def load_policy(path: str | Path, level: Level, deterministic: bool = True) -> P
 
 def random_policy_checkpoint(
     path: str | Path,
-    level: Level,
+    spec: PolicySpec,
     seed: int = 0,
     *,
     n_heights: int | None = None,
     hidden: Sequence[int] = (256, 256),
 ) -> Path:
-    """Write a randomly initialised (untrained) actor of ``level``, for plumbing tests and demos.
+    """Write a randomly initialised (untrained) actor of the level of ``spec``, for plumbing tests and demos.
 
     ``n_heights``: size of the terrain grid (nx * ny) of a high policy; required for ``high``.
     The meta notes say ``RANDOM_INIT_NOTE``.
     """
-    layout = [(n, s) for n, s in expected_obs_layout(level)]
+    layout = [(n, s) for n, s in spec.obs_layout]
     if any(s is None for _, s in layout):
         if n_heights is None or n_heights < 1:
-            raise ValueError(f"a {level} checkpoint needs n_heights >= 1 (nx * ny of the terrain grid)")
+            raise ValueError(f"a {spec.level} checkpoint needs n_heights >= 1 (nx * ny of the terrain grid)")
         layout = [(n, n_heights if s is None else s) for n, s in layout]
     gen_state = torch.random.get_rng_state()
     try:
         torch.manual_seed(seed)
-        actor = TanhGaussianActor(sum(int(s) for _, s in layout), expected_act_dim(level), hidden=hidden)
+        actor = TanhGaussianActor(sum(int(s) for _, s in layout), spec.act_dim, hidden=hidden)
     finally:
         torch.random.set_rng_state(gen_state)
     concrete = [(n, int(s)) for n, s in layout if s is not None]
-    return save_policy(path, actor, level, concrete, seed=seed, notes=RANDOM_INIT_NOTE)
-
-
-def _cli(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m services.learning.checkpoint", description=__doc__.split("\n")[0])
-    sub = parser.add_subparsers(dest="cmd", required=True)
-    rnd = sub.add_parser("random", help="write a randomly initialised (untrained) policy")
-    rnd.add_argument("level", choices=LEVELS)
-    rnd.add_argument("path", type=Path)
-    rnd.add_argument("--seed", type=int, default=0)
-    rnd.add_argument("--n-heights", type=int, default=None, help="terrain samples nx * ny (high only)")
-    show = sub.add_parser("show", help="print what a checkpoint holds")
-    show.add_argument("path", type=Path)
-    show.add_argument("--level", choices=LEVELS, default=None, help="also check it loads for this level")
-    args = parser.parse_args(argv)
-    try:
-        if args.cmd == "random":
-            print(random_policy_checkpoint(args.path, args.level, args.seed, n_heights=args.n_heights))
-            return 0
-        ckpt = read_checkpoint(args.path)
-        if args.level is not None:
-            load_policy(args.path, args.level)
-        print(f"{args.path}: {ckpt['level']} policy, format {FORMAT} v{ckpt['version']}")
-        print(f"  obs {ckpt['obs_dim']} = [{format_layout(ckpt['obs_layout'])}] -> act {ckpt['act_dim']}")
-        print(f"  network {ckpt['network']}, obs_norm {'yes' if ckpt.get('obs_norm') is not None else 'no'}")
-        for k, v in ckpt["meta"].items():
-            print(f"  {k}: {v}")
-        return 0
-    except (CheckpointError, ValueError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(_cli())
+    return save_policy(path, actor, spec, concrete, seed=seed, notes=RANDOM_INIT_NOTE)

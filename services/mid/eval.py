@@ -92,9 +92,10 @@ def eval_skills(cfg: EvalSkillsConfig) -> dict[str, Any]:
 
     from services.learning.checkpoint import load_policy
     from services.mid.lsd import direction_coverage_deg, policy_observation
+    from services.mid.policy_io import MID_SPEC
     from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 
-    policy = load_policy(cfg.checkpoint, "mid")
+    policy = load_policy(cfg.checkpoint, MID_SPEC)
     policy.batch_invariant = False  # one batched pass per step; bitwise batch invariance is not needed here
     out_dir = Path(cfg.out_dir) if cfg.out_dir else Path(cfg.checkpoint).parent / "eval_skills"
     out_dir.mkdir(parents=True, exist_ok=True)

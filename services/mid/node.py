@@ -44,7 +44,7 @@ from services.bus.node import Input, Node
 from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
 from services.cpg.rules import CPG_STATE_RULES
 from services.learning.checkpoint import CheckpointError, load_policy
-from services.mid.policy_io import SKILL_RULES, DecisionGate, action_to_cpg_command, mid_observation, skill_z
+from services.mid.policy_io import MID_SPEC, SKILL_RULES, DecisionGate, action_to_cpg_command, mid_observation, skill_z
 
 log = logging.getLogger("cns.mid")
 
@@ -95,7 +95,7 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> int:
     """Run the mid service until SIGINT/SIGTERM (or ``stop``); exit code 0, or 2 (one line) for a bad checkpoint."""
     torch.set_num_threads(cfg.torch_threads)
     try:
-        policy = load_policy(cfg.checkpoint, "mid")
+        policy = load_policy(cfg.checkpoint, MID_SPEC)
     except CheckpointError as e:  # before touching the bus
         print(f"mid: {e}", file=sys.stderr)
         return 2

@@ -39,6 +39,7 @@ from services.constants import N_LEGS
 from services.cpg.cpg import N_ACTION
 from services.cpg.morphology import MORPH_DEFAULT
 from services.cpg.oscillator import omega_max_from_z_norm
+from services.learning.checkpoint import PolicySpec
 from services.runtime.gym_env import OBS_HIGH, OBS_LOW, Z_DIM
 from services.runtime.observations import PROPRIO_DIM, PROPRIO_LAYOUT
 
@@ -46,6 +47,8 @@ from services.runtime.observations import PROPRIO_DIM, PROPRIO_LAYOUT
 MID_OBS_LAYOUT: tuple[tuple[str, int], ...] = (*((f.name, f.size) for f in PROPRIO_LAYOUT), ("z", Z_DIM))
 MID_OBS_DIM = PROPRIO_DIM + Z_DIM  # 36
 MID_ACT_DIM = N_ACTION  # 12 = [μ_1..6, ω_1..6]
+#: What a mid checkpoint must be: written and read against it (``save_policy``, ``load_policy``).
+MID_SPEC = PolicySpec("mid", MID_OBS_LAYOUT, MID_ACT_DIM)
 #: ‖z‖ a fresh ``Cpg`` starts with (its ``z_norm`` default): ω_m before the first CpgState.
 CPG_INITIAL_Z_NORM = 0.5
 #: Bounds of s (34,) used for clipping, those of the skill environment's observation space.

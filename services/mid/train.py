@@ -221,7 +221,7 @@ def log_row(tr: LsdTrainer, window: Sequence[EpisodeStats], wall_s: float, speed
 def save(run: RunDir, tr: LsdTrainer) -> Path:
     """Policy (latest + snapshot), train state and (optionally) the replay buffer."""
     from services.learning.checkpoint import save_policy
-    from services.mid.policy_io import MID_OBS_LAYOUT
+    from services.mid.policy_io import MID_OBS_LAYOUT, MID_SPEC
 
     cfg: TrainMidConfig = run.cfg
     meta = {
@@ -239,7 +239,7 @@ def save(run: RunDir, tr: LsdTrainer) -> Path:
         return save_policy(
             path,
             tr.sac.actor,
-            "mid",
+            MID_SPEC,
             MID_OBS_LAYOUT,
             obs_norm=tr.normalise.frozen(),
             command=run.commands[-1],

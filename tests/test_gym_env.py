@@ -12,15 +12,14 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from services.cpg.morphology import MORPH_DEFAULT, MORPH_MAX, MORPH_MIN
-from services.runtime import gym_env
-from services.runtime.gym_env import (
+from services.mid import gym_env
+from services.mid.gym_env import (
     ENV_ID,
     OBS_DIM,
-    W_VZ,
     HexapodSkillEnv,
     HexapodSkillVectorEnv,
-    sample_z,
 )
+from services.mid.skills import W_VZ, sample_z
 from services.runtime.observations import PROPRIO, SD, up_z
 from services.runtime.vec_runtime import VecRuntime
 

@@ -110,7 +110,7 @@ def test_lockstep_parity_with_a_mid_policy(tmp_path) -> None:
     from services.learning.checkpoint import load_policy, random_policy_checkpoint
     from services.mid.node import DEFAULT_Z
     from services.mid.policy_io import MID_SPEC
-    from services.runtime.gym_env import OBS_HIGH, OBS_LOW
+    from services.mid.skills import OBS_HIGH, OBS_LOW
 
     ckpt = tmp_path / "mid.pt"
     random_policy_checkpoint(ckpt, MID_SPEC, seed=5)

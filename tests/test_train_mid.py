@@ -35,7 +35,7 @@ from services.mid.lsd import (
     policy_observation,
 )
 from services.mid.policy_io import MID_OBS_DIM, MID_SPEC, mid_observation
-from services.runtime.gym_env import W_VZ, sample_z
+from services.mid.skills import W_VZ, sample_z
 from services.runtime.observations import SD
 
 pytestmark = pytest.mark.maths

@@ -31,7 +31,7 @@ import numpy as np
 from services.cpg.morphology import N_MORPH
 from services.learning.checkpoint import PolicySpec
 from services.mid.policy_io import clip_proprio
-from services.runtime.gym_env import Z_DIM
+from services.mid.skills import Z_DIM
 from services.runtime.observations import PROPRIO_DIM, PROPRIO_LAYOUT
 from services.sim.tasks import target_headings
 from services.sim.terrain import HeightScanner

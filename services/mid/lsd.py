@@ -49,7 +49,7 @@ from services.learning.obs_norm import ObsNormaliser
 from services.learning.replay import ReplayBuffer
 from services.learning.sac import Sac, SacBatch, SacConfig
 from services.mid.policy_io import MID_OBS_DIM, MID_OBS_LAYOUT
-from services.runtime.gym_env import OBS_HIGH, OBS_LOW, W_VZ, Z_DIM, sample_z
+from services.mid.skills import OBS_HIGH, OBS_LOW, W_VZ, Z_DIM, sample_z
 from services.runtime.observations import SD, SD_DIM, SD_LAYOUT
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 

@@ -1,7 +1,7 @@
 """The mid level's policy input and output on the bus (Methods §3.3, eq. 6–10).
 
 Input o = [s, z] (36 values), built from the latest messages exactly as the skill environment builds
-it in process (``services.runtime.gym_env``: the same layout, the same clipping to the observation
+it in process (``services.mid.gym_env``: the same layout, the same clipping to the observation
 bounds, float32), so that a policy trained there acts the same on the bus:
 
 | index | name       | size | unit  | source message                                  |
@@ -40,7 +40,7 @@ from services.cpg.cpg import N_ACTION
 from services.cpg.morphology import MORPH_DEFAULT
 from services.cpg.oscillator import omega_max_from_z_norm
 from services.learning.checkpoint import PolicySpec
-from services.runtime.gym_env import OBS_HIGH, OBS_LOW, Z_DIM
+from services.mid.skills import OBS_HIGH, OBS_LOW, Z_DIM
 from services.runtime.observations import PROPRIO_DIM, PROPRIO_LAYOUT
 
 #: Policy input layout [s, z]: (field name, size), checked against every mid checkpoint.

@@ -28,12 +28,12 @@ Observation, Box float32 (36,) = [s, z]; values are clipped to the bounds:
 | 33    | omega_m    | 1    | rad/s | [0.2 Ω, Ω]       | u(‖z‖) Ω, Ω = 8π rad/s                   |
 | 34:36 | z          | 2    | -     | unit disk        | command direction, world xy              |
 
-z is drawn per episode by eq. (10): R ~ U(0, 1), β ~ U(0, 2π), z = √R (cos β, sin β);
+z is drawn per episode by eq. (10) (``skills.sample_z``): R ~ U(0, 1), β ~ U(0, 2π), z = √R (cos β, sin β);
 ``reset(options={"z": [zx, zy]})`` fixes it. The lateral pathway gets ‖z‖ (ω_m = u(‖z‖) Ω).
 
 Reward per step: r = (xy_{t+1} - xy_t) · z - w_z v_z^2, the torso's world-xy displacement [m]
 during the step projected on z (not normalised: ‖z‖ scales it, as it scales ω_m), and eq. (7)'s
-vertical-velocity penalty with w_z = 0.1, v_z [m/s] the torso's world vertical velocity at the end
+vertical-velocity penalty with w_z = 0.1 (``skills.W_VZ``), v_z [m/s] the torso's world vertical velocity at the end
 of the step (s^d index 8).
 
 Termination: the robot fell (``VecRuntime.fallen``: tilt over 60° or torso below 2 cm).
@@ -61,42 +61,17 @@ from gymnasium.vector.utils import batch_space
 from services.constants import MID_HZ
 from services.cpg.cpg import N_ACTION
 from services.cpg.morphology import MORPH_DEFAULT, MORPH_MAX, MORPH_MIN, N_MORPH, sample_morphology
-from services.cpg.oscillator import CpgVariant, omega_max_from_z_norm
+from services.cpg.oscillator import CpgVariant
+from services.mid.skills import OBS_HIGH, OBS_LOW, W_VZ, Z_DIM, sample_z
 from services.robot.model import FULL_PHYSICS
-from services.runtime.observations import PROPRIO, PROPRIO_DIM, SD
+from services.runtime.observations import PROPRIO_DIM, SD
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 
 ENV_ID = "cns/HexapodSkill-v0"
-Z_DIM = 2
 OBS_DIM = PROPRIO_DIM + Z_DIM  # 36
-W_VZ = 0.1  # w_z of eq. (7), weight of the v_z^2 penalty [s^2/m]
-GYRO_BOUND_RAD_S = 50.0
-ACCEL_BOUND_M_S2 = 500.0
 RENDER_HEIGHT_PX, RENDER_WIDTH_PX = 240, 320
 _VZ_INDEX = SD["lin_vel"].start + 2  # s^d index of the torso's world vertical velocity
-
-
-def _observation_bounds() -> tuple[np.ndarray, np.ndarray]:
-    """Lower and upper bounds (36,) of [s, z], see the module table."""
-    low, high = np.empty(OBS_DIM), np.empty(OBS_DIM)
-    for name, bound in (("joint_pos", np.pi), ("imu_quat", 1.0), ("imu_gyro", GYRO_BOUND_RAD_S)):
-        low[PROPRIO[name]], high[PROPRIO[name]] = -bound, bound
-    low[PROPRIO["imu_accel"]], high[PROPRIO["imu_accel"]] = -ACCEL_BOUND_M_S2, ACCEL_BOUND_M_S2
-    low[PROPRIO["morphology"]], high[PROPRIO["morphology"]] = MORPH_MIN, MORPH_MAX
-    low[PROPRIO["omega_m"]], high[PROPRIO["omega_m"]] = omega_max_from_z_norm(0.0), omega_max_from_z_norm(1.0)
-    low[PROPRIO_DIM:], high[PROPRIO_DIM:] = -1.0, 1.0
-    return low, high
-
-
-OBS_LOW, OBS_HIGH = _observation_bounds()
 OBS_LOW32, OBS_HIGH32 = OBS_LOW.astype(np.float32), OBS_HIGH.astype(np.float32)
-
-
-def sample_z(rng: np.random.Generator, n: int) -> np.ndarray:
-    """Eq. (10): n commands uniform on the unit disk, z = √R (cos β, sin β), shape (n, 2)."""
-    radius = np.sqrt(rng.uniform(0.0, 1.0, size=n))
-    beta_rad = rng.uniform(0.0, 2.0 * np.pi, size=n)
-    return np.stack([radius * np.cos(beta_rad), radius * np.sin(beta_rad)], axis=1)
 
 
 def _check_z(z: Any, n: int) -> np.ndarray:
@@ -366,11 +341,11 @@ def _register() -> None:
     if ENV_ID not in gymnasium.registry:
         gymnasium.register(
             id=ENV_ID,
-            entry_point="services.runtime.gym_env:HexapodSkillEnv",
-            vector_entry_point="services.runtime.gym_env:HexapodSkillVectorEnv",
+            entry_point="services.mid.gym_env:HexapodSkillEnv",
+            vector_entry_point="services.mid.gym_env:HexapodSkillVectorEnv",
         )
 
 
 _register()
 
-__all__ = ["ENV_ID", "OBS_DIM", "W_VZ", "HexapodSkillEnv", "HexapodSkillVectorEnv", "sample_z"]
+__all__ = ["ENV_ID", "OBS_DIM", "HexapodSkillEnv", "HexapodSkillVectorEnv"]

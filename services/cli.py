@@ -92,7 +92,7 @@ def _cmd_walk(args: argparse.Namespace) -> int:
     if rec is not None:
         qpos, contact, phase = rec.arrays()
         if args.gait_plot:
-            from services.tools.gait_plot import gait_plot
+            from services.figures.gait import gait_plot
 
             metrics["gait_plot"] = str(gait_plot(contact, phase, args.gait_plot))
         if args.video:

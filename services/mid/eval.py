@@ -216,7 +216,7 @@ def plot_trajectories(xy: np.ndarray, skill_of: np.ndarray, fell_at: np.ndarray,
 def plot_gaits(contact: np.ndarray, end_s: float, fell_s: np.ndarray, out_dir: Path) -> Path:
     """Fig. 3c: measured stance (4, ticks, 6) of the four unit skills at 0°, 90°, 180°, 270°; ``fell_s`` (4,)
     the time of a fall [s] (NaN: none), named in the panel title."""
-    from services.tools.gait_plot import _bars as gait_bars  # the stance-bar drawing of Fig. 2b
+    from services.figures.gait import stance_bars  # the stance-bar drawing of Fig. 2b
 
     plt = _pyplot()
     fig, axes = plt.subplots(len(GAIT_DIRECTIONS), 1, figsize=(9, 1.9 * len(GAIT_DIRECTIONS)), sharex=True)
@@ -224,7 +224,7 @@ def plot_gaits(contact: np.ndarray, end_s: float, fell_s: np.ndarray, out_dir: P
     for ax, j, c, f in zip(np.atleast_1d(axes), GAIT_DIRECTIONS, contact, fell_s, strict=True):
         fall = "" if np.isnan(f) else f", fell at {f:.1f} s"
         if c.shape[0]:
-            gait_bars(ax, c, f"z{j + 1}: ‖z‖ = 1, β = {SKILL_DIRECTIONS_DEG[j]:.0f}° (dark = stance{fall})", t0_s)
+            stance_bars(ax, c, f"z{j + 1}: ‖z‖ = 1, β = {SKILL_DIRECTIONS_DEG[j]:.0f}° (dark = stance{fall})", t0_s)
     np.atleast_1d(axes)[-1].set_xlabel("time [s]")
     fig.suptitle("gaits of four unit skills, default morphology")
     fig.tight_layout()

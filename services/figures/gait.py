@@ -13,7 +13,7 @@ import numpy as np
 from services.constants import CPG_DT_S, LEG_NAMES
 
 
-def _bars(ax: plt.Axes, stance: np.ndarray, title: str, t0_s: float) -> None:
+def stance_bars(ax: plt.Axes, stance: np.ndarray, title: str, t0_s: float) -> None:
     """stance (ticks, 6) bool; one row per leg, LF on top."""
     t = t0_s + np.arange(stance.shape[0]) * CPG_DT_S
     for k in range(stance.shape[1]):
@@ -38,8 +38,8 @@ def gait_plot(
     start = len(contact) - n
     t0 = start * CPG_DT_S
     fig, axes = plt.subplots(2, 1, figsize=(9, 4.2), sharex=True)
-    _bars(axes[0], contact[start:], "measured foot contact (dark = stance)", t0)
-    _bars(axes[1], np.sin(phase[start:]) <= 0.0, "CPG command: stance when sin φ ≤ 0 (eq. 4)", t0)
+    stance_bars(axes[0], contact[start:], "measured foot contact (dark = stance)", t0)
+    stance_bars(axes[1], np.sin(phase[start:]) <= 0.0, "CPG command: stance when sin φ ≤ 0 (eq. 4)", t0)
     axes[1].set_xlabel("time [s]")
     fig.suptitle(title)
     fig.tight_layout()

@@ -1,0 +1,129 @@
+"""What one episode measured, in one place for ``cns walk``, ``cns eval tasks`` and ``cns up --json``.
+
+Measured in each robot's initial frame: ``distance_m`` straight-line from the start, ``forward_m`` along the
+initial heading, ``lateral_m`` to its left, ``heading_change_deg`` the unwrapped yaw change. A fall:
+
+- on a task course, what ``tasks.episode_outcome`` says (tipped over or in a pit); the episode ends at
+  success, a fall or time-out, so a fall after the success does not count (docs/terrain.md);
+- off a course, ``falls.FallDetector`` (tilted over 60°, or lying on its belly for 0.5 s).
+
+Success (on a course only): within ``tasks.SUCCESS_RADIUS_M`` of the final target before the episode's
+time (``tasks.EPISODE_S``); ``time_to_goal_s`` is when, counted from the episode's first sample. With
+several robots the numbers are means, ``fell`` is true if any robot fell and ``fall_rate`` says how many did.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from services.runtime.falls import FallDetector
+from services.runtime.observations import quat_to_rpy, up_z
+from services.sim.tasks import EPISODE_S, TaskScene, episode_outcome
+
+
+def yaw_rad(quat_wxyz: np.ndarray) -> np.ndarray:
+    """(N,) yaw [rad] (ZYX convention) of torso orientations (N, 4) given as w, x, y, z."""
+    return quat_to_rpy(np.atleast_2d(np.asarray(quat_wxyz, dtype=float)))[:, 2]
+
+
+def rate(flags: np.ndarray) -> float:
+    """Mean of per-robot flags or fractions (success rate, fall rate) [-], rounded to 4 places."""
+    return round(float(np.asarray(flags).mean()), 4)
+
+
+def mean_time_to_goal_s(goal_s: np.ndarray) -> float | None:
+    """Mean time to goal [s] over the robots that reached it (NaN: did not), rounded to 3 places; None if none did."""
+    goal_s = np.asarray(goal_s, dtype=float)
+    reached = goal_s[~np.isnan(goal_s)]
+    return round(float(reached.mean()), 3) if reached.size else None
+
+
+class Episode:
+    """The measurements of N robots from their torso poses, sampled over one episode (``update`` per sample)."""
+
+    def __init__(
+        self,
+        time_s: float,
+        torso_xyz_m: np.ndarray,
+        torso_quat_wxyz: np.ndarray,
+        scene: TaskScene | None = None,
+        episode_s: float = EPISODE_S,
+    ) -> None:
+        xyz = np.atleast_2d(np.asarray(torso_xyz_m, dtype=float))
+        self.n = xyz.shape[0]
+        self.scene = scene
+        self.episode_s = episode_s
+        self.t0_s = float(time_s)
+        self.time_s = float(time_s)
+        self.xy0_m = xyz[:, :2].copy()
+        self.yaw0_rad = yaw_rad(torso_quat_wxyz)
+        self.xy_m = self.xy0_m.copy()
+        self._yaw_prev = self.yaw0_rad.copy()
+        self.heading_change_rad = np.zeros(self.n)
+        """unwrapped yaw change since the start [rad]"""
+        self.fell = np.zeros(self.n, dtype=bool)
+        self.goal_s = np.full(self.n, np.nan)
+        """time from the first sample to the success [s]; NaN: not (yet) reached"""
+        self._falls = FallDetector(self.n)
+
+    @property
+    def distance_m(self) -> np.ndarray:
+        """(N,) straight-line distance from the start [m]"""
+        d = self.xy_m - self.xy0_m
+        return np.hypot(d[:, 0], d[:, 1])
+
+    @property
+    def elapsed_s(self) -> float:
+        """time since the first sample [s]"""
+        return self.time_s - self.t0_s
+
+    @property
+    def over(self) -> np.ndarray:
+        """(N,) the episode ended in success or a fall (on a course; off a course only a fall ends it)"""
+        return ~np.isnan(self.goal_s) | self.fell
+
+    def update(
+        self,
+        time_s: float,
+        torso_xyz_m: np.ndarray,
+        torso_quat_wxyz: np.ndarray,
+        fallen: np.ndarray | None = None,
+    ) -> None:
+        """Take one sample; ``fallen``: the caller's own (N,) fall flags off a course (default: this
+        episode's ``FallDetector``, which needs samples closer than ``falls.LYING_S``)."""
+        xyz = np.atleast_2d(np.asarray(torso_xyz_m, dtype=float))
+        quat = np.atleast_2d(np.asarray(torso_quat_wxyz, dtype=float))
+        self.time_s = float(time_s)
+        self.xy_m = xyz[:, :2].copy()
+        yaw = yaw_rad(quat)
+        self.heading_change_rad += (yaw - self._yaw_prev + np.pi) % (2 * np.pi) - np.pi
+        self._yaw_prev = yaw
+        if self.scene is None:
+            self.fell |= fallen if fallen is not None else self._falls.update(time_s, up_z(quat), xyz[:, 2])
+            return
+        out = episode_outcome(
+            self.elapsed_s, self.scene.start_xy_m, xyz, quat, self.scene.targets_m, episode_s=self.episode_s
+        )
+        running = np.isnan(self.goal_s)
+        self.fell |= out.fell & running
+        self.goal_s[running & out.success & ~self.fell] = self.elapsed_s
+
+    def metrics(self) -> dict[str, object]:
+        """distance_m, forward_m, lateral_m, heading_change_deg, fell (+ fall_rate with several robots) and, on
+        a course, success (a bool for one robot, the fraction for several) and time_to_goal_s."""
+        d = self.xy_m - self.xy0_m
+        c, s = np.cos(self.yaw0_rad), np.sin(self.yaw0_rad)
+        out: dict[str, object] = {
+            "distance_m": round(float(self.distance_m.mean()), 4),
+            "forward_m": round(float((d[:, 0] * c + d[:, 1] * s).mean()), 4),
+            "lateral_m": round(float((-d[:, 0] * s + d[:, 1] * c).mean()), 4),
+            "heading_change_deg": round(float(np.degrees(self.heading_change_rad).mean()), 3),
+            "fell": bool(self.fell.any()),
+        }
+        if self.n > 1:
+            out["fall_rate"] = rate(self.fell)
+        if self.scene is not None:
+            reached = ~np.isnan(self.goal_s)
+            out["success"] = bool(reached.all()) if self.n == 1 else rate(reached)
+            out["time_to_goal_s"] = mean_time_to_goal_s(self.goal_s)
+        return out

@@ -10,8 +10,10 @@ import mujoco
 import numpy as np
 import pytest
 
+from services.high import rewards as R
 from services.high.curriculum import Curriculum
 from services.robot.model import FOOT_CONTACT_SLOTS, load_model, model_index, sensor_layout
+from services.sim import contacts, environments, heightmap, scanner
 from services.sim import tasks as K
 from services.sim import terrain as T
 
@@ -46,9 +48,9 @@ def test_same_seed_same_world_different_seed_different_targets(task: K.Task) -> 
 
 def test_random_environments_are_seeded() -> None:
     for name in ("rough", "cave", "course"):
-        assert T.environment(name, 3).digest() == T.environment(name, 3).digest()
-    assert T.environment("rough", 3).digest() != T.environment("rough", 4).digest()
-    assert T.environment("cave", 3).digest() != T.environment("cave", 4).digest()
+        assert environments.environment(name, 3).digest() == environments.environment(name, 3).digest()
+    assert environments.environment("rough", 3).digest() != environments.environment("rough", 4).digest()
+    assert environments.environment("cave", 3).digest() != environments.environment("cave", 4).digest()
 
 
 def test_models_keep_the_flat_scene_layout_and_collision_classes() -> None:
@@ -213,7 +215,7 @@ def test_arena_puts_every_task_and_level_in_one_model() -> None:
 def test_height_scan_reads_a_step_edge_and_never_the_robot() -> None:
     sc = K.build_task("stairs", 3)
     model = sc.model()
-    scan = T.HeightScanner(model)
+    scan = scanner.HeightScanner(model)
     s = K.level_params("stairs", 3).step_height_m
     z = T.home_torso_height_m()
     pts = scan.cfg.points_yaw_frame()
@@ -235,13 +237,13 @@ def test_height_scan_reads_a_step_edge_and_never_the_robot() -> None:
 
 def test_height_scan_over_a_gap_and_under_a_roof() -> None:
     gap = K.build_task("gap", 5)
-    scan = T.HeightScanner(gap.model())
+    scan = scanner.HeightScanner(gap.model())
     h = scan.heights(np.array([[0.9, 0.0, 0.062]]), np.array([0.0]))[0]
     x = 0.9 + scan.cfg.points_yaw_frame()[..., 0]
     inside = (x > 1.0 + 1e-3) & (x < 1.0 + K.level_params("gap", 5).width_m - 1e-3)
     assert np.allclose(h[inside], T.FLOOR_Z_M - 0.062, atol=1e-6)
     alley = K.build_task("alley", 5)
-    scan = T.HeightScanner(alley.model())
+    scan = scanner.HeightScanner(alley.model())
     ceiling = scan.ceiling(np.array([[1.5, 0.0, 0.05], [0.0, 0.0, 0.05]]), np.zeros(2))
     under = np.abs(scan.cfg.points_yaw_frame()[..., 1]) < 0.2
     assert np.allclose(ceiling[0][under], 0.17 - 0.05, atol=1e-6)
@@ -257,10 +259,10 @@ def test_collision_flag_eq17() -> None:
     f[0, 1] = (3.0, 4.0, 1.25)  # 5 = 4 * 1.25: not strictly greater
     f[0, 2] = (0.5, 0.0, 10.0)  # standing
     f[0, 3] = (0.0, 2.0, -0.4)  # |f_z| counts: 2 > 1.6
-    flags = T.foot_collision_flags(f)
+    flags = R.foot_collision_flags(f)
     assert flags[0].tolist() == [True, False, False, True, False, False]
     assert not flags[1].any()  # feet in the air
-    assert T.collision_reward(f).tolist() == [-1.0, 0.0]
+    assert R.reward_s(f).tolist() == [-1.0, 0.0]
 
 
 _BALL_AT_A_WALL = """<mujoco><worldbody>
@@ -280,11 +282,11 @@ def test_eq17_per_contact_sees_a_foot_pressed_on_a_wall_that_the_net_force_hides
         d.xfrc_applied[1, :3] = (20.0, 0.0, 0.0)  # 20 N into the wall, 9.81 N of weight
         mujoco.mj_step(m, d)
     net = d.sensordata[1:4]
-    each = T.contact_forces_world(d.sensordata[4:].reshape(3, 10))
+    each = contacts.contact_forces_world(d.sensordata[4:].reshape(3, 10))
     assert np.allclose(each.sum(axis=0), net, atol=1e-6)  # the contacts add up to the net force
     assert np.allclose(np.sort(np.abs(each[:2]), axis=0)[:, [0, 2]], [[0.0, 0.0], [20.0, 9.81]], atol=0.05)
-    assert not T.foot_collision_flags(net)  # 20 < 4 x 9.81: the net force hides the wall
-    assert T.foot_collision_flags(each).tolist() == [True, False, False]  # the wall contact; ground; empty slot
+    assert not R.foot_collision_flags(net)  # 20 < 4 x 9.81: the net force hides the wall
+    assert R.foot_collision_flags(each).tolist() == [True, False, False]  # the wall contact; ground; empty slot
 
 
 def test_foot_contact_sensors_add_up_to_the_net_foot_force() -> None:
@@ -294,7 +296,7 @@ def test_foot_contact_sensors_add_up_to_the_net_foot_force() -> None:
     for _ in range(200):
         mujoco.mj_step(m, d)
     lay = sensor_layout(m)
-    each = T.contact_forces_world(d.sensordata[lay.foot_contacts].reshape(6, FOOT_CONTACT_SLOTS, 10))
+    each = contacts.contact_forces_world(d.sensordata[lay.foot_contacts].reshape(6, FOOT_CONTACT_SLOTS, 10))
     net = d.sensordata[lay.foot_contact].reshape(6, 4)[:, 1:]
     assert np.allclose(each.sum(axis=1), net, atol=1e-6) and (net[:, 2] < -1.0).all()  # standing on six feet
 
@@ -306,15 +308,15 @@ def test_vertical_speed_and_balance_reward_eq16() -> None:
     qvel[0, idx.root_qvel.start : idx.root_qvel.start + 3] = (0.3, -0.1, 0.2)
     qvel[1, idx.root_qvel.start + 2] = -0.5
     qvel[:, idx.root_qvel.start + 3 :] = 1.0  # angular and joint velocities do not count
-    vz = T.vertical_speed(qvel, idx.root_qvel.start)
+    vz = R.vertical_speed(qvel, idx.root_qvel.start)
     assert np.allclose(vz, [0.2, -0.5])
-    assert np.allclose(T.balance_reward(vz), [-0.04, -0.25])
+    assert np.allclose(R.reward_b(vz), [-0.04, -0.25])
 
 
 # -- environments and user terrain -------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", T.ENVIRONMENTS)
+@pytest.mark.parametrize("name", environments.ENVIRONMENTS)
 def test_environments_build_and_start_clear_of_the_ground(name: str) -> None:
     sc = K.build_environment(name, seed=1)
     m = sc.model()
@@ -342,13 +344,13 @@ def test_user_terrain_from_png_and_npy(tmp_path: Path) -> None:
         m = sc.model()
         f = sc.terrain.hfields[0]
         assert f.half_extent_m == pytest.approx((1.0, 0.5))
-        scan = T.HeightScanner(m, T.HeightScanConfig(nx=3, ny=1, spacing_m=0.6, center_ahead_m=0.0))
-        h = scan.heights(np.array([[T.USER_MAP_X0_M + 1.0, 0.0, 0.1]]), np.zeros(1))[0, 0]
+        scan = scanner.HeightScanner(m, scanner.HeightScanConfig(nx=3, ny=1, spacing_m=0.6, center_ahead_m=0.0))
+        h = scan.heights(np.array([[heightmap.USER_MAP_X0_M + 1.0, 0.0, 0.1]]), np.zeros(1))[0, 0]
         assert h == pytest.approx([-0.1, -0.1 + 0.05, -0.1 + 0.05], abs=2e-3)  # x = 0.9, 1.5, 2.1 m
     top = np.zeros((4, 6))
     top[0, :] = 1.0  # image row 0 is the +y edge
     np.save(tmp_path / "top.npy", top)
-    t = T.user_terrain(tmp_path / "top.npy", 0.1, 0.1)
+    t = heightmap.user_terrain(tmp_path / "top.npy", 0.1, 0.1)
     assert t.hfields[0].heights_m[-1, 0] == pytest.approx(0.1) and t.hfields[0].heights_m[0, 0] == pytest.approx(0.0)
 
 
@@ -377,7 +379,7 @@ def test_bad_height_maps_give_one_line_value_errors(tmp_path: Path) -> None:
     ]
     for path, sxy, sz, words in cases:
         with pytest.raises(ValueError) as e:
-            T.user_terrain(path, sxy, sz)
+            heightmap.user_terrain(path, sxy, sz)
         assert words in str(e.value) and "\n" not in str(e.value), str(e.value)
 
 
@@ -417,8 +419,8 @@ def test_preview_and_sheet_render(tmp_path: Path, capsys: pytest.CaptureFixture[
 
 def test_obstacle_geoms_are_obstacles_walls_and_roofs_not_ground() -> None:
     m = T.build_model(K.task_terrain("alley", 5))
-    names = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, i) for i in np.flatnonzero(T.obstacle_geoms(m))}
+    names = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, i) for i in np.flatnonzero(contacts.obstacle_geoms(m))}
     assert {"wall_left", "wall_right", "ceiling"} <= names
     assert not any(n.startswith("ground") or n == "floor" for n in names)
     robot = m.geom_bodyid > 0
-    assert not T.obstacle_geoms(m)[robot].any()
+    assert not contacts.obstacle_geoms(m)[robot].any()

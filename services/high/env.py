@@ -19,7 +19,7 @@ One decision, ``step(a)`` with a^h = [δm_p, z] (N, 7) (``observation.decode_act
    mid step it holds, so time_to_goal has 60 ms resolution), the intermediate target, collisions.
 
 Observation: ``observation.high_observation_vector`` of s (``VecRuntime.proprioception``), the height scan
-(``terrain.HeightScanner``, x-major) and the eq. (13) headings (``tasks.target_headings`` as angles): the same
+(``scanner.HeightScanner``, x-major) and the eq. (13) headings (``tasks.target_headings`` as angles): the same
 builder and the same numbers as the bus service gets from the sim's ``PrivilegedTerrain`` (a test checks it).
 
 Reward r^h of eq. (12) per decision, with ``rewards``' formulas. Interpretations (the paper gives the formulas,
@@ -34,7 +34,7 @@ not how per-tick quantities become one value per 0.6 s decision, nor which targe
   φ sees xy only), so the body's yaw is not what the high level steers; ``HighEnvConfig.heading = "yaw"`` uses
   the torso's forward axis instead. ‖·‖ is the Euclidean norm: r_d ∈ [e^-2, 1].
 - v_z (eq. 16): the torso's world vertical speed at every physics tick; r_b = −mean over the decision of v_z².
-- r_s (eq. 17): per tick −1 if any foot has |f_xy| > 4 |f_z| (``terrain.collision_reward``), averaged over the
+- r_s (eq. 17): per tick −1 if any foot has |f_xy| > 4 |f_z| (``rewards.reward_s``), averaged over the
   decision's ticks: r_s ∈ [-1, 0]. Eq. (17) counts feet only; body contacts are the separate collision count.
   What f is, ``HighEnvConfig.collision_force``: "net" (the default, what the first teachers were trained with):
   the foot's net contact force, so a stance foot pressed against a wall is hidden by the ground's vertical
@@ -49,7 +49,7 @@ not how per-tick quantities become one value per 0.6 s decision, nor which targe
   saves its physics; nothing of it is reported).
 
 Collisions (Fig. 4c's "collisions"): after every mid step, contacts (penetration ≥ 0) between an obstacle (stairs,
-ramps, walls, roofs: ``terrain.obstacle_geoms``; not the ground slabs nor the pit floor, so a knee brushing flat
+ramps, walls, roofs: ``contacts.obstacle_geoms``; not the ground slabs nor the pit floor, so a knee brushing flat
 ground is not one) and the robot's non-foot geoms (torso, head, femurs, tibias; the coxae do not collide) are found
 with ``mj_collision`` on the state; a collision is the start of such contact (no contact after the previous mid
 step, contact now).
@@ -100,10 +100,13 @@ from services.high.observation import (
 from services.learning.checkpoint import Policy
 from services.mid.lsd import policy_observation
 from services.mid.policy_io import CPG_INITIAL_Z_NORM
+from services.robot.frames import yaw_from_quat
 from services.robot.model import FULL_PHYSICS
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 from services.sim import tasks as K
-from services.sim.terrain import HeightScanConfig, HeightScanner, build_model, obstacle_geoms, yaw_from_quat
+from services.sim.contacts import obstacle_geoms
+from services.sim.scanner import HeightScanConfig, HeightScanner
+from services.sim.terrain import build_model
 
 MID_STEPS_PER_DECISION = HIGH_PERIOD_TICKS // MID_PERIOD_TICKS  # 10
 DECISION_S = HIGH_PERIOD_TICKS / CPG_HZ  # 0.6 s

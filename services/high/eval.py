@@ -127,7 +127,7 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     loaded = {path: load_policy(path, HIGH_SPEC) for path in sorted(set(teachers.values()))}
     high = {t: loaded[path] for t, path in teachers.items()}
     env_cfg_kw = dict(cfg.env_overrides)
-    from services.sim.terrain import HeightScanConfig
+    from services.sim.scanner import HeightScanConfig
 
     scan = env_cfg_kw.get("scan", HeightScanConfig())
     for path, policy in loaded.items():

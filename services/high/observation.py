@@ -14,7 +14,7 @@ High observation, layout v1 (``HIGH_OBS_LAYOUT``; a checkpoint of another layout
 | 34:34+n   | heights        | n=nx*ny | m    | terrain z − torso z on the yaw-frame grid, x-major           |
 | 34+n:36+n | target_heading | 2       | rad  | eq. (13) as angles in the yaw frame, (-π, π], 0 ahead, + left |
 
-n is fixed by the checkpoint (121 for the default 11 x 11 grid of ``terrain.HeightScanConfig``). Heights
+n is fixed by the checkpoint (121 for the default 11 x 11 grid of ``scanner.HeightScanConfig``). Heights
 are x-major: index i * ny + j is the sample i along x (rearmost first) and j along y (rightmost first), as
 ``PrivilegedTerrain.heights`` lays them out. Layout v1 carries no roof clearance (``HeightScanner.ceiling``):
 a teacher does not see the roofs of alley levels 4–5 (a layout v2 would add them).
@@ -33,8 +33,8 @@ from services.learning.checkpoint import PolicySpec
 from services.mid.policy_io import clip_proprio
 from services.mid.skills import Z_DIM
 from services.runtime.observations import PROPRIO_DIM, PROPRIO_LAYOUT
+from services.sim.scanner import HeightScanner
 from services.sim.tasks import target_headings
-from services.sim.terrain import HeightScanner
 
 N_TARGETS = 2
 """target points whose headings the teacher sees (intermediate, final)"""

@@ -11,8 +11,7 @@
 The terms are returned as a dict keyed like the weights ("v", "d", "b", "s", "T"); ``total_reward`` is eq. (12)
 of such a dict (a test checks total = d_l x the weighted sum). How the per-tick quantities become one value per
 high-level decision (0.6 s) is ``services.high.env``'s business and is written down there; this module holds the
-formulas. The foot-force test of eq. (17) and −v_z² of eq. (16) are ``services.sim.terrain``'s
-(``collision_reward``, ``balance_reward``), used here, not copied.
+formulas, eq. (16)–(17) included; the sim measures what they read (contact forces: ``services.sim.contacts``).
 
 Weights (Methods §3.4, "the weight set differs for the four obstacle environments"), ``TASK_WEIGHTS``:
 
@@ -31,12 +30,13 @@ from dataclasses import astuple, dataclass, fields
 import numpy as np
 
 from services.sim.tasks import Task
-from services.sim.terrain import balance_reward, collision_reward
 
 V_MAX_M_S = 0.3
 """v_max of eq. (14): the robot's maximum running speed [m/s] (Methods §3.4)"""
 R_T_PER_DECISION = -0.1
 """r_T of eq. (18) [-], per high-level decision"""
+COLLISION_RATIO = 4.0
+"""eq. (17): a foot collides when its horizontal force exceeds this multiple of its vertical force"""
 TERMS: tuple[str, ...] = ("v", "d", "b", "s", "T")
 """reward terms of eq. (12) in the order of the weight set {w_v, w_d, w_b, w_s, w_T}"""
 
@@ -84,14 +84,34 @@ def reward_d(d_world: np.ndarray, d_c_world: np.ndarray) -> np.ndarray:
     return np.exp(-np.linalg.norm(np.asarray(d_world) - np.asarray(d_c_world), axis=-1))
 
 
+def vertical_speed(qvel: np.ndarray, root_dof_adr: int = 0) -> np.ndarray:
+    """v_z of eq. (16) [m/s]: the torso's vertical speed in the world frame, from generalized velocities (..., nv).
+
+    The free joint's first three velocities are the torso's linear velocity in the world frame (MuJoCo
+    convention), so v_z is qvel[root + 2]; ``root_dof_adr`` is ``model_index(model).root_qvel.start``.
+    """
+    return np.asarray(qvel, dtype=np.float64)[..., root_dof_adr + 2]
+
+
 def reward_b(v_z_m_s: np.ndarray) -> np.ndarray:
-    """Eq. (16): −v_z² per sample, v_z [m/s] (..., the torso's world vertical speed)."""
-    return balance_reward(v_z_m_s)
+    """Eq. (16): r_b = −v_z² per sample, v_z [m/s] (..., the torso's world vertical speed)."""
+    v = np.asarray(v_z_m_s, dtype=np.float64)
+    return -(v * v)
+
+
+def foot_collision_flags(foot_force_n: np.ndarray) -> np.ndarray:
+    """Eq. (17): |f_xy| > 4 |f_z| per foot, for contact forces (..., 6, 3) [N] (any frame with z up); (..., 6) bool.
+
+    A foot in the air (zero force) is not colliding; a foot pushed sideways by a riser or a wall is.
+    """
+    f = np.asarray(foot_force_n, dtype=np.float64)
+    return np.hypot(f[..., 0], f[..., 1]) > COLLISION_RATIO * np.abs(f[..., 2])
 
 
 def reward_s(foot_force_n: np.ndarray) -> np.ndarray:
-    """Eq. (17): −1 where a foot collides (|f_xy| > 4 |f_z|), else 0, for contact forces (..., 6, 3) [N]."""
-    return collision_reward(foot_force_n)
+    """Eq. (17): r_s = −1 if any foot collides (``foot_collision_flags``), else 0, for forces (..., F, 3) [N]: the
+    net force of each foot (F = 6) or each contact of each foot (F = 6 x contacts); shape (...)."""
+    return -np.any(foot_collision_flags(foot_force_n), axis=-1).astype(np.float64)
 
 
 def reward_T(n: int) -> np.ndarray:

@@ -42,9 +42,9 @@ from services.cpg.morphology import N_MORPH
 from services.high.env import DECISION_S, HighTaskEnv
 from services.learning.checkpoint import Policy
 from services.mid.lsd import policy_observation
+from services.robot.frames import yaw_from_quat
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 from services.sim.tasks import fallen
-from services.sim.terrain import yaw_from_quat
 
 SkillFrame = Literal["body", "world"]
 

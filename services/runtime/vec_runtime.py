@@ -34,8 +34,8 @@ from services.robot.initial import JOINT_NOISE_RAD, reset_to_home
 from services.robot.model import FOOT_CONTACT_SLOTS, FULL_PHYSICS, leg_geometry, load_model, model_index, sensor_layout
 from services.runtime import observations as obs
 from services.runtime.falls import FallDetector
+from services.sim.contacts import contact_forces_world
 from services.sim.damage import LegDamage
-from services.sim.terrain import contact_forces_world
 
 
 @dataclass(frozen=True)
@@ -220,7 +220,7 @@ class VecRuntime:
 
     def foot_contact_forces(self, sensordata: np.ndarray | None = None) -> np.ndarray:
         """Force of each of the strongest ``FOOT_CONTACT_SLOTS`` contacts of each foot [N], world frame,
-        (..., 6, slots, 3); zero for a slot without a contact (``terrain.contact_forces_world``)."""
+        (..., 6, slots, 3); zero for a slot without a contact (``contacts.contact_forces_world``)."""
         sd = self.sensordata if sensordata is None else sensordata
         c = sd[..., self.sensors.foot_contacts].reshape(*sd.shape[:-1], N_LEGS, FOOT_CONTACT_SLOTS, 10)
         return contact_forces_world(c)

@@ -34,12 +34,13 @@ from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Node
 from services.bus.validate import Rule, Rules
 from services.constants import CPG_DT_S, HIGH_PERIOD_TICKS, N_JOINTS, N_LEGS
+from services.robot.frames import yaw_from_quat
 from services.robot.geometry import LegGeometry
 from services.robot.initial import JOINT_NOISE_RAD, draw_joint_noise, reset_to_home
 from services.robot.model import FULL_PHYSICS, leg_geometry, load_model, model_index, sensor_layout
 from services.sim.damage import LegDamage
+from services.sim.scanner import HeightScanner
 from services.sim.tasks import TaskScene, target_headings
-from services.sim.terrain import HeightScanner, yaw_from_quat
 
 ClockName = Literal["realtime", "lockstep"]
 

@@ -31,8 +31,11 @@ import numpy as np
 
 from services.constants import MID_PERIOD_TICKS
 from services.cpg.cpg import Cpg
+from services.robot.frames import yaw_from_quat
 from services.robot.model import leg_geometry, model_index
 from services.sim import terrain as T
+from services.sim.environments import environment
+from services.sim.heightmap import user_terrain
 
 OBSTACLE_X0_M = T.ENV_OBSTACLE_X0_M
 """world x where every task's obstacle begins [m]; the torso starts at x = 0, its head 0.82 m before it"""
@@ -390,15 +393,15 @@ def build_task(task: Task | str, level: int, seed: int = 0, ranges: TargetRange 
 
 
 def build_environment(name: str, seed: int = 0, ranges: TargetRange = TARGETS) -> TaskScene:
-    """An unknown environment of Fig. 6 (``terrain.ENVIRONMENTS``) with targets past its obstacle."""
-    return scene_for(name, T.environment(name, seed), 0, seed, ranges)
+    """An unknown environment of Fig. 6 (``environments.ENVIRONMENTS``) with targets past its obstacle."""
+    return scene_for(name, environment(name, seed), 0, seed, ranges)
 
 
 def build_user(
     path: str | Path, scale_xy_m: float, scale_z_m: float, seed: int = 0, ranges: TargetRange = TARGETS
 ) -> TaskScene:
-    """A user height map (``terrain.user_terrain``) with targets past it."""
-    return scene_for("user", T.user_terrain(path, scale_xy_m, scale_z_m), 0, seed, ranges)
+    """A user height map (``heightmap.user_terrain``) with targets past it."""
+    return scene_for("user", user_terrain(path, scale_xy_m, scale_z_m), 0, seed, ranges)
 
 
 # -- the curriculum arena: every task and level in one model -----------------------------------------------------------
@@ -587,7 +590,7 @@ def walking_envelope(
         if x_start is None:
             x_start, alpha_start, t_start = float(data.qpos[0]), float(cpg.state.alpha[0, 0]), float(data.time)
         tops, ends = _geom_extents(model, data, robot)
-        yaw = float(T.yaw_from_quat(data.qpos[3:7]))
+        yaw = float(yaw_from_quat(data.qpos[3:7]))
         rel = ends - data.qpos[None, None, :2]
         lateral = np.abs(-np.sin(yaw) * rel[..., 0] + np.cos(yaw) * rel[..., 1]).max(axis=1) + radial
         top, width = max(top, float(tops.max())), max(width, 2.0 * float(lateral.max()))

@@ -307,7 +307,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help, --version, or a usage error (printed already)
+        return e.code if isinstance(e.code, int) else int(e.code is not None)
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         return func(args)

@@ -185,7 +185,7 @@ def test_cli_flags_and_bad_arguments(capsys: pytest.CaptureFixture[str], tmp_pat
     missing = str(tmp_path / "nope.pt")
     for argv, needle in (
         (["train", "high"], "--task is required"),
-        (["train", "high", "--task", "lava"], "unknown --task"),
+        (["train", "high", "--task", "lava"], "invalid choice: 'lava'"),
         (["train", "high", "--task", "gap", "--robots", "0"], "n_robots must be >= 1"),
         (["train", "high", "--task", "gap", "--mid-checkpoint", missing], "no such checkpoint file"),
         (["train", "high", "--resume", "--name", "x", "--runs-dir", str(tmp_path)], "no train state"),

@@ -36,13 +36,15 @@ import json
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from services.clitools import standalone_main
+from services.flags import Flag, add_command, add_flags, apply_flags
+from services.sim.tasks import N_LEVELS, Task
 
 # torch, mujoco and matplotlib are imported where they are used, so that registering the command keeps
 # ``cns --help`` fast.
@@ -50,8 +52,8 @@ from services.clitools import standalone_main
 DEFAULT_MID_CHECKPOINT = "checkpoints/mid/policy.pt"  # where the launcher's default stack finds the mid policy
 DEFAULT_TEACHERS = "checkpoints/high"  # <task>/policy.pt: the shipped teachers, as the launcher finds them
 SCRIPTED = "scripted"
-TASK_NAMES: tuple[str, ...] = ("stairs", "gap", "alley", "slope")
-LEVEL_NUMBERS: tuple[int, ...] = (1, 2, 3, 4, 5)
+TASK_NAMES: tuple[str, ...] = tuple(t.value for t in Task)
+LEVEL_NUMBERS: tuple[int, ...] = tuple(range(1, N_LEVELS + 1))
 
 
 @dataclass(frozen=True)
@@ -75,7 +77,7 @@ class EvalTasksConfig:
     seed: int = 0
     """run r uses seed + r"""
     out_dir: str = ""
-    """where tasks.json and tasks.png go; empty: <checkpoint folder>/eval_tasks, or runs/eval_tasks/scripted"""
+    """where tasks.json and tasks.png go; empty: runs/eval_tasks/<name of the policy's folder, or scripted>"""
     scripted_z_norm: float = 1.0
     """scripted: ‖z‖ commanded"""
     nthread: int = 2
@@ -95,6 +97,8 @@ class EvalTasksConfig:
             raise ValueError(f"unknown tasks {bad}; choose from {', '.join(TASK_NAMES)}")
         if not self.levels or any(k not in LEVEL_NUMBERS for k in self.levels):
             raise ValueError(f"levels must be among 1..5, got {list(self.levels)}")
+        if not 0.0 < self.scripted_z_norm <= 1.0:
+            raise ValueError(f"scripted_z_norm must be in (0, 1], got {self.scripted_z_norm}")
 
 
 def _note(meta: dict[str, Any]) -> str:
@@ -229,11 +233,11 @@ def teacher_paths(policy: str, tasks: Sequence[str]) -> dict[str, str]:
 
 
 def _default_out(policy: str) -> Path:
+    """runs/eval_tasks/<scripted, the folder of teachers, or the checkpoint's folder>: never into checkpoints/."""
     if policy == SCRIPTED:
         return Path("runs") / "eval_tasks" / SCRIPTED
-    if Path(policy).is_dir():
-        return Path("runs") / "eval_tasks" / Path(policy).name
-    return Path(policy).parent / "eval_tasks"
+    folder = Path(policy) if Path(policy).is_dir() else Path(policy).resolve().parent
+    return Path("runs") / "eval_tasks" / folder.name
 
 
 def policy_label(result: dict[str, Any]) -> str:
@@ -281,25 +285,24 @@ def plot_tasks(result: dict[str, Any], out: Path) -> Path:
 
 
 # -- command line ------------------------------------------------------------------------------------
-def _positive_int(text: str) -> int:
-    v = int(text)
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
-    return v
-
-
-def _positive_float(text: str) -> float:
-    v = float(text)
-    if not v > 0.0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {v}")
-    return v
-
-
-def _unit_interval(text: str) -> float:
-    v = float(text)
-    if not 0.0 < v <= 1.0:
-        raise argparse.ArgumentTypeError(f"must be in (0, 1], got {v}")
-    return v
+FLAGS: tuple[Flag, ...] = (
+    Flag(
+        "policy",
+        help=f"a folder of teachers <folder>/<task>/policy.pt ({DEFAULT_TEACHERS}: the shipped ones), one high-level "
+        "checkpoint for every task, or 'scripted' (the reference controller)",
+    ),
+    Flag("mid_checkpoint"),
+    Flag("robots"),
+    Flag("seconds"),
+    Flag("runs"),
+    Flag("tasks", choices=TASK_NAMES, unique=True),
+    Flag("levels", choices=LEVEL_NUMBERS, unique=True),
+    Flag("seed"),
+    Flag("scripted_z_norm", "--z-norm"),
+    Flag("out_dir", "--out"),
+    Flag("nthread", "--physics-threads"),
+)
+"""the flags of ``cns eval tasks``, from ``EvalTasksConfig``"""
 
 
 def run_eval_tasks(args: argparse.Namespace) -> int:
@@ -307,19 +310,7 @@ def run_eval_tasks(args: argparse.Namespace) -> int:
     from services.learning.checkpoint import CheckpointError
 
     try:
-        cfg = EvalTasksConfig(
-            policy=str(args.policy),
-            mid_checkpoint=str(args.mid_checkpoint),
-            robots=args.robots,
-            seconds=args.seconds,
-            runs=args.runs,
-            tasks=tuple(dict.fromkeys(args.tasks)),
-            levels=tuple(dict.fromkeys(args.levels)),
-            seed=args.seed,
-            out_dir=str(args.out or ""),
-            scripted_z_norm=args.z_norm,
-            progress=not args.json,
-        )
+        cfg = replace(apply_flags(EvalTasksConfig(), args, FLAGS), progress=not args.json)
         result = eval_tasks(cfg)
     except (CheckpointError, ValueError, OSError) as e:
         print(f"cns eval tasks: error: {e}", file=sys.stderr)
@@ -340,41 +331,23 @@ def run_eval_tasks(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_flags(p, EvalTasksConfig(), FLAGS)
+    p.add_argument("--json", action="store_true", help="print the result as one JSON line (no progress bar)")
+
+
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add ``tasks`` to the sub-commands of ``cns eval`` (sets ``func``)."""
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "tasks",
+        add_arguments,
         help="Fig. 4c task test of a high-level policy (or the scripted one): success per task and level",
         description="Every chosen task and level with --robots robots for --seconds, --runs times (seeds seed, "
         "seed + 1, ...), under the frozen mid policy. Writes tasks.json (success mean/std over runs, time to goal, "
         "fall rate, collisions per minute per task and level) and tasks.png (Fig. 4c). The paper's protocol is the "
         "default: 100 robots, 60 s, 5 runs.",
     )
-    p.add_argument(
-        "--policy",
-        default=DEFAULT_TEACHERS,
-        help=f"a folder of teachers <folder>/<task>/policy.pt (default {DEFAULT_TEACHERS}, the shipped ones), "
-        "one high-level checkpoint for every task, or 'scripted' (the reference controller)",
-    )
-    p.add_argument(
-        "--mid-checkpoint", type=Path, default=Path(DEFAULT_MID_CHECKPOINT), help="mid policy checkpoint underneath"
-    )
-    p.add_argument("--robots", type=_positive_int, default=100, help="robots per task and level (default 100)")
-    p.add_argument("--seconds", type=_positive_float, default=60.0, help="episode length [s] (default 60)")
-    p.add_argument("--runs", type=_positive_int, default=5, help="experiments, seeds seed..seed+runs-1 (default 5)")
-    p.add_argument("--tasks", nargs="+", choices=TASK_NAMES, default=list(TASK_NAMES), help="tasks (default all)")
-    p.add_argument(
-        "--levels", nargs="+", type=int, choices=LEVEL_NUMBERS, default=list(LEVEL_NUMBERS), help="levels (default all)"
-    )
-    p.add_argument("--seed", type=int, default=0, help="seed of run 1 (targets and initial noise)")
-    p.add_argument("--z-norm", type=_unit_interval, default=1.0, help="scripted: ‖z‖ commanded (default 1)")
-    p.add_argument(
-        "--out",
-        type=Path,
-        default=None,
-        help="output folder (default: next to the checkpoint, or runs/eval_tasks/<name>)",
-    )
-    p.add_argument("--json", action="store_true", help="print the result as one JSON line")
     p.set_defaults(func=run_eval_tasks)
 
 

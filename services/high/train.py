@@ -27,6 +27,7 @@ import hashlib
 import json
 import math
 import sys
+import typing
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -37,6 +38,7 @@ import numpy as np
 
 from services.clitools import standalone_main
 from services.constants import HIGH_PERIOD_TICKS
+from services.flags import Flag, add_command, add_flags, apply_flags
 from services.learning import runs
 from services.learning.run_dir import Curves, RunDir, Speed, StateFormat, load_state
 
@@ -48,7 +50,6 @@ if TYPE_CHECKING:
 
 STATE_FORMAT = StateFormat("cns-high-train-state", 1)
 DEFAULT_MID_CHECKPOINT = "checkpoints/mid/policy.pt"
-TASK_NAMES: tuple[str, ...] = ("stairs", "gap", "alley", "slope")
 #: Fields of TrainHighConfig that a resumed run may change (everything in ``teacher`` must stay).
 RESUME_OVERRIDABLE = (
     "runs_dir",
@@ -379,70 +380,63 @@ def train_high(cfg: TrainHighConfig, command: str | None = None) -> dict[str, An
 
 
 # -- command line ------------------------------------------------------------------------------------
-#: flag -> (dotted config field, type, help); defaults come from the config (or the run, with --resume).
-_FLAGS: tuple[tuple[str, str | None, Any, str], ...] = (
-    ("--task", "teacher.task", str, "the task to train a teacher for: stairs, gap, alley or slope"),
-    ("--name", "name", str, "run name (folder under --runs-dir); default: <task>-<start time>"),
-    ("--runs-dir", "runs_dir", str, "where runs live (default runs/high)"),
-    ("--mid-checkpoint", "mid_checkpoint", str, f"the frozen mid policy (default {DEFAULT_MID_CHECKPOINT})"),
-    ("--total-decisions", "total_decisions", int, "budget in transitions (robots x decisions of 0.6 s)"),
-    ("--max-wall-s", "max_wall_s", float, "stop after this many wall seconds in this invocation (0: no limit)"),
-    ("--robots", "teacher.n_robots", int, "robots stepped together"),
-    ("--episode-s", "teacher.episode_s", float, "episode length [s] (60 s = 100 decisions)"),
-    ("--initial-level", "teacher.initial_level", int, "curriculum level 1..5 every robot starts at"),
-    ("--curriculum-keep-top", "teacher.curriculum_keep_top", None, "never send a robot down from level 5"),
-    (
-        "--curriculum-random-share",
-        "teacher.curriculum_random_share",
-        float,
-        "probability that a finished robot goes to a random level (0..1)",
-    ),
-    ("--heading", "teacher.heading", str, "d_c of eq. (15): motion or yaw"),
-    ("--collision-force", "teacher.collision_force", str, "f of eq. (17): net (per foot) or contact (per contact)"),
-    ("--batch-size", "teacher.batch_size", int, "minibatch size"),
-    ("--updates-per-step", "teacher.updates_per_step", int, "gradient updates per vector decision of all robots"),
-    ("--buffer", "teacher.buffer_capacity", int, "replay buffer capacity [decisions]"),
-    ("--learning-starts", "teacher.learning_starts", int, "decisions collected before the first update"),
-    ("--warmup-actions", "teacher.warmup_actions", str, "actions before the first update: uniform or policy"),
-    ("--reward-scale", "teacher.reward_scale", float, "factor on r^h of eq. (12) before SAC"),
-    ("--no-step-critic", "teacher.step_conditioned", None, "critics without the decision step (ablation)"),
-    ("--no-level-critic", "teacher.critic_sees_level", None, "critics without the level d_l"),
-    ("--timeout-bootstraps", "teacher.timeout_bootstraps", None, "bootstrap after time-up (a truncation)"),
-    ("--success-terminates", "teacher.success_bootstraps", None, "no bootstrap after a success"),
-    (
-        "--success-pays-best",
-        "teacher.success_pays_best",
-        None,
-        "a success pays eq. (12)'s best reward for the decisions left (absorbing goal)",
-    ),
-    ("--physics-threads", "teacher.nthread", int, "mujoco.rollout threads"),
-    ("--seed", "teacher.seed", int, "seed"),
-    ("--hidden", "teacher.sac.hidden", int, "hidden widths of actor and critics (several values)"),
-    ("--lr", None, float, "learning rate of actor and critics"),
-    ("--gamma", "teacher.sac.gamma", float, "discount γ of eq. (11)"),
-    ("--tau", "teacher.sac.tau", float, "target critic Polyak factor"),
-    ("--alpha", "teacher.sac.init_alpha", float, "initial SAC temperature α"),
-    ("--torch-threads", "torch_threads", int, "torch threads"),
-    ("--checkpoint-every-s", "checkpoint_every_s", float, "wall seconds between checkpoints"),
-    ("--log-every", "log_every_decisions", int, "transitions between log rows"),
-)
-#: store_true flags that switch a default-True field off.
-_NEGATING = ("--no-step-critic", "--no-level-critic", "--success-terminates")
+def flags() -> tuple[Flag, ...]:
+    """The flags of ``cns train high``: help and type from the fields, defaults from the config (or the run's own
+    with --resume)."""
+    from services.high.env import COLLISION_FORCES, HeadingSource
+    from services.high.teacher import WARMUP_ACTIONS
+    from services.sim.tasks import N_LEVELS, Task
+
+    return (
+        Flag("teacher.task", choices=tuple(Task)),
+        Flag("name"),
+        Flag("runs_dir"),
+        Flag("mid_checkpoint"),
+        Flag("total_decisions"),
+        Flag("max_wall_s"),
+        Flag("teacher.n_robots", "--robots"),
+        Flag("teacher.episode_s"),
+        Flag("teacher.initial_level", choices=tuple(range(1, N_LEVELS + 1))),
+        Flag("teacher.curriculum_keep_top"),
+        Flag("teacher.curriculum_random_share"),
+        Flag("teacher.heading", choices=typing.get_args(HeadingSource)),
+        Flag("teacher.collision_force", choices=COLLISION_FORCES),
+        Flag("teacher.batch_size"),
+        Flag("teacher.updates_per_step"),
+        Flag("teacher.buffer_capacity", "--buffer"),
+        Flag("teacher.learning_starts"),
+        Flag("teacher.warmup_actions", choices=WARMUP_ACTIONS),
+        Flag("teacher.reward_scale"),
+        Flag("teacher.step_conditioned", "--no-step-critic", negate=True, help="critics without the decision step"),
+        Flag("teacher.critic_sees_level", "--no-level-critic", negate=True, help="critics without the level d_l"),
+        Flag("teacher.timeout_bootstraps"),
+        Flag("teacher.success_bootstraps", "--success-terminates", negate=True, help="no bootstrap after a success"),
+        Flag("teacher.success_pays_best"),
+        Flag("teacher.nthread", "--physics-threads"),
+        Flag("teacher.seed"),
+        Flag("teacher.sac.hidden"),
+        Flag(
+            "teacher.sac.actor_lr",
+            "--lr",
+            also=("teacher.sac.critic_lr",),
+            help="Adam learning rate of actor and critics",
+        ),
+        Flag("teacher.sac.gamma"),
+        Flag("teacher.sac.tau"),
+        Flag("teacher.sac.init_alpha", "--alpha"),
+        Flag("torch_threads"),
+        Flag("checkpoint_every_s"),
+        Flag("log_every_decisions", "--log-every"),
+        Flag("stats_window_episodes"),
+        Flag("resume"),
+        Flag("save_replay", "--no-replay-save", negate=True, help="do not store the replay buffer at checkpoints"),
+        Flag("progress", "--no-progress", negate=True, help="no progress bar"),
+    )
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    for flag, dest, typ, help_ in _FLAGS:
-        key = flag[2:].replace("-", "_")
-        if typ is None:
-            p.add_argument(flag, dest=key, action="store_true", default=argparse.SUPPRESS, help=help_)
-        elif dest == "teacher.sac.hidden":
-            p.add_argument(flag, dest=key, type=typ, nargs="+", default=argparse.SUPPRESS, help=help_)
-        else:
-            p.add_argument(flag, dest=key, type=typ, default=argparse.SUPPRESS, help=help_)
-    p.add_argument("--resume", action="store_true", help="continue run --name from its train state")
-    p.add_argument("--no-replay-save", action="store_true", help="do not store the replay buffer at checkpoints")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print the summary as one JSON line")
+    add_flags(p, TrainHighConfig(), flags())
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON line (no progress bar)")
 
 
 def config_from_args(args: argparse.Namespace) -> TrainHighConfig:
@@ -450,32 +444,16 @@ def config_from_args(args: argparse.Namespace) -> TrainHighConfig:
     given flags applied. ValueError (one line) for a bad value."""
     ns = vars(args)
     cfg = TrainHighConfig()
-    if args.resume:
+    if ns.get("resume"):
         if "name" not in ns:
             raise ValueError("--resume needs --name")
         cfg = stored_config(Path(ns.get("runs_dir", cfg.runs_dir)) / ns["name"])
     elif "task" not in ns:
-        raise ValueError(f"--task is required: one of {', '.join(TASK_NAMES)}")
-    if "task" in ns and ns["task"] not in TASK_NAMES:
-        raise ValueError(f"unknown --task {ns['task']!r}; choose from {', '.join(TASK_NAMES)}")
-    for flag, dest, _typ, _ in _FLAGS:
-        key = flag[2:].replace("-", "_")
-        if key not in ns:
-            continue
-        v = ns[key]
-        if flag == "--lr":
-            cfg = runs.set_dotted(cfg, "teacher.sac.actor_lr", v)
-            cfg = runs.set_dotted(cfg, "teacher.sac.critic_lr", v)
-        elif flag in _NEGATING:
-            cfg = runs.set_dotted(cfg, dest, not v)  # type: ignore[arg-type]
-        else:
-            cfg = runs.set_dotted(cfg, dest, tuple(v) if isinstance(v, list) else v)  # type: ignore[arg-type]
-    return replace(
-        cfg,
-        resume=bool(args.resume),
-        progress=not args.no_progress and not args.json,
-        save_replay=cfg.save_replay and not args.no_replay_save,
-    )
+        from services.sim.tasks import Task
+
+        raise ValueError(f"--task is required: one of {', '.join(Task)}")
+    cfg = apply_flags(replace(cfg, resume=False), args, flags())
+    return replace(cfg, progress=cfg.progress and not args.json)
 
 
 def run_train_high(args: argparse.Namespace) -> int:
@@ -505,8 +483,10 @@ def run_train_high(args: argparse.Namespace) -> int:
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add ``high`` to the sub-commands of ``cns train`` (sets ``func``)."""
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "high",
+        add_arguments,
         help="train a high-level teacher for one task (SAC, step-conditioned critic, Methods §3.4)",
         description="SAC with a step-conditioned critic for the teacher η(a^h | s, s^e) of one task on N robots in "
         "process, over the task's 5 curriculum levels, the frozen mid policy underneath; reward eq. (12)–(18) with "
@@ -515,7 +495,6 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         "defaults of services/high/teacher.py and services/high/train.py (docs/high_training.md), or the run's "
         "own with --resume.",
     )
-    add_arguments(p)
     p.set_defaults(func=run_train_high)
 
 

@@ -29,7 +29,7 @@ import math
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +38,7 @@ import numpy as np
 from services.clitools import standalone_main
 from services.constants import CPG_DT_S, MID_PERIOD_TICKS
 from services.cpg.morphology import MORPH_DEFAULT, sample_morphology
+from services.flags import Flag, add_command, add_flags, apply_flags
 
 # torch, mujoco and matplotlib are imported where they are used, so that registering the command
 # (``add_commands``) keeps ``cns --help`` fast.
@@ -62,7 +63,7 @@ class EvalSkillsConfig:
     seed: int = 0
     """seed of the morphologies and the initial-state noise"""
     out_dir: str = ""
-    """where the PNGs and skills.json go; empty: <checkpoint folder>/eval_skills"""
+    """where the PNGs and skills.json go; empty: runs/eval_skills/<name of the checkpoint's folder>"""
     gait_window_s: float = 4.0
     """time shown in the gait diagrams (the end of the episode) [s]"""
     nthread: int = 2
@@ -75,6 +76,11 @@ class EvalSkillsConfig:
             raise ValueError(f"robots must be >= {N_SKILLS} (one per skill), got {self.robots}")
         if not self.seconds > 0 or not self.gait_window_s > 0:
             raise ValueError("seconds and gait_window_s must be > 0")
+
+
+def default_out(checkpoint: str) -> Path:
+    """runs/eval_skills/<name of the checkpoint's folder>: an evaluation never writes into checkpoints/."""
+    return Path("runs") / "eval_skills" / Path(checkpoint).resolve().parent.name
 
 
 def skill_table() -> np.ndarray:
@@ -97,7 +103,7 @@ def eval_skills(cfg: EvalSkillsConfig) -> dict[str, Any]:
 
     policy = load_policy(cfg.checkpoint, MID_SPEC)
     policy.batch_invariant = False  # one batched pass per step; bitwise batch invariance is not needed here
-    out_dir = Path(cfg.out_dir) if cfg.out_dir else Path(cfg.checkpoint).parent / "eval_skills"
+    out_dir = Path(cfg.out_dir) if cfg.out_dir else default_out(cfg.checkpoint)
     out_dir.mkdir(parents=True, exist_ok=True)
     skills = skill_table()
     n_main, n_gait = cfg.robots, len(GAIT_DIRECTIONS)
@@ -235,19 +241,23 @@ def plot_gaits(contact: np.ndarray, end_s: float, fell_s: np.ndarray, out_dir: P
 
 
 # -- command line ------------------------------------------------------------------------------------
+FLAGS: tuple[Flag, ...] = (
+    Flag("checkpoint"),
+    Flag("robots"),
+    Flag("seconds"),
+    Flag("seed"),
+    Flag("out_dir", "--out"),
+    Flag("nthread", "--physics-threads"),
+)
+"""the flags of ``cns eval skills``, from ``EvalSkillsConfig``"""
+
+
 def run_eval_skills(args: argparse.Namespace) -> int:
     """``cns eval skills`` entry: exit code 2 with one line on stderr for a bad checkpoint or argument."""
     from services.learning.checkpoint import CheckpointError
 
     try:
-        cfg = EvalSkillsConfig(
-            checkpoint=str(args.checkpoint),
-            robots=args.robots,
-            seconds=args.seconds,
-            seed=args.seed,
-            out_dir=str(args.out or ""),
-            progress=not args.json,
-        )
+        cfg = replace(apply_flags(EvalSkillsConfig(), args, FLAGS), progress=not args.json)
         result = eval_skills(cfg)
     except (CheckpointError, ValueError) as e:
         print(f"cns eval skills: error: {e}", file=sys.stderr)
@@ -266,21 +276,22 @@ def run_eval_skills(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_flags(p, EvalSkillsConfig(), FLAGS)
+    p.add_argument("--json", action="store_true", help="print the result as one JSON line (no progress bar)")
+
+
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add ``skills`` to the sub-commands of ``cns eval`` (sets ``func``)."""
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "skills",
+        add_arguments,
         help="Fig. 3b/3c skill test of a mid checkpoint: 24 skills, random morphologies, 30 s",
         description="24 skills (‖z‖ = 1/3, 2/3, 1 in 8 directions) on robots with random Table 1 morphologies "
         "(round-robin), 30 s each with the deterministic policy. Writes trajectories.png, gaits.png and "
         "skills.json (direction_coverage_deg, norm_ratio_min, fall_rate, per-skill displacement and heading).",
     )
-    p.add_argument("--checkpoint", type=Path, default=Path(DEFAULT_CHECKPOINT), help="mid policy checkpoint")
-    p.add_argument("--robots", type=int, default=48, help="robots in all, round-robin over the 24 skills (>= 24)")
-    p.add_argument("--seconds", type=float, default=30.0, help="episode length [s] (default 30 = 500 mid steps)")
-    p.add_argument("--seed", type=int, default=0, help="seed of morphologies and initial noise")
-    p.add_argument("--out", type=Path, default=None, help="output folder (default <checkpoint folder>/eval_skills)")
-    p.add_argument("--json", action="store_true", help="print the result as one JSON line")
     p.set_defaults(func=run_eval_skills)
 
 

@@ -60,6 +60,8 @@ PHI_INPUTS: dict[str, tuple[str, ...]] = {
     "body": ("xyz", "rpy", "lin_vel", "ang_vel"),
     "full": tuple(f.name for f in SD_LAYOUT),
 }
+WARMUP_ACTIONS: tuple[str, ...] = ("prior", "policy", "uniform")
+"""what ``LsdConfig.warmup_actions`` may name"""
 #: Fields of o that keep their raw scale in the observation normalisation (they live in [-1, 1]).
 UNSCALED_OBS_FIELDS: tuple[str, ...] = ("imu_quat", "z")
 VZ_INDEX = SD["lin_vel"].start + 2  # s^d index of the torso's world vertical velocity v_z [m/s]
@@ -150,8 +152,8 @@ class LsdConfig:
 
     def __post_init__(self) -> None:
         phi_input_index(self.phi_input)
-        if self.warmup_actions not in ("prior", "policy", "uniform"):
-            raise ValueError(f'warmup_actions must be "prior", "policy" or "uniform", got {self.warmup_actions!r}')
+        if self.warmup_actions not in WARMUP_ACTIONS:
+            raise ValueError(f"warmup_actions must be one of {WARMUP_ACTIONS}, got {self.warmup_actions!r}")
         if not (abs(self.init_mu) < 1.0 and abs(self.init_omega) < 1.0):
             raise ValueError("init_mu and init_omega must lie in (-1, 1)")
         if not (self.init_std > 0 and self.warmup_noise >= 0):

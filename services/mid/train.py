@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from services.clitools import standalone_main
+from services.flags import Flag, add_command, add_flags, apply_flags
 from services.learning import runs
 from services.learning.run_dir import Curves, RunDir, Speed, StateFormat, load_state
 
@@ -327,90 +328,67 @@ def train_mid(cfg: TrainMidConfig, command: str | None = None) -> dict[str, Any]
 
 
 # -- command line ------------------------------------------------------------------------------------
-#: flag -> (dotted config field, type, help); defaults come from the config (or the run, with --resume).
-_FLAGS: tuple[tuple[str, str, Any, str], ...] = (
-    ("--name", "name", str, "run name (folder under --runs-dir); default: the start time"),
-    ("--runs-dir", "runs_dir", str, "where runs live (default runs/mid)"),
-    ("--total-steps", "total_env_steps", int, "budget in transitions (robots x mid steps)"),
-    ("--max-wall-s", "max_wall_s", float, "stop after this many wall seconds in this invocation (0: no limit)"),
-    ("--robots", "lsd.n_robots", int, "robots stepped together"),
-    ("--episode-steps", "lsd.episode_steps", int, "episode length [mid steps of 0.06 s]"),
-    ("--phi-input", "lsd.phi_input", str, "φ input subset of s^d: xy, xyz, body, full (lsd.PHI_INPUTS)"),
-    ("--phi-hidden", "lsd.phi_hidden", int, "hidden widths of φ (several values)"),
-    ("--phi-lr", "lsd.phi_lr", float, "learning rate of φ"),
-    ("--reward-scale", "lsd.reward_scale", float, "factor on the reward of eq. (8) before SAC"),
-    ("--w-z", "lsd.w_z", float, "w_z of eq. (7)"),
-    ("--fall-penalty", "lsd.fall_penalty", float, "reward added once at a fall, units of eq. (8) (0: eq. 8 alone)"),
-    ("--batch-size", "lsd.batch_size", int, "minibatch size"),
-    ("--updates-per-step", "lsd.updates_per_step", int, "gradient updates per vector step of all robots"),
-    ("--buffer", "lsd.buffer_capacity", int, "replay buffer capacity [transitions]"),
-    ("--learning-starts", "lsd.learning_starts", int, "transitions collected before the first update"),
-    ("--warmup-actions", "lsd.warmup_actions", str, "actions before the first update: prior, policy or uniform"),
-    ("--warmup-noise", "lsd.warmup_noise", float, "pre-tanh noise std of the prior warm-up"),
-    ("--init-std", "lsd.init_std", float, "initial pre-tanh std of the actor"),
-    ("--init-mu", "lsd.init_mu", float, "initial mean μ command of the actor, in (-1, 1)"),
-    ("--init-omega", "lsd.init_omega", float, "initial mean ω command of the actor, in (-1, 1)"),
-    ("--episode-stagger", "lsd.stagger_start", int, "1: stagger the first episodes' lengths, 0: not"),
-    ("--physics-threads", "lsd.nthread", int, "mujoco.rollout threads"),
-    ("--seed", "lsd.seed", int, "seed"),
-    ("--hidden", "lsd.sac.hidden", int, "hidden widths of actor and critics (several values)"),
-    ("--lr", None, float, "learning rate of actor and critics"),
-    ("--gamma", "lsd.sac.gamma", float, "discount γ"),
-    ("--tau", "lsd.sac.tau", float, "target critic Polyak factor"),
-    ("--alpha", "lsd.sac.init_alpha", float, "initial SAC temperature α"),
-    ("--fixed-alpha", "lsd.sac.autotune_alpha", None, "keep α fixed (LSD's choice) instead of tuning it"),
-    ("--torch-threads", "torch_threads", int, "torch threads"),
-    ("--checkpoint-every-s", "checkpoint_every_s", float, "wall seconds between checkpoints"),
-    ("--log-every", "log_every_env_steps", int, "transitions between log rows"),
-)
+def flags() -> tuple[Flag, ...]:
+    """The flags of ``cns train mid``: help and type from the fields, defaults from the config (or the run's own
+    with --resume)."""
+    from services.mid.lsd import PHI_INPUTS, WARMUP_ACTIONS
 
-
-_set = runs.set_dotted
+    return (
+        Flag("name"),
+        Flag("runs_dir"),
+        Flag("total_env_steps", "--total-steps"),
+        Flag("max_wall_s"),
+        Flag("lsd.n_robots", "--robots"),
+        Flag("lsd.episode_steps"),
+        Flag("lsd.phi_input", choices=tuple(PHI_INPUTS)),
+        Flag("lsd.phi_hidden"),
+        Flag("lsd.phi_lr"),
+        Flag("lsd.reward_scale"),
+        Flag("lsd.w_z"),
+        Flag("lsd.fall_penalty"),
+        Flag("lsd.batch_size"),
+        Flag("lsd.updates_per_step"),
+        Flag("lsd.buffer_capacity", "--buffer"),
+        Flag("lsd.learning_starts"),
+        Flag("lsd.warmup_actions", choices=WARMUP_ACTIONS),
+        Flag("lsd.warmup_noise"),
+        Flag("lsd.init_std"),
+        Flag("lsd.init_mu"),
+        Flag("lsd.init_omega"),
+        Flag("lsd.stagger_start", "--episode-stagger"),
+        Flag("lsd.nthread", "--physics-threads"),
+        Flag("lsd.seed"),
+        Flag("lsd.sac.hidden"),
+        Flag("lsd.sac.actor_lr", "--lr", also=("lsd.sac.critic_lr",), help="Adam learning rate of actor and critics"),
+        Flag("lsd.sac.gamma"),
+        Flag("lsd.sac.tau"),
+        Flag("lsd.sac.init_alpha", "--alpha"),
+        Flag("lsd.sac.autotune_alpha", "--fixed-alpha", negate=True, help="keep α fixed (LSD's choice), not tuned"),
+        Flag("torch_threads"),
+        Flag("checkpoint_every_s"),
+        Flag("log_every_env_steps", "--log-every"),
+        Flag("stats_window_episodes"),
+        Flag("resume"),
+        Flag("save_replay", "--no-replay-save", negate=True, help="do not store the replay buffer at checkpoints"),
+        Flag("progress", "--no-progress", negate=True, help="no progress bar"),
+    )
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    for flag, dest, typ, help_ in _FLAGS:
-        key = flag[2:].replace("-", "_")
-        if typ is None:
-            p.add_argument(flag, dest=key, action="store_true", default=argparse.SUPPRESS, help=help_)
-        elif dest in ("lsd.phi_hidden", "lsd.sac.hidden"):
-            p.add_argument(flag, dest=key, type=typ, nargs="+", default=argparse.SUPPRESS, help=help_)
-        else:
-            p.add_argument(flag, dest=key, type=typ, default=argparse.SUPPRESS, help=help_)
-    p.add_argument("--resume", action="store_true", help="continue run --name from its train state")
-    p.add_argument("--no-replay-save", action="store_true", help="do not store the replay buffer at checkpoints")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print the summary as one JSON line")
+    add_flags(p, TrainMidConfig(), flags())
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON line (no progress bar)")
 
 
 def config_from_args(args: argparse.Namespace) -> TrainMidConfig:
     """The run's config: the stored one with --resume (else the defaults), with the given flags applied."""
     ns = vars(args)
     cfg = TrainMidConfig()
-    if args.resume:
+    if ns.get("resume"):
         if "name" not in ns:
             raise ValueError("--resume needs --name")
         cfg = stored_config(Path(ns.get("runs_dir", cfg.runs_dir)) / ns["name"])
-    for flag, dest, _typ, _ in _FLAGS:
-        key = flag[2:].replace("-", "_")
-        if key not in ns:
-            continue
-        v = ns[key]
-        if flag == "--lr":
-            cfg = _set(cfg, "lsd.sac.actor_lr", v)
-            cfg = _set(cfg, "lsd.sac.critic_lr", v)
-        elif flag == "--fixed-alpha":
-            cfg = _set(cfg, "lsd.sac.autotune_alpha", not v)
-        elif flag == "--episode-stagger":
-            cfg = _set(cfg, "lsd.stagger_start", bool(v))
-        else:
-            cfg = _set(cfg, dest, tuple(v) if isinstance(v, list) else v)
-    return replace(
-        cfg,
-        resume=bool(args.resume),
-        progress=not args.no_progress and not args.json,
-        save_replay=cfg.save_replay and not args.no_replay_save,
-    )
+    cfg = apply_flags(replace(cfg, resume=False), args, flags())
+    return replace(cfg, progress=cfg.progress and not args.json)
 
 
 def run_train_mid(args: argparse.Namespace) -> int:
@@ -432,15 +410,16 @@ def run_train_mid(args: argparse.Namespace) -> int:
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add ``mid`` to the sub-commands of ``cns train`` (sets ``func``)."""
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "mid",
+        add_arguments,
         help="train the mid-level skill policy (LSD + SAC, Methods §3.3) on N robots in process",
         description="LSD + SAC skill discovery of the mid level on the vectorised runtime: eq. (10) skills, Table 1 "
         "morphologies, reward eq. (8). Writes runs/mid/<name>/ (policy.pt for `python -m services.mid`, "
         "train_state.pt for --resume, log.csv, curves.png). Flags not given keep the defaults of "
         "services/mid/lsd.py and services/mid/train.py (docs/mid_training.md), or the run's own with --resume.",
     )
-    add_arguments(p)
     p.set_defaults(func=run_train_mid)
 
 

@@ -10,13 +10,14 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from services.bus.config import BusConfig
 from services.bus.node import Input, Node
 from services.constants import CPG_DT_S
 
 ROOT = Path(__file__).resolve().parents[1]
+T = TypeVar("T")
 
 
 def free_port() -> int:
@@ -27,12 +28,12 @@ def free_port() -> int:
 
 
 def wait_for(
-    cond: Callable[[], Any],
+    cond: Callable[[], T],
     timeout_s: float,
     what: str,
     step_s: float = 0.02,
     every: Callable[[], None] | None = None,
-) -> Any:
+) -> T:
     """Poll ``cond`` every ``step_s`` [s] until it returns something truthy, and return that; fail naming ``what``
     and the last value after ``timeout_s`` [s]. An AssertionError inside ``cond`` counts as not yet; ``every`` runs
     before each poll (e.g. publish again)."""

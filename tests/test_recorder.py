@@ -9,12 +9,11 @@ from __future__ import annotations
 import itertools
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,24 +37,10 @@ from services.bus.node import Node, stamp
 from services.recorder import ReplayConfig, Stop, recover, replay
 from services.recorder.cli import main as cli_main
 from services.recorder.record import McapSink, RecorderConfig, RecorderError, output_path
+from tests.stack import free_port, wait_for
 
 ROBOT = "phage"
 TIMEOUT_S = 10.0
-
-
-# -- helpers -------------------------------------------------------------------------------------------
-def wait_for(cond: Callable[[], bool], what: str, timeout_s: float = TIMEOUT_S) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not cond():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(0.01)
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @dataclass
@@ -111,7 +96,11 @@ class Recorder:
                 d.get(k, 0) >= n for k, n in (skipped or {}).items()
             )
 
-        wait_for(lambda: self.proc.poll() is None and done(), f"recorder to write {expected} (has {self.counters()})")
+        wait_for(
+            lambda: self.proc.poll() is None and done(),
+            TIMEOUT_S,
+            f"recorder to write {expected} (has {self.counters()})",
+        )
 
     def stop(self, sig: signal.Signals) -> int:
         self.proc.send_signal(sig)
@@ -145,7 +134,7 @@ def recorders() -> Iterator[list[Recorder]]:
 def publishers(session: zenoh.Session, keys: list[str]) -> dict[str, zenoh.Publisher]:
     """Publishers on ``keys`` (BLOCK: none lost at the sender), returned once every one has a subscriber."""
     pubs = {k: session.declare_publisher(k, congestion_control=zenoh.CongestionControl.BLOCK) for k in keys}
-    wait_for(lambda: all(p.matching_status.matching for p in pubs.values()), f"subscribers on {keys}")
+    wait_for(lambda: all(p.matching_status.matching for p in pubs.values()), TIMEOUT_S, f"subscribers on {keys}")
     return pubs
 
 
@@ -296,7 +285,7 @@ def test_sigkill_then_recover(hub: Hub, recorders: list[Recorder], tmp_path: Pat
             counts = make_reader(f).get_summary().statistics.channel_message_counts
         return sum(counts.values()) >= 100
 
-    wait_for(on_disk, "the messages to reach the file", timeout_s=5.0)
+    wait_for(on_disk, 5.0, "the messages to reach the file")
     assert rec.stop(signal.SIGKILL) == -signal.SIGKILL
     assert not out.read_bytes().endswith(b"\x89MCAP0\r\n")  # no footer: the file is broken
 
@@ -364,7 +353,7 @@ def test_replay_republishes_payloads_with_timing(hub: Hub, tmp_path: Path) -> No
             replay(ReplayConfig(path=path, bus=hub.client_bus, sim_check_s=2.0))
         t0 = time.monotonic()
         summary = replay(ReplayConfig(path=path, rate=0.5, force=True, bus=hub.client_bus))
-        wait_for(lambda: len(got) == len(payloads), "every replayed message")
+        wait_for(lambda: len(got) == len(payloads), TIMEOUT_S, "every replayed message")
         assert time.monotonic() - t0 >= 0.19 / 0.5 * 0.9  # the recorded spacing, slowed down by the rate
         assert summary.published == {key("proprioception"): 20, key("clock"): 20}
         assert [d for _, d in got] == payloads  # recorded bytes on recorded keys, in recorded order
@@ -383,7 +372,7 @@ def test_replay_loop_and_topics(hub: Hub, tmp_path: Path) -> None:
     worker = threading.Thread(target=lambda: result.append(replay(cfg, stop)))
     worker.start()
     try:
-        wait_for(lambda: len(got) >= 25, "three passes of the clock channel")
+        wait_for(lambda: len(got) >= 25, TIMEOUT_S, "three passes of the clock channel")
     finally:
         stop.set()
         worker.join(timeout=TIMEOUT_S)

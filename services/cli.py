@@ -110,29 +110,6 @@ def _cmd_walk(args: argparse.Namespace) -> int:
 
 
 # -- cns bench ---------------------------------------------------------------------------------------
-def _print_result(result: dict, one_line: bool) -> int:
-    print(json.dumps(result) if one_line else json.dumps(result, indent=2))
-    return 0
-
-
-def _cmd_bench_physics(args: argparse.Namespace) -> int:
-    from services.bench.physics import bench_physics
-
-    return _print_result(bench_physics(seconds=args.seconds, nthread=args.threads, layouts=args.layouts), args.json)
-
-
-def _cmd_bench_camera(args: argparse.Namespace) -> int:
-    from services.bench.camera import bench_camera
-
-    return _print_result(bench_camera(seconds=args.seconds, sizes=(1, 64), nthread=args.threads), args.json)
-
-
-def _cmd_bench_bus(args: argparse.Namespace) -> int:
-    from services.bench.bus import bench_bus
-
-    return _print_result(bench_bus(n=args.round_trips, ticks=args.ticks), args.json)
-
-
 def _cmd_damage(args: argparse.Namespace) -> int:
     import time
 
@@ -266,42 +243,9 @@ def build_parser() -> argparse.ArgumentParser:
     pls.required = True
     add_plot_morph(pls)
 
-    b = sub.add_parser("bench", help="benchmarks (speed is measured here, not in tests)")
-    bsub = b.add_subparsers(dest="bench", metavar="WHAT")
-    bsub.required = True
-    bp = bsub.add_parser(
-        "physics",
-        help="in-process runtime steps/s vs the mujoco.rollout ceiling, N = 1 and 64",
-        description="Steps/s (robot x 5 ms physics step) of the in-process runtime with the CPG in the loop, "
-        "against mujoco.rollout of the same model on the same threads, measured in the same run.",
-    )
-    bp.add_argument("--json", action="store_true", help="one-line JSON")
-    bp.add_argument("--seconds", type=_positive_float, default=3.0, help="wall time per measurement [s]")
-    bp.add_argument("--threads", type=_positive_int, default=2, help="physics threads (default 2)")
-    bp.add_argument("--layouts", action="store_true", help="also time the one-MjData-per-robot Python loop")
-    bp.set_defaults(func=_cmd_bench_physics)
-    from services.bench.train import add_commands as add_bench_train
+    from services.bench.cli import add_commands as add_bench_commands
 
-    add_bench_train(bsub)
-    bc = bsub.add_parser(
-        "camera",
-        help="depth camera frames/s, ray casting and GL, 1 and 64 robots",
-        description="Frames/s of the head depth camera (docs/camera.md) with both renderers, for 1 and 64 robots.",
-    )
-    bc.add_argument("--json", action="store_true", help="one-line JSON")
-    bc.add_argument("--seconds", type=_positive_float, default=2.0, help="wall time per measurement [s]")
-    bc.add_argument("--threads", type=_positive_int, default=2, help="threads of the threaded ray caster")
-    bc.set_defaults(func=_cmd_bench_camera)
-    bb = bsub.add_parser(
-        "bus",
-        help="Zenoh round trips (raw vs our sim->cpg->sim hop) and the lockstep real-time factor",
-        description="Raw zenoh-python ping-pong, the same hop through cns's bus layer and through the real cpg "
-        "service, and the real-time factor of the lockstep sim + cpg stack, all in one run on loopback.",
-    )
-    bb.add_argument("--json", action="store_true", help="one-line JSON")
-    bb.add_argument("--round-trips", type=_positive_int, default=2000, help="round trips per measurement")
-    bb.add_argument("--ticks", type=_positive_int, default=2000, help="lockstep ticks for the real-time factor")
-    bb.set_defaults(func=_cmd_bench_bus)
+    add_bench_commands(sub)
     return p
 
 

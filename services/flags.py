@@ -216,3 +216,16 @@ def add_command(
     p.__class__ = _FlagsOnParse
     p.populate = populate  # type: ignore[attr-defined]
     return p
+
+
+def require(cfg: Any, *, positive: Sequence[str] = (), at_least_one: Sequence[str] = ()) -> None:
+    """ValueError (one line) unless the named fields of ``cfg`` are > 0 (``positive``) or every value of them is
+    >= 1 (``at_least_one``, ints or tuples of ints): the range checks a command's config makes in
+    ``__post_init__``."""
+    for name in positive:
+        if not getattr(cfg, name) > 0:
+            raise ValueError(f"{name} must be > 0, got {getattr(cfg, name)}")
+    for name in at_least_one:
+        v = getattr(cfg, name)
+        if not all(x >= 1 for x in (v if isinstance(v, tuple) else (v,))) or v == ():
+            raise ValueError(f"{name} must be >= 1, got {v}")

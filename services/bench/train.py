@@ -13,16 +13,12 @@ Measured in one run, each for ``seconds`` of wall time:
 
 from __future__ import annotations
 
-import argparse
-import json
 import platform
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
-from services.clitools import standalone_main
 from services.constants import MID_PERIOD_TICKS
 
 if TYPE_CHECKING:
@@ -141,43 +137,3 @@ def bench_train(
     out["seconds_per_measurement"] = seconds
     out["machine"] = {"cpu": platform.processor() or platform.machine(), "torch": torch.__version__}
     return out
-
-
-def run_bench_train(args: argparse.Namespace) -> int:
-    result = bench_train(
-        seconds=args.seconds,
-        robots=tuple(args.robots),
-        hidden=tuple(args.hidden),
-        batch_sizes=tuple(args.batch_size),
-        threads=tuple(args.threads),
-        physics=not args.no_physics,
-    )
-    print(json.dumps(result) if args.json else json.dumps(result, indent=2))
-    return 0
-
-
-def add_commands(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``train`` to the sub-commands of ``cns bench`` (sets ``func``)."""
-    p = subparsers.add_parser(
-        "train",
-        help="mid-level training speed: env steps/s, LSD+SAC updates/s, the training loop, physics ceiling",
-        description="Transitions/s of collection (N robots, 1 and 2 physics threads), LSD + SAC updates/s (network "
-        "widths, batch sizes, fused vs two-MLP critics, torch threads), the default training loop, and the "
-        "physics ceiling of `cns bench physics` at N = 64, all in one run.",
-    )
-    p.add_argument("--json", action="store_true", help="one-line JSON")
-    p.add_argument("--seconds", type=float, default=3.0, help="wall time per measurement [s] (default 3)")
-    p.add_argument("--robots", type=int, nargs="+", default=[16, 32, 64], help="robot counts for collection")
-    p.add_argument("--hidden", type=int, nargs="+", default=[128, 256], help="hidden widths (x2 layers) to time")
-    p.add_argument("--batch-size", type=int, nargs="+", default=[256, 512], help="minibatch sizes to time")
-    p.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="torch thread counts to time")
-    p.add_argument("--no-physics", action="store_true", help="skip the physics ceiling")
-    p.set_defaults(func=run_bench_train)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    return standalone_main("python -m services.bench.train", __doc__.split("\n")[0], add_commands, argv)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

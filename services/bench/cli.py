@@ -1,0 +1,159 @@
+"""``cns bench``: the speed measurements (speed is measured here, not in tests), flags from their configs."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import dataclass
+
+from services.flags import Flag, add_command, add_flags, apply_flags, require
+
+
+@dataclass(frozen=True)
+class PhysicsBench:
+    """``cns bench physics``: ``services.bench.physics.bench_physics``."""
+
+    seconds: float = 3.0
+    """wall time per measurement [s]"""
+    threads: int = 2
+    """physics threads"""
+    layouts: bool = False
+    """also time the one-MjData-per-robot Python loop"""
+
+    def __post_init__(self) -> None:
+        require(self, positive=("seconds",), at_least_one=("threads",))
+
+
+@dataclass(frozen=True)
+class TrainBench:
+    """``cns bench train``: ``services.bench.train.bench_train``."""
+
+    seconds: float = 3.0
+    """wall time per measurement [s]"""
+    robots: tuple[int, ...] = (16, 32, 64)
+    """robot counts for collection"""
+    hidden: tuple[int, ...] = (128, 256)
+    """hidden widths (x 2 layers) to time"""
+    batch_size: tuple[int, ...] = (256, 512)
+    """minibatch sizes to time"""
+    threads: tuple[int, ...] = (1, 2)
+    """torch thread counts to time"""
+    physics: bool = True
+    """also measure the physics ceiling (``cns bench physics`` at N = 64)"""
+
+    def __post_init__(self) -> None:
+        require(self, positive=("seconds",), at_least_one=("robots", "hidden", "batch_size", "threads"))
+
+
+@dataclass(frozen=True)
+class CameraBench:
+    """``cns bench camera``: ``services.bench.camera.bench_camera``."""
+
+    seconds: float = 2.0
+    """wall time per measurement [s]"""
+    threads: int = 2
+    """threads of the threaded ray caster"""
+
+    def __post_init__(self) -> None:
+        require(self, positive=("seconds",), at_least_one=("threads",))
+
+
+@dataclass(frozen=True)
+class BusBench:
+    """``cns bench bus``: ``services.bench.bus.bench_bus``."""
+
+    round_trips: int = 2000
+    """round trips per measurement"""
+    ticks: int = 2000
+    """lockstep ticks for the real-time factor"""
+
+    def __post_init__(self) -> None:
+        require(self, at_least_one=("round_trips", "ticks"))
+
+
+COMMANDS: dict[str, tuple[type, tuple[Flag, ...], str, str]] = {
+    "physics": (
+        PhysicsBench,
+        (Flag("seconds"), Flag("threads"), Flag("layouts")),
+        "in-process runtime steps/s vs the mujoco.rollout ceiling, N = 1 and 64",
+        "Steps/s (robot x 5 ms physics step) of the in-process runtime with the CPG in the loop, against "
+        "mujoco.rollout of the same model on the same threads, measured in the same run.",
+    ),
+    "train": (
+        TrainBench,
+        (
+            Flag("seconds"),
+            Flag("robots"),
+            Flag("hidden"),
+            Flag("batch_size"),
+            Flag("threads"),
+            Flag("physics", "--no-physics", negate=True, help="skip the physics ceiling"),
+        ),
+        "mid-level training speed: env steps/s, LSD+SAC updates/s, the training loop, physics ceiling",
+        "Transitions/s of collection (N robots, 1 and 2 physics threads), LSD + SAC updates/s (network widths, "
+        "batch sizes, fused vs two-MLP critics, torch threads), the default training loop, and the physics ceiling "
+        "of `cns bench physics` at N = 64, all in one run.",
+    ),
+    "camera": (
+        CameraBench,
+        (Flag("seconds"), Flag("threads")),
+        "depth camera frames/s, ray casting and GL, 1 and 64 robots",
+        "Frames/s of the head depth camera (docs/camera.md) with both renderers, for 1 and 64 robots.",
+    ),
+    "bus": (
+        BusBench,
+        (Flag("round_trips"), Flag("ticks")),
+        "Zenoh round trips (raw vs our sim->cpg->sim hop) and the lockstep real-time factor",
+        "Raw zenoh-python ping-pong, the same hop through cns's bus layer and through the real cpg service, and "
+        "the real-time factor of the lockstep sim + cpg stack, all in one run on loopback.",
+    ),
+}
+"""name -> (config, flags, help, description) of each ``cns bench`` command"""
+
+
+def measure(name: str, cfg: PhysicsBench | TrainBench | CameraBench | BusBench) -> dict:
+    """Run the benchmark ``name`` with its config; the JSON-able result."""
+    if isinstance(cfg, PhysicsBench):
+        from services.bench.physics import bench_physics
+
+        return bench_physics(seconds=cfg.seconds, nthread=cfg.threads, layouts=cfg.layouts)
+    if isinstance(cfg, TrainBench):
+        from services.bench.train import bench_train
+
+        return bench_train(cfg.seconds, cfg.robots, cfg.hidden, cfg.batch_size, cfg.threads, cfg.physics)
+    if isinstance(cfg, CameraBench):
+        from services.bench.camera import bench_camera
+
+        return bench_camera(seconds=cfg.seconds, sizes=(1, 64), nthread=cfg.threads)
+    from services.bench.bus import bench_bus
+
+    return bench_bus(n=cfg.round_trips, ticks=cfg.ticks)
+
+
+def _run(args: argparse.Namespace) -> int:
+    import sys
+
+    cls, flags, _, _ = COMMANDS[args.bench]
+    try:
+        cfg = apply_flags(cls(), args, flags)
+    except ValueError as e:
+        print(f"cns bench {args.bench}: error: {e}", file=sys.stderr)
+        return 2
+    result = measure(args.bench, cfg)
+    print(json.dumps(result) if args.json else json.dumps(result, indent=2))
+    return 0
+
+
+def add_commands(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``bench`` and its measurements to the sub-commands of ``cns`` (sets ``func``)."""
+    b = subparsers.add_parser("bench", help="benchmarks (speed is measured here, not in tests)")
+    sub = b.add_subparsers(dest="bench", metavar="WHAT")
+    sub.required = True
+    for name, (cls, flags, help_, description) in COMMANDS.items():
+
+        def populate(p: argparse.ArgumentParser, cls: type = cls, flags: tuple[Flag, ...] = flags) -> None:
+            add_flags(p, cls(), flags)
+            p.add_argument("--json", action="store_true", help="one-line JSON")
+
+        p = add_command(sub, name, populate, help=help_, description=description)
+        p.set_defaults(func=_run)

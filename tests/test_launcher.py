@@ -28,7 +28,7 @@ import yaml
 from schemas.body_state_pb2 import BodyState
 from services.launcher.client import LauncherClient, ServiceStatus
 from services.launcher.config import LaunchFileError, default_launch_text, parse_launch, plan
-from services.launcher.supervisor import BodyTrack
+from services.launcher.summary import BodyTrack
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = "services.launcher.example_service"
@@ -258,7 +258,9 @@ def test_default_launch_file_enables_levels_by_checkpoint(tmp_path: Path) -> Non
     )
     no_task = parse_launch(default_launch_text() + f"\nroot: {tmp_path}\n", "default.yaml", environ={})
     high = {p.name: p for p in plan(no_task, run="r")}["high"]  # a teacher needs a task's targets
-    assert high.skip is not None and "checkpoints/high/no-task/policy.pt" in high.skip
+    assert high.skip == "enabled_if: CNS_TASK is not set (cns up --task sets it)"
+    camera = {p.name: p for p in plan(no_task, run="r")}["camera"]  # and the summary says why the camera is off
+    assert camera.skip == f"depends on high, which is skipped: {high.skip}"
     planned = {p.name: p for p in plan(launch, run="r", record=False)}
     assert planned["recorder"].skip == "recording is off"
     recorder = {p.name: p for p in plan(launch, run="r")}["recorder"]
@@ -498,12 +500,15 @@ def test_duration_json_summary(tmp_path: Path) -> None:
         assert set(summary) == {"distance_m", "forward_m", "fell", "services", "recording"}
         assert summary["distance_m"] > 0.1 and summary["forward_m"] == pytest.approx(summary["distance_m"], abs=1e-3)
         assert summary["fell"] is False
+        reasons = {n: row.pop("reason", "") for n, row in summary["services"].items()}
         assert summary["services"] == {
             "hub": {"state": "exited", "restarts": 0},
             "rec": {"state": "exited", "restarts": 0},
             "mid": {"state": "skipped", "restarts": 0},
             "extra": {"state": "skipped", "restarts": 0},
         }
+        assert reasons["hub"] == reasons["rec"] == "" and "checkpoints/mid/policy.pt" in reasons["mid"]
+        assert reasons["extra"].startswith("optional: module services.no_such_service")
         assert summary["recording"] and Path(summary["recording"]).exists()
         assert "skipping extra: optional: module services.no_such_service is not importable" in err.decode()
     finally:

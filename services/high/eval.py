@@ -44,6 +44,7 @@ import numpy as np
 
 from services.clitools import standalone_main
 from services.flags import Flag, add_command, add_flags, apply_flags
+from services.runtime.episode import mean_time_to_goal_s, rate
 from services.sim.tasks import N_LEVELS, Task
 
 # torch, mujoco and matplotlib are imported where they are used, so that registering the command keeps
@@ -187,10 +188,10 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
             minutes = sum(float(s.time_s[m].sum()) for s in per_run) / 60.0
             coll = sum(int(s.collisions[m].sum()) for s in per_run)
             levels_out[str(k)] = {
-                "success_mean": round(float(succ.mean()), 4),
+                "success_mean": rate(succ),
                 "success_std": round(float(succ.std()), 4),
-                "time_to_goal_s": round(float(goal.mean()), 3) if goal.size else None,
-                "fall_rate": round(float(fell.mean()), 4),
+                "time_to_goal_s": mean_time_to_goal_s(goal),
+                "fall_rate": rate(fell),
                 "collisions_per_min": round(coll / minutes, 3) if minutes > 0 else 0.0,
             }
         tasks_out[t] = {"levels": levels_out}

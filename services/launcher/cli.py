@@ -40,7 +40,7 @@ def _positive_float(text: str) -> float:
 
 
 def _signal_name(text: str) -> str:
-    from services.launcher.supervisor import parse_signal
+    from services.launcher.control import parse_signal
 
     try:
         return parse_signal(text).name

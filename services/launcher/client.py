@@ -30,7 +30,7 @@ from schemas.topics import liveliness_key
 from services.bus.config import DEFAULT_HUB, DEFAULT_LISTEN, DEFAULT_ROBOT, BusConfig
 from services.bus.node import Node, now_ns
 from services.launcher.config import DEFAULT_CONTROL
-from services.launcher.supervisor import parse_signal, state_name
+from services.launcher.control import parse_signal, state_name
 
 DEFAULT_TIMEOUT_S = 5.0
 """how long to wait for launchers to be seen and to answer [s]"""

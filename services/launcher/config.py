@@ -71,6 +71,10 @@ class EnabledIf:
     """files that must exist, relative to ``root`` (a policy checkpoint)"""
     record: bool | None = None
     """run only when recording is on (true) or off (false): ``record`` / ``cns up --record/--no-record``"""
+    env_set: tuple[str, ...] = ()
+    """environment variables that must be set and non-empty (``CNS_TASK``: ``cns up --task``)"""
+    env_unset: tuple[str, ...] = ()
+    """those of ``env_set`` that were not, in the environment the file was read with"""
 
 
 @dataclass(frozen=True)
@@ -303,7 +307,9 @@ _SERVICE_KEYS = (
     "stop_timeout_s",
     "healthy_timeout_s",
 )
-_ENABLED_KEYS = ("checkpoint_exists", "record")
+_ENABLED_KEYS = ("checkpoint_exists", "record", "env_set")
+SET_BY = {"CNS_TASK": "cns up --task", "CNS_TERRAIN": "cns up --terrain", "CNS_BROKEN_LEGS": "cns up --broken-leg"}
+"""the ``cns up`` options that set an environment variable, named when an ``env_set`` condition fails"""
 
 
 def _host(r: _Reader, where: str, raw: Any) -> HostSpec:
@@ -327,7 +333,12 @@ def _enabled_if(r: _Reader, where: str, raw: Any) -> EnabledIf:
             else r.strings(f"{where}.checkpoint_exists", v)
         )
     record = r.boolean(f"{where}.record", d["record"]) if "record" in d else None
-    return EnabledIf(checkpoint_exists=paths, record=record)
+    env_set: tuple[str, ...] = ()
+    if "env_set" in d:
+        v = d["env_set"]
+        env_set = (r.string(f"{where}.env_set", v),) if isinstance(v, str) else r.strings(f"{where}.env_set", v)
+    unset = tuple(v for v in env_set if not r.environ.get(v))
+    return EnabledIf(checkpoint_exists=paths, record=record, env_set=env_set, env_unset=unset)
 
 
 def _service(r: _Reader, name: Any, raw: Any, hosts: Mapping[str, HostSpec]) -> ServiceSpec:
@@ -544,7 +555,11 @@ def plan(
     skipped: dict[str, str] = {}
     for s in launch.start_order():  # dependencies first, so a skip cascades
         reason = None
-        if s.host == host:
+        if s.enabled_if.env_unset:
+            unset = s.enabled_if.env_unset[0]
+            by = f" ({SET_BY[unset]} sets it)" if unset in SET_BY else ""
+            reason = f"enabled_if: {unset} is not set{by}"
+        if reason is None and s.host == host:
             for p in s.enabled_if.checkpoint_exists:
                 if not (launch.root / fill(p, values)).exists():
                     reason = f"enabled_if: {p} does not exist (under {launch.root})"
@@ -554,7 +569,7 @@ def plan(
         if reason is None:
             dep = next((d for d in s.depends_on if d in skipped), None)
             if dep is not None:
-                reason = f"depends on {dep}, which is skipped"
+                reason = f"depends on {dep}, which is skipped: {skipped[dep]}"
         if reason is None and s.optional and s.host == host:
             why = _runnable(s)
             reason = None if why is None else f"optional: {why}"

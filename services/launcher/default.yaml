@@ -49,7 +49,7 @@ services:
     module: services.high
     args: ["--checkpoint", "{root}/checkpoints/high/${CNS_TASK:-no-task}/policy.pt"]
     depends_on: {mid: healthy}
-    enabled_if: {checkpoint_exists: "checkpoints/high/${CNS_TASK:-no-task}/policy.pt"}
+    enabled_if: {env_set: CNS_TASK, checkpoint_exists: "checkpoints/high/${CNS_TASK:-no-task}/policy.pt"}
     restart: on-failure
     backoff_s: 0.5
     max_restarts: 10

@@ -1,4 +1,4 @@
-"""The launcher: starts one host's services of a launch file and keeps them running (design brief §5).
+"""The launcher's supervision: starts one host's services of a launch file and keeps them running (design brief §5).
 
     summary = Supervisor(load_default(), UpOptions(duration_s=20)).run()
 
@@ -7,18 +7,17 @@
   with a line saying what was missing). A dependency on another host's service waits for its token.
 - Each process gets its own session (``start_new_session``): signals go to its process group only,
   and Ctrl-C in the terminal reaches the launcher alone, which then stops everything in order.
-- Output: every line of a service, prefixed with its name, to the launcher's stdout (stderr with
-  ``--json``) and to ``<run_dir>/<service>.log``.
+- Output: every line of a service, prefixed with its name (``console``), to the launcher's stdout
+  (stderr with ``--json``) and to ``<run_dir>/<service>.log``.
 - Restart policy (no | on-failure | always) with doubling backoff and ``max_restarts``. SIGSTOP and
   SIGCONT are delivered and shown (unresponsive), never counted as a failure.
 - The launcher is ``Node("launcher")`` on the bus. Its Zenoh session is opened after the launch file
   and the run directory are ready; children are started with ``subprocess.Popen`` (fork + exec, so no
-  child inherits the session). It answers ``LauncherRequest`` on ``cns/<robot>/launcher/<host>/control``:
-  queries arrive in a ring channel that the main loop drains, so Zenoh's threads never wait on the
-  launcher, and replies go out from the main loop (replying to a query from another thread than the one
-  it arrived on is supported by zenoh; ``tests/test_launcher.py`` checks it).
+  child inherits the session). It answers ``cns ps | kill | restart | down`` through ``control``.
 - It listens on the host's ``control`` endpoint; every child connects to it as well as to the hub, so
   the launcher sees its services, and ``cns ps`` reaches it, also while the hub (the sim) is down.
+- The sim's ``body_state`` feeds one ``runtime.episode.Episode`` (``summary.BodyTrack``): the summary's
+  distance, falls and, on a task course, success, measured as ``cns walk`` and ``cns eval`` measure them.
 """
 
 from __future__ import annotations
@@ -36,20 +35,19 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
-from typing import IO, TextIO
+from typing import TextIO
 
 import numpy as np
 import zenoh
 from google.protobuf.message import DecodeError
 
 from schemas.body_state_pb2 import BodyState
-from schemas.launcher_pb2 import LauncherCommand, LauncherReply, LauncherRequest, ProcessState
+from schemas.launcher_pb2 import ProcessState
 from schemas.topics import key as topic_key
 from schemas.topics import liveliness_key
 from services.bus.config import DEFAULT_LISTEN, BusConfig
-from services.bus.node import Node, PeerWatch, now_ns
+from services.bus.node import Node, PeerWatch
 from services.bus.validate import check
-from services.constants import CPG_DT_S
 from services.launcher.config import (
     LOCAL_HOST,
     PACKAGE_ROOT,
@@ -59,7 +57,9 @@ from services.launcher.config import (
     plan,
     run_values,
 )
-from services.runtime.falls import FallDetector
+from services.launcher.console import Console, copy_output
+from services.launcher.control import ControlServer, Row, parse_signal, state_name
+from services.launcher.summary import BodyTrack, ServiceSummary, Summary
 from services.sim import tasks
 
 TICK_S = 0.02
@@ -84,22 +84,6 @@ SKIPPED = "skipped"
 
 class LauncherError(RuntimeError):
     """The launcher cannot run (bus cannot be opened, run directory not writable); one line."""
-
-
-def state_name(state: int) -> str:
-    """``ProcessState`` value -> lower-case name (``healthy``, ``backoff``, ...)."""
-    return ProcessState.Name(state).removeprefix("PROCESS_STATE_").lower()
-
-
-def parse_signal(name: str) -> signal.Signals:
-    """``KILL``, ``sigkill``, ``SIGKILL`` or ``9`` -> the signal; ValueError if unknown."""
-    text = name.strip().upper() or "SIGTERM"
-    if text.isdigit():
-        return signal.Signals(int(text))
-    try:
-        return signal.Signals[text if text.startswith("SIG") else f"SIG{text}"]
-    except KeyError:
-        raise ValueError(f"unknown signal {name!r} (e.g. TERM, KILL, INT, STOP, CONT)") from None
 
 
 def _describe_exit(code: int) -> str:
@@ -127,151 +111,6 @@ class UpOptions:
     """colour prefixes; None: when the output is a terminal and NO_COLOR is unset"""
     run: str | None = None
     """run id (directory name under ``runs``); None: the local time, YYYYmmdd-HHMMSS"""
-
-
-@dataclass
-class BodyTrack:
-    """Distance, forward progress and falls from the sim's ``body_state``; on a task course (``targets_m``,
-    the scene's intermediate and final target) also whether and when the final target was reached."""
-
-    start_xy: tuple[float, float] | None = None
-    start_yaw: float = 0.0
-    xy: tuple[float, float] = (0.0, 0.0)
-    fell: bool = False
-    samples: int = 0
-    falls: FallDetector = field(default_factory=lambda: FallDetector(1))
-    targets_m: np.ndarray | None = None
-    """(2, 2) world xy [m] of the task's targets; None: no task, no success metrics"""
-    start_tick: int | None = None
-    goal_time_s: float | None = None
-    """sim time from the first sample to the first sample within SUCCESS_RADIUS_M of the final target [s]"""
-
-    def update(self, msg: BodyState) -> None:
-        x, y, z = msg.position
-        w, qx, qy, qz = msg.orientation
-        if self.start_xy is None:
-            self.start_xy = (x, y)
-            self.start_yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-            self.start_tick = int(msg.header.sim_tick)
-        self.xy = (x, y)
-        up_z = 1.0 - 2.0 * (qx * qx + qy * qy)
-        t_s = msg.header.sim_tick * CPG_DT_S
-        self.fell = self.fell or bool(self.falls.update(t_s, np.array([up_z]), np.array([z]))[0])
-        if self.targets_m is not None:
-            self.fell = self.fell or bool(tasks.fallen(np.array([[x, y, z]]), np.array([[w, qx, qy, qz]]))[0])
-            elapsed_s = (msg.header.sim_tick - (self.start_tick or 0)) * CPG_DT_S
-            reached = bool(tasks.reached_final(np.array([[x, y]]), self.targets_m[None])[0])
-            if reached and self.goal_time_s is None and not self.fell and elapsed_s <= tasks.EPISODE_S:
-                self.goal_time_s = elapsed_s
-        self.samples += 1
-
-    def metrics(self) -> dict[str, float | bool | None]:
-        """distance_m, forward_m (along the initial heading), fell; None before the first sample. On a task
-        also success (the final target reached within tasks.EPISODE_S, before any fall) and time_to_goal_s."""
-        out: dict[str, float | bool | None]
-        if self.start_xy is None:
-            out = {"distance_m": None, "forward_m": None, "fell": None}
-        else:
-            dx, dy = self.xy[0] - self.start_xy[0], self.xy[1] - self.start_xy[1]
-            fwd = dx * math.cos(self.start_yaw) + dy * math.sin(self.start_yaw)
-            out = {"distance_m": round(math.hypot(dx, dy), 4), "forward_m": round(fwd, 4), "fell": self.fell}
-        if self.targets_m is not None:
-            out["success"] = self.goal_time_s is not None
-            out["time_to_goal_s"] = None if self.goal_time_s is None else round(self.goal_time_s, 2)
-        return out
-
-
-@dataclass(frozen=True)
-class ServiceSummary:
-    """How one service ended."""
-
-    state: str
-    """state name (``exited``, ``failed``, ... or ``skipped``)"""
-    restarts: int
-    """restarts during the run [-]"""
-    exit_code: int | None
-    """last exit code; negative: killed by that signal; None: never exited"""
-    reason: str = ""
-    """why it was skipped or failed"""
-
-
-@dataclass(frozen=True)
-class Summary:
-    """What ``cns up`` prints at exit."""
-
-    host: str
-    run_dir: Path
-    services: dict[str, ServiceSummary]
-    body: dict[str, float | bool | None]
-    recording: str | None
-
-    @property
-    def failed(self) -> tuple[str, ...]:
-        return tuple(n for n, s in self.services.items() if s.state == "failed")
-
-    def to_json(self) -> dict[str, object]:
-        """The ``cns up --json`` object."""
-        return {
-            **self.body,
-            "services": {n: {"state": s.state, "restarts": s.restarts} for n, s in self.services.items()},
-            "recording": self.recording,
-        }
-
-    def format(self) -> str:
-        """A table for people."""
-        width = max([len(n) for n in self.services] + [7])
-        rows = [f"{'SERVICE':<{width}}  {'STATE':<12}  RESTARTS  EXIT  NOTE"]
-        for n, s in self.services.items():
-            code = "" if s.exit_code is None else str(s.exit_code)
-            rows.append(f"{n:<{width}}  {s.state:<12}  {s.restarts:>8}  {code:>4}  {s.reason}")
-        b = self.body
-        if b["distance_m"] is None:
-            rows.append("body: no body_state received")
-        else:
-            rows.append(f"body: distance {b['distance_m']} m, forward {b['forward_m']} m, fell {b['fell']}")
-        if "success" in b:
-            when = f" after {b['time_to_goal_s']} s" if b["success"] else ""
-            rows.append(f"task: final target {'reached' + when if b['success'] else 'not reached'}")
-        rows.append(f"recording: {self.recording or 'none'}")
-        rows.append(f"logs: {self.run_dir}")
-        return "\n".join(rows)
-
-
-_COLOURS = (36, 33, 32, 35, 34, 91, 92, 93, 94, 95, 96)
-
-
-class Console:
-    """Prefixed, optionally coloured lines from many threads to one stream."""
-
-    def __init__(self, stream: TextIO, names: list[str], colour: bool | None) -> None:
-        self.stream = stream
-        self.width = max(len(n) for n in [*names, "launcher"])
-        if colour is None:
-            isatty = getattr(stream, "isatty", lambda: False)
-            colour = bool(isatty()) and "NO_COLOR" not in os.environ and os.environ.get("TERM") != "dumb"
-        self.colour = colour
-        self._codes = {n: _COLOURS[i % len(_COLOURS)] for i, n in enumerate(names)}
-        self._codes["launcher"] = 1  # bold
-        self._lock = threading.Lock()
-
-    def line(self, name: str, text: str) -> None:
-        prefix = f"{name:<{self.width}} |"
-        if self.colour:
-            prefix = f"\033[{self._codes.get(name, 0)}m{prefix}\033[0m"
-        with self._lock, contextlib.suppress(OSError, ValueError):
-            self.stream.write(f"{prefix} {text}\n")
-            self.stream.flush()
-
-
-def _copy_output(name: str, pipe: IO[bytes], log: IO[str], console: Console) -> None:
-    """Reader thread: every line of a child to its log file and the console."""
-    with pipe, log:
-        for raw in iter(pipe.readline, b""):
-            text = raw.decode("utf-8", "replace").rstrip("\r\n")
-            with contextlib.suppress(OSError, ValueError):
-                log.write(text + "\n")
-                log.flush()
-            console.line(name, text)
 
 
 @dataclass
@@ -409,8 +248,7 @@ class Supervisor:
         node.host = self.host
         self._node = node
         session = node.session
-        self.control_key = topic_key("launcher_control", self.launch.robot, host=self.host)
-        self._queries = session.declare_queryable(self.control_key, zenoh.handlers.RingChannel(64))
+        self._control = ControlServer(session, self.launch.robot, self.host)
         self._watch = PeerWatch(session, self.launch.robot)
         self._body = session.declare_subscriber(
             topic_key("body_state", self.launch.robot), zenoh.handlers.RingChannel(256)
@@ -419,16 +257,10 @@ class Supervisor:
     def _close_bus(self) -> None:
         if self._node is None:
             return
-        for q in self._drain_queries():  # arrived while stopping: ps and down are answered, the rest refused
-            req = LauncherRequest()
-            with contextlib.suppress(DecodeError):
-                req.ParseFromString(q.payload.to_bytes() if q.payload is not None else b"")
-            done = req.command in (LauncherCommand.LAUNCHER_COMMAND_PS, LauncherCommand.LAUNCHER_COMMAND_DOWN)
-            self._reply(q, ok=done, error="" if done else f"launcher of host {self.host} is shutting down")
+        self._control.close(self)  # arrived while stopping: ps and down are answered, the rest refused
         self._watch.close()
-        for h in (self._queries, self._body):
-            with contextlib.suppress(zenoh.ZError):
-                h.undeclare()
+        with contextlib.suppress(zenoh.ZError):
+            self._body.undeclare()
         self._node.close()
         self._node = None
 
@@ -451,60 +283,48 @@ class Supervisor:
                 self.body.update(msg)
                 self.sim_tick = msg.header.sim_tick
 
-    def _drain_queries(self) -> list[zenoh.Query]:
-        out = []
-        while self._node is not None and (q := self._queries.try_recv()) is not None:
-            out.append(q)
-        return out
+    # -- control (services.launcher.control asks, on the main loop) ---------------------------------------
+    def rows(self) -> list[Row]:
+        """Every service of this host, in launch-file order."""
+        return [
+            Row(name, s.state, s.restarts, s.pid, s.exit_code)
+            for name in self.launch.names
+            if (s := self.services.get(name)) is not None
+        ]
 
-    def _reply(self, query: zenoh.Query, ok: bool = True, error: str = "") -> None:
-        reply = LauncherReply(host=self.host, ok=ok, error=error)
-        reply.header.sim_tick = self.sim_tick
-        reply.header.send_time_ns = now_ns()
-        for name in self.launch.names:
-            s = self.services.get(name)
-            if s is None:
-                continue
-            st = reply.services.add(name=name, state=s.state, restarts=s.restarts, pid=s.pid)
-            if s.exit_code is not None:
-                st.exit_code = s.exit_code
-        with contextlib.suppress(zenoh.ZError):
-            query.reply(self.control_key, reply.SerializeToString())
-        query.drop()
+    def request_down(self) -> None:
+        self.say("down requested over the bus")
+        self.down()
+        self._down_requested = True
 
-    def _serve(self, query: zenoh.Query) -> None:
-        """Carry out one LauncherRequest and reply (main loop)."""
-        req = LauncherRequest()
+    def _named(self, name: str) -> Service | str:
+        """The service, or why a request for it is refused."""
+        s = self.services.get(name)
+        if s is not None:
+            return s
+        where = f"skipped here ({self.skipped[name]})" if name in self.skipped else "not on this host"
+        return f"{name or '(none)'}: {where} (host {self.host})"
+
+    def request_restart(self, name: str) -> str:
+        s = self._named(name)
+        if isinstance(s, str):
+            return s
+        self.restart(s)
+        return ""
+
+    def request_kill(self, name: str, signal_name: str) -> str:
+        s = self._named(name)
+        if isinstance(s, str):
+            return s
         try:
-            req.ParseFromString(query.payload.to_bytes() if query.payload is not None else b"")
-        except DecodeError:
-            return self._reply(query, ok=False, error="cannot decode the LauncherRequest")
-        cmd = req.command
-        if cmd == LauncherCommand.LAUNCHER_COMMAND_PS:
-            return self._reply(query)
-        if cmd == LauncherCommand.LAUNCHER_COMMAND_DOWN:
-            self.say("down requested over the bus")
-            self.down()
-            self._down_requested = True
-            return self._reply(query)
-        if cmd not in (LauncherCommand.LAUNCHER_COMMAND_KILL, LauncherCommand.LAUNCHER_COMMAND_RESTART):
-            return self._reply(query, ok=False, error=f"unknown command {cmd}")
-        s = self.services.get(req.service)
-        if s is None:
-            where = f"skipped here ({self.skipped[req.service]})" if req.service in self.skipped else "not on this host"
-            return self._reply(query, ok=False, error=f"{req.service or '(none)'}: {where} (host {self.host})")
-        if cmd == LauncherCommand.LAUNCHER_COMMAND_RESTART:
-            self.restart(s)
-            return self._reply(query)
-        try:
-            sig = parse_signal(req.signal)
+            sig = parse_signal(signal_name)
         except ValueError as e:
-            return self._reply(query, ok=False, error=str(e))
+            return str(e)
         if not s.running():
-            return self._reply(query, ok=False, error=f"{s.name} is not running ({state_name(s.state)})")
+            return f"{s.name} is not running ({state_name(s.state)})"
         self.say(f"{sig.name} -> {s.name} (pid {s.pid}), requested over the bus")
         _killpg(s.pid, sig)
-        return self._reply(query)
+        return ""
 
     # -- processes ---------------------------------------------------------------------------------------
     def _spawn(self, s: Service) -> None:
@@ -534,7 +354,7 @@ class Supervisor:
         s.last_beat_s, s.healthy_once, s.restart_at_s = -math.inf, False, math.inf
         assert proc.stdout is not None
         s.reader = threading.Thread(
-            target=_copy_output, args=(s.name, proc.stdout, log, self.console), name=f"out-{s.name}", daemon=True
+            target=copy_output, args=(s.name, proc.stdout, log, self.console), name=f"out-{s.name}", daemon=True
         )
         s.reader.start()
         self.say(f"started {s.name} (pid {proc.pid}): {' '.join(s.planned.argv)}")
@@ -708,8 +528,8 @@ class Supervisor:
             while True:
                 self._pump()
                 self._step()
-                for q in self._drain_queries():
-                    self._serve(q)
+                for q in self._control.requests():
+                    self._control.serve(q, self)
                 if self._down_requested:
                     break
                 assert self._node is not None

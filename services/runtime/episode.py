@@ -3,12 +3,12 @@
 Measured in each robot's initial frame: ``distance_m`` straight-line from the start, ``forward_m`` along the
 initial heading, ``lateral_m`` to its left, ``heading_change_deg`` the unwrapped yaw change. A fall:
 
-- on a task course, what ``tasks.episode_outcome`` says (tipped over or in a pit); the episode ends at
+- on a task course, what ``targets.episode_outcome`` says (tipped over or in a pit); the episode ends at
   success, a fall or time-out, so a fall after the success does not count (docs/terrain.md);
 - off a course, ``falls.FallDetector`` (tilted over 60°, or lying on its belly for 0.5 s).
 
-Success (on a course only): within ``tasks.SUCCESS_RADIUS_M`` of the final target before the episode's
-time (``tasks.EPISODE_S``); ``time_to_goal_s`` is when, counted from the episode's first sample. With
+Success (on a course only): within ``targets.SUCCESS_RADIUS_M`` of the final target before the episode's
+time (``targets.EPISODE_S``); ``time_to_goal_s`` is when, counted from the episode's first sample. With
 several robots the numbers are means, ``fell`` is true if any robot fell and ``fall_rate`` says how many did.
 """
 
@@ -18,7 +18,7 @@ import numpy as np
 
 from services.runtime.falls import FallDetector
 from services.runtime.observations import quat_to_rpy, up_z
-from services.sim.tasks import EPISODE_S, TaskScene, episode_outcome
+from services.sim.targets import EPISODE_S, episode_outcome
 
 
 def yaw_rad(quat_wxyz: np.ndarray) -> np.ndarray:
@@ -46,12 +46,14 @@ class Episode:
         time_s: float,
         torso_xyz_m: np.ndarray,
         torso_quat_wxyz: np.ndarray,
-        scene: TaskScene | None = None,
+        targets_m: np.ndarray | None = None,
         episode_s: float = EPISODE_S,
     ) -> None:
+        """Start at the first sample; ``targets_m``: the course's (2, 2) intermediate and final target, world xy
+        [m] (``TaskScene.targets_m``), or None off a course."""
         xyz = np.atleast_2d(np.asarray(torso_xyz_m, dtype=float))
         self.n = xyz.shape[0]
-        self.scene = scene
+        self.targets_m = None if targets_m is None else np.asarray(targets_m, dtype=float)
         self.episode_s = episode_s
         self.t0_s = float(time_s)
         self.time_s = float(time_s)
@@ -98,12 +100,10 @@ class Episode:
         yaw = yaw_rad(quat)
         self.heading_change_rad += (yaw - self._yaw_prev + np.pi) % (2 * np.pi) - np.pi
         self._yaw_prev = yaw
-        if self.scene is None:
+        if self.targets_m is None:
             self.fell |= fallen if fallen is not None else self._falls.update(time_s, up_z(quat), xyz[:, 2])
             return
-        out = episode_outcome(
-            self.elapsed_s, self.scene.start_xy_m, xyz, quat, self.scene.targets_m, episode_s=self.episode_s
-        )
+        out = episode_outcome(self.elapsed_s, self.xy0_m, xyz, quat, self.targets_m, episode_s=self.episode_s)
         running = np.isnan(self.goal_s)
         self.fell |= out.fell & running
         self.goal_s[running & out.success & ~self.fell] = self.elapsed_s
@@ -122,7 +122,7 @@ class Episode:
         }
         if self.n > 1:
             out["fall_rate"] = rate(self.fell)
-        if self.scene is not None:
+        if self.targets_m is not None:
             reached = ~np.isnan(self.goal_s)
             out["success"] = bool(reached.all()) if self.n == 1 else rate(reached)
             out["time_to_goal_s"] = mean_time_to_goal_s(self.goal_s)

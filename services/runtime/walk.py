@@ -63,7 +63,7 @@ def walk(cfg: WalkConfig) -> tuple[dict[str, object], WalkRecord | None, VecRunt
     for leg in cfg.broken_legs:
         rt.damage.set(leg)
     n_blocks = int(np.ceil(cfg.seconds / (MID_PERIOD_TICKS * CPG_DT_S)))
-    episode = Episode(rt.time_s, rt.torso_xyz(), rt.torso_quat(), cfg.scene)
+    episode = Episode(rt.time_s, rt.torso_xyz(), rt.torso_quat(), None if cfg.scene is None else cfg.scene.targets_m)
     rec = WalkRecord() if cfg.record else None
     t0 = time.perf_counter()
     for _ in tqdm(range(n_blocks), desc="walk", unit="block", disable=None if cfg.progress else True):

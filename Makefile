@@ -17,6 +17,7 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 demo: $(STAMP)
+	@echo "demo: 20 s of CPG walking, then runs/walk.mp4 (600 frames, a few minutes on a CPU; progress below)"
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/cns walk --seconds 20 --video runs/walk.mp4 --gait-plot runs/walk_gait.png
 
 test: $(STAMP)

@@ -6,6 +6,8 @@ Works on a CPU-only machine with ``MUJOCO_GL=egl`` (Mesa) or ``MUJOCO_GL=osmesa`
 from __future__ import annotations
 
 import os
+import sys
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import mujoco
@@ -13,6 +15,9 @@ import numpy as np
 from tqdm import tqdm
 
 from services.constants import CPG_DT_S
+
+PROGRESS_LINES = 10
+"""off a terminal (``make demo`` in a log, CI): this many plain progress lines instead of a bar"""
 
 
 def render_video(
@@ -41,10 +46,29 @@ def render_video(
             out, fps=round(1.0 / (stride * CPG_DT_S)), codec="libx264", quality=7, macro_block_size=8
         ) as writer,
     ):
-        for k in tqdm(range(0, len(qpos), stride), desc="video", unit="frame", disable=None if progress else True):
+        for k in _progress(range(0, len(qpos), stride), out, progress):
             data.qpos[:] = qpos[k]
             mujoco.mj_forward(model, data)
             cam.lookat[:] = [data.qpos[0], data.qpos[1], 0.05]
             renderer.update_scene(data, cam)
             writer.append_data(renderer.render())
     return out
+
+
+def _progress(ticks: range, out: Path, shown: bool) -> Iterable[int]:
+    """The ticks to render, with a tqdm bar on a terminal and ``PROGRESS_LINES`` lines on stderr elsewhere."""
+    if not shown:
+        return ticks
+    if sys.stderr.isatty():
+        return tqdm(ticks, desc="video", unit="frame")
+    return _lines(ticks, out)
+
+
+def _lines(ticks: range, out: Path) -> Iterator[int]:
+    n = len(ticks)
+    print(f"video: rendering {n} frames to {out}", file=sys.stderr, flush=True)
+    step = max(1, -(-n // PROGRESS_LINES))
+    for i, k in enumerate(ticks, 1):
+        yield k
+        if i % step == 0 or i == n:
+            print(f"video: {i}/{n} frames ({100 * i // n} %)", file=sys.stderr, flush=True)

@@ -43,17 +43,18 @@ def _positive_float(text: str) -> float:
 def _scene_from_args(args: argparse.Namespace):
     """The task course of --task/--level, --env or --terrain (None: flat ground)."""
     from services.sim import tasks
+    from services.sim.targets import ON_AXIS
 
     chosen = [x for x in (args.task, args.env, args.terrain) if x]
     if len(chosen) > 1:
         raise CliError("choose one of --task, --env and --terrain")
     try:
         if args.task:  # the CPG alone cannot steer: both targets on the course axis (docs/terrain.md)
-            return tasks.build_task(args.task, args.level, args.seed, ranges=tasks.ON_AXIS)
+            return tasks.build_task(args.task, args.level, args.seed, ranges=ON_AXIS)
         if args.env:
-            return tasks.build_environment(args.env, args.seed, ranges=tasks.ON_AXIS)
+            return tasks.build_environment(args.env, args.seed, ranges=ON_AXIS)
         if args.terrain:
-            return tasks.build_user(args.terrain, args.scale_xy, args.scale_z, seed=args.seed, ranges=tasks.ON_AXIS)
+            return tasks.build_user(args.terrain, args.scale_xy, args.scale_z, seed=args.seed, ranges=ON_AXIS)
     except ValueError as e:
         raise CliError(str(e)) from e
     return None

@@ -36,6 +36,7 @@ from services.recorder.record import McapSink
 from services.robot.model import FULL_PHYSICS, leg_geometry, load_model
 from services.sim import tasks as K
 from services.sim.node import Body, SimConfig
+from services.sim.targets import ON_AXIS
 from tests.stack import steady_mid_checkpoint
 
 pytestmark = pytest.mark.maths
@@ -43,7 +44,7 @@ pytestmark = pytest.mark.maths
 
 @pytest.fixture(scope="module")
 def random_mid(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return random_policy_checkpoint(tmp_path_factory.mktemp(MID_SPEC) / "mid_random.pt", MID_SPEC, seed=0)
+    return random_policy_checkpoint(tmp_path_factory.mktemp("mid") / "mid_random.pt", MID_SPEC, seed=0)
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -182,7 +183,7 @@ def test_scripted_controller_reaches_the_final_target_with_a_walking_stand_in(tm
     whole chain (calibration, decisions, mid steps, success detection) on gap level 1. Steering is not tested."""
     mid = load_policy(steady_mid_checkpoint(tmp_path), MID_SPEC)
     cal = calibrate(mid, directions=4, seconds=2.0)
-    cfg = HighEnvConfig(n_robots=2, tasks=("gap",), target_ranges=K.ON_AXIS, episode_s=20.0)
+    cfg = HighEnvConfig(n_robots=2, tasks=("gap",), target_ranges=ON_AXIS, episode_s=20.0)
     with HighTaskEnv(mid, cfg, level=1) as env:
         ctl = ScriptedController(cal, 2)
         for _ in range(env.max_decisions):

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from services.sim import tasks
+from services.sim.targets import fallen
 from tests.stack import ROOT, Stack
 
 pytestmark = pytest.mark.stack
@@ -50,7 +51,7 @@ def test_the_alley_teacher_steers_on_the_bus_and_killing_it_leaves_the_robot_wal
 
     xy_kill, xy_end = np.asarray(at_kill.position[:2]), np.asarray(last.position[:2])
     t_kill = at_kill.header.sim_tick * 0.005
-    assert not tasks.fallen(np.asarray(last.position)[None], np.asarray(last.orientation)[None])[0], "it fell"
+    assert not fallen(np.asarray(last.position)[None], np.asarray(last.orientation)[None])[0], "it fell"
     walked = float(np.linalg.norm(xy_end - xy_kill))
     # measured 0.31-2.42 m over 6 runs (the last skill may press the robot along a wall): walking, not standing
     assert walked > 0.15, f"after high was killed the robot moved only {walked:.2f} m in {WALK_TICKS * 0.005:g} s"

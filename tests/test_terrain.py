@@ -10,10 +10,12 @@ import mujoco
 import numpy as np
 import pytest
 
+from services.bench import envelope
 from services.high import rewards as R
 from services.high.curriculum import Curriculum
 from services.robot.model import FOOT_CONTACT_SLOTS, load_model, model_index, sensor_layout
 from services.sim import contacts, environments, heightmap, scanner
+from services.sim import targets as G
 from services.sim import tasks as K
 from services.sim import terrain as T
 
@@ -103,23 +105,23 @@ def test_sizes_match_the_table() -> None:
 
 
 def test_docs_level_table_matches_the_code() -> None:
-    assert K.level_table_markdown() in DOCS.read_text(), "regenerate: python -m services.sim.tasks levels"
+    assert K.level_table_markdown() in DOCS.read_text(), "regenerate: cns terrain table"
 
 
 def test_level_5_needs_a_change_of_shape() -> None:
     """The dimensional arguments of docs/terrain.md, measured: level 5 is out of the default's envelope and inside
     the envelope of ``BEST_MORPHOLOGY``."""
-    default = K.walking_envelope()
-    alley = K.walking_envelope(np.array(K.BEST_MORPHOLOGY[K.Task.ALLEY]))
+    default = envelope.walking_envelope()
+    alley = envelope.walking_envelope(np.array(envelope.BEST_MORPHOLOGY[K.Task.ALLEY]))
     p = K.level_params("alley", 5)
     assert alley.width_m < p.width_m < default.width_m
     assert alley.top_m < p.ceiling_m < default.top_m
-    gap = K.walking_envelope(np.array(K.BEST_MORPHOLOGY[K.Task.GAP]))
+    gap = envelope.walking_envelope(np.array(envelope.BEST_MORPHOLOGY[K.Task.GAP]))
     foot = 2 * 0.012  # a foothold must take the whole foot sphere
     assert default.advance_per_cycle_m < K.level_params("gap", 5).width_m + foot < gap.advance_per_cycle_m
-    slope = K.walking_envelope(np.array(K.BEST_MORPHOLOGY[K.Task.SLOPE]))
-    lim_default = K.static_slope_limit_deg(np.array(default.morphology), default.torso_mean_z_m)
-    lim_best = K.static_slope_limit_deg(np.array(slope.morphology), slope.torso_mean_z_m)
+    slope = envelope.walking_envelope(np.array(envelope.BEST_MORPHOLOGY[K.Task.SLOPE]))
+    lim_default = envelope.static_slope_limit_deg(np.array(default.morphology), default.torso_mean_z_m)
+    lim_best = envelope.static_slope_limit_deg(np.array(slope.morphology), slope.torso_mean_z_m)
     assert lim_default < K.level_params("slope", 5).angle_deg < lim_best
 
 
@@ -127,7 +129,7 @@ def test_level_5_needs_a_change_of_shape() -> None:
 
 
 def test_targets_lie_in_the_documented_ranges() -> None:
-    r = K.TARGETS
+    r = G.TARGETS
     for task in K.TASKS:
         for seed in range(20):
             sc = K.build_task(task, 2, seed)
@@ -143,12 +145,12 @@ def test_headings_eq13_in_the_yaw_frame() -> None:
     targets = np.array([[[1.0, 0.0], [0.0, 2.0]], [[3.0, 4.0], [0.0, 0.0]]])
     xy = np.array([[0.0, 0.0], [0.0, 0.0]])
     yaw = np.array([math.pi / 2, 0.0])
-    d = K.target_headings(xy, yaw, targets)
+    d = G.target_headings(xy, yaw, targets)
     assert np.allclose(d[0, 0], [0.0, -1.0])  # target east, robot facing north: to its right
     assert np.allclose(d[0, 1], [1.0, 0.0])  # target north: straight ahead
     assert np.allclose(d[1, 0], [0.6, 0.8])
     assert np.allclose(d[1, 1], [0.0, 0.0])  # standing on it
-    assert np.allclose(K.target_distances(xy, targets), [[1.0, 2.0], [5.0, 0.0]])
+    assert np.allclose(G.target_distances(xy, targets), [[1.0, 2.0], [5.0, 0.0]])
 
 
 def test_success_fall_and_progress() -> None:
@@ -157,14 +159,14 @@ def test_success_fall_and_progress() -> None:
     up = np.array([1.0, 0.0, 0.0, 0.0])
     tipped = np.array([math.cos(0.6), math.sin(0.6), 0.0, 0.0])  # rolled 68.8°
     xyz = np.array([[1.85, 0.05, 0.06], [0.5, 0.0, 0.06], [1.0, 0.0, 0.06]])
-    out = K.episode_outcome(10.0, start, xyz, np.stack([up, up, tipped]), targets)
+    out = G.episode_outcome(10.0, start, xyz, np.stack([up, up, tipped]), targets)
     assert out.success.tolist() == [True, False, False]
     assert out.fell.tolist() == [False, False, True]
     assert out.done.tolist() == [True, False, True]
     assert np.allclose(out.progress[1:], [0.25, 0.5])
-    late = K.episode_outcome(60.0, start, xyz[1:2], up[None], targets[:1])
+    late = G.episode_outcome(60.0, start, xyz[1:2], up[None], targets[:1])
     assert late.done[0] and not late.success[0]
-    pit = K.episode_outcome(5.0, start[:1], np.array([[1.1, 0.0, -0.2]]), up[None], targets[:1])
+    pit = G.episode_outcome(5.0, start[:1], np.array([[1.1, 0.0, -0.2]]), up[None], targets[:1])
     assert pit.fell[0]
 
 
@@ -389,7 +391,7 @@ def test_bad_height_maps_give_one_line_value_errors(tmp_path: Path) -> None:
 @pytest.mark.parametrize("task", [K.Task.SLOPE, K.Task.ALLEY, K.Task.STAIRS, K.Task.GAP])
 def test_cpg_alone_crosses_level_1(task: K.Task) -> None:
     """Default morphology, neutral μ, ω, ‖z‖ = 0.5; the CPG cannot steer, so both targets sit on the course axis."""
-    run = K.run_cpg_only(K.build_task(task, 1, seed=0, ranges=K.ON_AXIS), seconds=30.0, seed=0)
+    run = envelope.run_cpg_only(K.build_task(task, 1, seed=0, ranges=G.ON_AXIS), seconds=30.0, seed=0)
     assert run.success and run.crossed and not run.fell, run
     assert run.time_s < 28.0  # 3.2 m course part at ~0.16 m/s after the 1 s soft start
 

@@ -41,7 +41,7 @@ TINY = HighSacConfig(
 
 @pytest.fixture(scope="module")
 def mid_ckpt(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return random_policy_checkpoint(tmp_path_factory.mktemp(MID_SPEC) / "mid.pt", MID_SPEC, seed=0, hidden=(32, 32))
+    return random_policy_checkpoint(tmp_path_factory.mktemp("mid") / "mid.pt", MID_SPEC, seed=0, hidden=(32, 32))
 
 
 def _run(tmp_path: Path, mid: Path, total: int, **kw: object) -> high_train.TrainHighConfig:

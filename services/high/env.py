@@ -15,11 +15,11 @@ scene"), compile 0.1 s. One model per (task, level) would need one runtime (and 
 One decision, ``step(a)`` with a^h = [δm_p, z] (N, 7) (``observation.decode_action``):
 1. lateral pathway: δm_p ∈ [-1, 1]^5 applied once by eq. (5), ‖z‖ -> ω_m = u(‖z‖) Ω (``VecRuntime.set_lateral``);
 2. ventromedial pathway: z (on the unit disk) held for the mid policy during the decision's 10 mid steps;
-3. after every mid step (60 ms): success / fall / time-up (``tasks.episode_outcome``, latched at the first
+3. after every mid step (60 ms): success / fall / time-up (``targets.episode_outcome``, latched at the first
    mid step it holds, so time_to_goal has 60 ms resolution), the intermediate target, collisions.
 
 Observation: ``observation.high_observation_vector`` of s (``VecRuntime.proprioception``), the height scan
-(``scanner.HeightScanner``, x-major) and the eq. (13) headings (``tasks.target_headings`` as angles): the same
+(``scanner.HeightScanner``, x-major) and the eq. (13) headings (``targets.target_headings`` as angles): the same
 builder and the same numbers as the bus service gets from the sim's ``PrivilegedTerrain`` (a test checks it).
 
 Reward r^h of eq. (12) per decision, with ``rewards``' formulas. Interpretations (the paper gives the formulas,
@@ -55,8 +55,8 @@ with ``mj_collision`` on the state; a collision is the start of such contact (no
 step, contact now).
 Sampled every 60 ms, so touches shorter than that can be missed. Per minute = count / episode minutes.
 
-Episodes: 60 s (``tasks.EPISODE_S``) = 100 decisions; success = the torso within 0.20 m of the final target;
-fall = tipped over 60° or torso below −0.05 m (``tasks.fallen``). ``decision_step`` is the index of the next
+Episodes: 60 s (``targets.EPISODE_S``) = 100 decisions; success = the torso within 0.20 m of the final target;
+fall = tipped over 60° or torso below −0.05 m (``targets.fallen``). ``decision_step`` is the index of the next
 decision within the episode (0 after a reset): the step the critic is conditioned on.
 
 Trainer loop::
@@ -106,6 +106,7 @@ from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 from services.sim import tasks as K
 from services.sim.contacts import obstacle_geoms
 from services.sim.scanner import HeightScanConfig, HeightScanner
+from services.sim.targets import EPISODE_S, SUCCESS_RADIUS_M, TARGETS, Outcome, TargetRange, episode_outcome, progress
 from services.sim.terrain import build_model
 
 MID_STEPS_PER_DECISION = HIGH_PERIOD_TICKS // MID_PERIOD_TICKS  # 10
@@ -125,13 +126,13 @@ class HighEnvConfig:
     """robots stepped together"""
     tasks: tuple[str, ...] = tuple(t.value for t in K.TASKS)
     """tasks in the arena (each with its 5 levels); robots pick theirs by index into this tuple"""
-    episode_s: float = K.EPISODE_S
+    episode_s: float = EPISODE_S
     """episode length [s] (60 s = 100 decisions)"""
     seed: int = 0
     """seed of the initial-state noise and of the targets"""
     nthread: int = 2
     """physics threads of the rollout"""
-    target_ranges: K.TargetRange = K.TARGETS
+    target_ranges: TargetRange = TARGETS
     """where the two targets are drawn"""
     weights: Mapping[str, R.RewardWeights] = field(
         default_factory=lambda: {t.value: w for t, w in R.TASK_WEIGHTS.items()}
@@ -195,7 +196,7 @@ class HighStep:
     fell: np.ndarray
     """fell (this episode)"""
     progress: np.ndarray
-    """``tasks.progress`` towards the final target, now (at the episode's end for a finished one)"""
+    """``targets.progress`` towards the final target, now (at the episode's end for a finished one)"""
     time_s: np.ndarray
     """episode time [s] at the end of the decision (frozen at the episode's end)"""
     collisions: np.ndarray
@@ -222,7 +223,7 @@ class EpisodeStats:
     torso_collisions: np.ndarray
     """of which contacts of the torso or head (the rest: femurs, tibias)"""
     progress: np.ndarray
-    """``tasks.progress`` towards the final target (at the episode's end for a finished one)"""
+    """``targets.progress`` towards the final target (at the episode's end for a finished one)"""
 
 
 class HighTaskEnv:
@@ -403,9 +404,9 @@ class HighTaskEnv:
         )
         return high_observation_vector(self.rt.proprioception(), heights, heading)
 
-    def outcome(self) -> K.Outcome:
-        """``tasks.episode_outcome`` of every robot now (not latched)."""
-        return K.episode_outcome(
+    def outcome(self) -> Outcome:
+        """``targets.episode_outcome`` of every robot now (not latched)."""
+        return episode_outcome(
             self.time_s, self.start_xy_m, self.rt.torso_xyz(), self.rt.torso_quat(), self.targets_m, self.cfg.episode_s
         )
 
@@ -424,8 +425,8 @@ class HighTaskEnv:
         )
 
     def progress(self) -> np.ndarray:
-        """(N,) ``tasks.progress`` towards the final target: now, or at the end of a finished episode."""
-        now = K.progress(self.start_xy_m, self.rt.torso_xyz()[:, :2], self.targets_m)
+        """(N,) ``targets.progress`` towards the final target: now, or at the end of a finished episode."""
+        now = progress(self.start_xy_m, self.rt.torso_xyz()[:, :2], self.targets_m)
         return np.where(self.done, self._progress_at_end, now)
 
     # -- one decision --------------------------------------------------------------------------------------------
@@ -433,7 +434,7 @@ class HighTaskEnv:
         """Intermediate target done once reached (within the success radius) or passed along the course (+x)."""
         xy = self.rt.torso_xyz()[:, :2]
         inter = self.targets_m[:, 0]
-        near = np.linalg.norm(xy - inter, axis=1) <= K.SUCCESS_RADIUS_M
+        near = np.linalg.norm(xy - inter, axis=1) <= SUCCESS_RADIUS_M
         passed = xy[:, 0] >= inter[:, 0]
         self.target_index[(self.target_index == 0) & (near | passed)] = 1
 

@@ -34,7 +34,7 @@ from services.mid.policy_io import clip_proprio
 from services.mid.skills import Z_DIM
 from services.runtime.observations import PROPRIO_DIM, PROPRIO_LAYOUT
 from services.sim.scanner import HeightScanner
-from services.sim.tasks import target_headings
+from services.sim.targets import target_headings
 
 N_TARGETS = 2
 """target points whose headings the teacher sees (intermediate, final)"""

@@ -44,7 +44,7 @@ from services.learning.checkpoint import Policy
 from services.mid.lsd import policy_observation
 from services.robot.frames import yaw_from_quat
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
-from services.sim.tasks import fallen
+from services.sim.targets import fallen
 
 SkillFrame = Literal["body", "world"]
 

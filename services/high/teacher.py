@@ -72,6 +72,7 @@ from services.learning.obs_norm import ObsNormaliser
 from services.learning.replay import ReplayBuffer
 from services.learning.sac import Sac, SacBatch, SacConfig
 from services.sim import tasks as K
+from services.sim.targets import EPISODE_S
 
 WARMUP_ACTIONS: tuple[str, ...] = ("uniform", "policy")
 OBS_STD_FLOOR = 1e-3
@@ -105,7 +106,7 @@ class HighSacConfig:
     """the task (``stairs``, ``gap``, ``alley``, ``slope``); its five levels form the curriculum"""
     n_robots: int = 32
     """robots stepped together (transitions per vector decision)"""
-    episode_s: float = K.EPISODE_S
+    episode_s: float = EPISODE_S
     """episode length [s]; 60 s = T = 100 decisions, the Fig. 4c protocol's"""
     initial_level: int = 1
     """level every robot starts the curriculum at"""
@@ -193,7 +194,7 @@ class EpisodeRecord:
     ep_return: float
     """Σ r^h of eq. (12) over the episode (unscaled, undiscounted)"""
     progress: float
-    """``tasks.progress`` at the end"""
+    """``targets.progress`` at the end"""
     collisions: int
 
 

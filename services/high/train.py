@@ -81,7 +81,7 @@ LOG_COLUMNS: tuple[str, ...] = (
     "time_to_goal_s",  # mean time of success over the window's successful episodes [s]
     "ep_return",  # mean Σ r^h (eq. 12) of the window's episodes
     "ep_len",  # mean episode length [decisions]
-    "progress",  # mean tasks.progress at the end of the window's episodes
+    "progress",  # mean targets.progress at the end of the window's episodes
     "collisions_per_min",  # non-foot contacts begun per episode minute, over the window
     "reward",  # mean r^h per decision since the last row
     "r_v",  # mean unweighted terms per decision since the last row (eq. 14–18)

@@ -40,7 +40,8 @@ from services.robot.initial import JOINT_NOISE_RAD, draw_joint_noise, reset_to_h
 from services.robot.model import FULL_PHYSICS, leg_geometry, load_model, model_index, sensor_layout
 from services.sim.damage import LegDamage
 from services.sim.scanner import HeightScanner
-from services.sim.tasks import TaskScene, target_headings
+from services.sim.targets import target_headings
+from services.sim.tasks import TaskScene
 
 ClockName = Literal["realtime", "lockstep"]
 

@@ -13,7 +13,7 @@ starts at ``Terrain.start_xy_m`` facing +x (yaw 0) on ground at z = 0, the obsta
 ``Terrain.obstacle_x_m``. The ground is made of boxes ("slabs") with their top at z = 0 over a floor
 plane at ``FLOOR_Z_M`` = -0.30 m, so a gap is simply a missing slab and a pit is 0.30 m deep: deeper
 than the robot can reach (leg reach 0.205 m below the hip) and more than twice the highest foot lift
-(0.13 m, docs/terrain.md), so a robot in a pit stays there (``tasks.fallen``).
+(0.13 m, docs/terrain.md), so a robot in a pit stays there (``targets.fallen``).
 
 Collision classes (hexapod.xml): robot geoms contype 2 / conaffinity 1, world geoms contype 1 /
 conaffinity 2: the world touches the robot, never itself.

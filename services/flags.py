@@ -62,13 +62,17 @@ class Flag:
 
 @functools.cache
 def field_docs(cls: type) -> dict[str, str]:
-    """The docstring under each field of a dataclass (a string literal after the annotated line), one line each."""
+    """The docstring under each field of a dataclass (a string literal after the annotated line), one line each;
+    a field a subclass declares again without one keeps its base class's."""
+    out: dict[str, str] = {}
+    for base in reversed(cls.__mro__[1:]):
+        if dataclasses.is_dataclass(base):
+            out.update(field_docs(base))
     try:
         tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
     except (OSError, TypeError):
-        return {}
+        return out
     body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
-    out: dict[str, str] = {}
     for node, nxt in itertools.pairwise(body):
         if (
             isinstance(node, ast.AnnAssign)

@@ -40,7 +40,7 @@ from services.clitools import standalone_main
 from services.constants import HIGH_PERIOD_TICKS
 from services.flags import Flag, add_command, add_flags, apply_flags
 from services.learning import runs
-from services.learning.run_dir import Curves, RunDir, Speed, StateFormat, load_state
+from services.learning.run_dir import Curves, RunDir, RunSettings, Speed, StateFormat, load_state
 
 if TYPE_CHECKING:
     from services.high.teacher import EpisodeRecord, HighSacConfig, TeacherTrainer
@@ -52,17 +52,10 @@ STATE_FORMAT = StateFormat("cns-high-train-state", 1)
 DEFAULT_MID_CHECKPOINT = "checkpoints/mid/policy.pt"
 #: Fields of TrainHighConfig that a resumed run may change (everything in ``teacher`` must stay).
 RESUME_OVERRIDABLE = (
-    "runs_dir",
-    "mid_checkpoint",  # the path may change; the file's content (sha256) must not
+    *RunSettings.RESUME_OVERRIDABLE,
     "total_decisions",
-    "max_wall_s",
-    "checkpoint_every_s",
     "log_every_decisions",
-    "stats_window_episodes",
-    "save_replay",
-    "torch_threads",
-    "progress",
-    "resume",
+    "mid_checkpoint",  # the path may change; the file's content (sha256) must not
 )
 LOG_COLUMNS: tuple[str, ...] = (
     "decisions",  # transitions collected (robot x high-level decision of 0.6 s)
@@ -102,40 +95,22 @@ TERM_COLUMNS: tuple[str, ...] = ("reward", "r_v", "r_d", "r_b", "r_s", "r_T")
 
 
 @dataclass(frozen=True)
-class TrainHighConfig:
-    """A teacher's training run: the algorithm's hyperparameters (``teacher``) and the run's budget and bookkeeping."""
+class TrainHighConfig(RunSettings):
+    """A teacher's training run: the algorithm's hyperparameters (``teacher``), the mid policy underneath, its
+    budget, and the bookkeeping of ``RunSettings`` with the high level's defaults."""
 
-    name: str = ""
-    """run name, the folder under ``runs_dir``; empty: <task>-<start time YYYYmmdd-HHMMSS>"""
     runs_dir: str = "runs/high"
-    """where runs live"""
     mid_checkpoint: str = DEFAULT_MID_CHECKPOINT
     """the frozen mid policy underneath (a "mid" checkpoint); its sha256 is kept: a resume needs the same content"""
     total_decisions: int = 500_000
-    """budget [transitions = robots x decisions]; ~50 min at the 150–190/s measured with the defaults on this
-    2-core machine while other work ran (docs/high_training.md); ``max_wall_s`` ends slower runs"""
-    max_wall_s: float = 3600.0
-    """stop after this much wall time in this invocation [s] (checkpoint first), so a default run ends within
-    1 h even on a busy machine; 0 = no limit. A --resume gets its own allowance"""
+    """budget [transitions = robots x decisions]; ``max_wall_s`` ends slower runs"""
+    log_every_decisions: int = 3_200
+    """transitions between two rows of log.csv (100 vector decisions of 32 robots)"""
     teacher: HighSacConfig = field(default_factory=lambda: _default_teacher())
     """the algorithm's hyperparameters (task, robots, SAC, step conditioning, ...)"""
-    torch_threads: int = 1
-    """torch intra-op threads (1: the physics has the 2 cores' other thread; as for the mid trainer)"""
-    checkpoint_every_s: float = 300.0
-    """wall time between checkpoints [s] (also at the end and on Ctrl-C)"""
-    log_every_decisions: int = 3_200
-    """transitions between two rows of log.csv (100 vector decisions of 32 robots, ~20 s)"""
-    stats_window_episodes: int = 64
-    """episode statistics of a log row are over the last this many finished episodes"""
-    save_replay: bool = True
-    """store the replay buffer with each checkpoint (~400 MB when full at 300 000 decisions with 121 heights)"""
-    resume: bool = False
-    """continue the run ``name`` from its train_state.pt"""
-    progress: bool = True
-    """show a tqdm progress bar (only where stderr is a terminal)"""
 
     def __post_init__(self) -> None:
-        runs.check_budget(self, "total_decisions", "log_every_decisions")
+        self.check("total_decisions", "log_every_decisions")
         if not self.mid_checkpoint:
             raise ValueError("mid_checkpoint must name a mid policy checkpoint")
 

@@ -25,11 +25,60 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
 from services.learning.runs import atomic_torch_save, config_diff, config_to_dict
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """The bookkeeping fields of every trainer's run config; a trainer's config extends it with its budget, log
+    interval and algorithm (and may give these other defaults)."""
+
+    name: str = ""
+    """run name, the folder under ``runs_dir``; empty: made from the start time"""
+    runs_dir: str = "runs"
+    """where runs live"""
+    max_wall_s: float = 3600.0
+    """stop after this much wall time in this invocation [s] (checkpoint first); 0 = no limit. A --resume gets
+    its own allowance"""
+    torch_threads: int = 1
+    """torch intra-op threads (1: the physics has the other core; ``cns bench train``)"""
+    checkpoint_every_s: float = 300.0
+    """wall time between checkpoints [s] (also at the end and on Ctrl-C)"""
+    stats_window_episodes: int = 64
+    """episode statistics of a log row are over the last this many finished episodes"""
+    save_replay: bool = True
+    """store the replay buffer with each checkpoint"""
+    resume: bool = False
+    """continue the run ``name`` from its train_state.pt"""
+    progress: bool = True
+    """show a tqdm progress bar (only where stderr is a terminal)"""
+
+    RESUME_OVERRIDABLE: ClassVar[tuple[str, ...]] = (
+        "runs_dir",
+        "max_wall_s",
+        "checkpoint_every_s",
+        "stats_window_episodes",
+        "save_replay",
+        "torch_threads",
+        "progress",
+        "resume",
+    )
+    """the fields a resumed run may change (a trainer adds its budget and log interval)"""
+
+    def check(self, budget: str, log_every: str) -> None:
+        """ValueError unless the fields named ``budget`` (transitions) and ``log_every`` and
+        ``stats_window_episodes`` are >= 1, ``torch_threads`` >= 1, ``checkpoint_every_s`` > 0, ``max_wall_s`` >= 0,
+        and a ``resume`` has a ``name``."""
+        if getattr(self, budget) < 1 or getattr(self, log_every) < 1 or self.stats_window_episodes < 1:
+            raise ValueError(f"{budget}, {log_every} and stats_window_episodes must be >= 1")
+        if self.torch_threads < 1 or self.checkpoint_every_s <= 0 or self.max_wall_s < 0:
+            raise ValueError("torch_threads >= 1, checkpoint_every_s > 0 and max_wall_s >= 0 required")
+        if self.resume and not self.name:
+            raise ValueError("--resume needs the --name of the run to continue")
 
 
 @dataclass(frozen=True)

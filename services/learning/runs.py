@@ -2,10 +2,8 @@
 
 Typed, frozen config dataclasses (STYLE.md item 5) go to and come from plain dicts (config.json, the train
 state, a policy's meta) with ``config_to_dict`` / ``build_config``, where an unknown key is an error; a resumed
-run compares its config with the stored one field by field (``config_diff``); ``set_dotted`` sets a nested
-field (``"lsd.sac.hidden"``); ``atomic_torch_save`` writes a file that is either old or new, never
-half-written (a run killed during a checkpoint keeps its previous one); ``check_budget`` holds the checks of a
-run's budget and bookkeeping fields that every trainer config shares.
+run compares its config with the stored one field by field (``config_diff``); ``atomic_torch_save`` writes a
+file that is either old or new, never half-written (a run killed during a checkpoint keeps its previous one).
 """
 
 from __future__ import annotations
@@ -13,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import os
 from collections.abc import Mapping
-from dataclasses import asdict, fields, replace
+from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
 
@@ -60,14 +58,6 @@ def config_diff(given: Any, stored: Any, prefix: str = "") -> list[str]:
     return out
 
 
-def set_dotted(cfg: Any, dotted: str, value: Any) -> Any:
-    """A copy of ``cfg`` with the nested field ``dotted`` (``"a.b.c"``) set to ``value`` (``dataclasses.replace``)."""
-    head, _, rest = dotted.partition(".")
-    if not rest:
-        return replace(cfg, **{head: value})
-    return replace(cfg, **{head: set_dotted(getattr(cfg, head), rest, value)})
-
-
 def atomic_torch_save(obj: object, path: Path) -> None:
     """``torch.save`` to a temporary file beside ``path``, then rename it over ``path``."""
     import torch
@@ -75,15 +65,3 @@ def atomic_torch_save(obj: object, path: Path) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     torch.save(obj, tmp)
     os.replace(tmp, path)
-
-
-def check_budget(cfg: Any, budget: str, log_every: str) -> None:
-    """ValueError unless the fields named ``budget`` (transitions) and ``log_every`` and ``stats_window_episodes``
-    are >= 1, ``torch_threads`` >= 1, ``checkpoint_every_s`` > 0, ``max_wall_s`` >= 0, and a ``resume`` has a
-    ``name``: the bookkeeping checks every trainer's run config shares."""
-    if getattr(cfg, budget) < 1 or getattr(cfg, log_every) < 1 or cfg.stats_window_episodes < 1:
-        raise ValueError(f"{budget}, {log_every} and stats_window_episodes must be >= 1")
-    if cfg.torch_threads < 1 or cfg.checkpoint_every_s <= 0 or cfg.max_wall_s < 0:
-        raise ValueError("torch_threads >= 1, checkpoint_every_s > 0 and max_wall_s >= 0 required")
-    if cfg.resume and not cfg.name:
-        raise ValueError("--resume needs the --name of the run to continue")

@@ -35,7 +35,7 @@ import numpy as np
 from services.clitools import standalone_main
 from services.flags import Flag, add_command, add_flags, apply_flags
 from services.learning import runs
-from services.learning.run_dir import Curves, RunDir, Speed, StateFormat, load_state
+from services.learning.run_dir import Curves, RunDir, RunSettings, Speed, StateFormat, load_state
 
 if TYPE_CHECKING:
     from services.mid.lsd import EpisodeStats, LsdConfig, LsdTrainer
@@ -45,18 +45,7 @@ if TYPE_CHECKING:
 
 STATE_FORMAT = StateFormat("cns-mid-train-state", 1)
 #: Fields of TrainMidConfig that a resumed run may change (everything in ``lsd`` must stay).
-RESUME_OVERRIDABLE = (
-    "runs_dir",
-    "total_env_steps",
-    "max_wall_s",
-    "checkpoint_every_s",
-    "log_every_env_steps",
-    "stats_window_episodes",
-    "save_replay",
-    "torch_threads",
-    "progress",
-    "resume",
-)
+RESUME_OVERRIDABLE = (*RunSettings.RESUME_OVERRIDABLE, "total_env_steps", "log_every_env_steps")
 LOG_COLUMNS: tuple[str, ...] = (
     "env_steps",  # transitions collected (robot x mid step)
     "updates",  # gradient updates of φ and SAC
@@ -87,37 +76,23 @@ UPDATE_COLUMNS: tuple[str, ...] = LOG_COLUMNS[LOG_COLUMNS.index("critic_loss") :
 
 
 @dataclass(frozen=True)
-class TrainMidConfig:
-    """A training run: the algorithm's hyperparameters (``lsd``) and the run's budget and bookkeeping."""
+class TrainMidConfig(RunSettings):
+    """A training run: the algorithm's hyperparameters (``lsd``), its budget, and the bookkeeping of
+    ``RunSettings`` with the mid level's defaults."""
 
-    name: str = ""
-    """run name, the folder under ``runs_dir``; empty: the start time, YYYYmmdd-HHMMSS"""
     runs_dir: str = "runs/mid"
-    """where runs live"""
-    total_env_steps: int = 6_000_000
-    """budget [transitions = robots x mid steps]; ~1.7 h at the ~970/s measured on the quiet 2-core machine"""
     max_wall_s: float = 6000.0
-    """stop after this much wall time in this invocation [s] (checkpoint first), so a default run ends within
-    2 h even on a busy machine (~550/s); 0 = no limit. A --resume gets its own allowance"""
-    lsd: LsdConfig = field(default_factory=lambda: _default_lsd())
-    """the algorithm's hyperparameters"""
-    torch_threads: int = 1
-    """torch intra-op threads; 1 measured fastest here (``cns bench train``)"""
     checkpoint_every_s: float = 600.0
-    """wall time between checkpoints [s] (also at the end and on Ctrl-C)"""
+    stats_window_episodes: int = 256
+    total_env_steps: int = 6_000_000
+    """budget [transitions = robots x mid steps]"""
     log_every_env_steps: int = 20_000
     """transitions between two rows of log.csv"""
-    stats_window_episodes: int = 256
-    """episode statistics of a log row are over the last this many finished episodes"""
-    save_replay: bool = True
-    """store the replay buffer with each checkpoint (~370 MB at 1M transitions with the xy φ input)"""
-    resume: bool = False
-    """continue the run ``name`` from its train_state.pt"""
-    progress: bool = True
-    """show a tqdm progress bar"""
+    lsd: LsdConfig = field(default_factory=lambda: _default_lsd())
+    """the algorithm's hyperparameters"""
 
     def __post_init__(self) -> None:
-        runs.check_budget(self, "total_env_steps", "log_every_env_steps")
+        self.check("total_env_steps", "log_every_env_steps")
 
 
 def _default_lsd() -> LsdConfig:

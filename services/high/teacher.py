@@ -70,7 +70,7 @@ from services.high.observation import HIGH_ACT_DIM, HIGH_OBS_LAYOUT
 from services.learning.checkpoint import Policy
 from services.learning.obs_norm import ObsNormaliser
 from services.learning.replay import ReplayBuffer
-from services.learning.sac import Sac, SacBatch, SacConfig
+from services.learning.sac import Sac, SacBatch, SacConfig, SacTrainer
 from services.sim import tasks as K
 from services.sim.targets import EPISODE_S
 
@@ -198,7 +198,7 @@ class EpisodeRecord:
     collisions: int
 
 
-class TeacherTrainer:
+class TeacherTrainer(SacTrainer):
     """State of a teacher's training (env, curriculum, buffer, networks, counters) and its step; see the module."""
 
     def __init__(self, cfg: HighSacConfig, mid_policy: Policy) -> None:
@@ -245,7 +245,6 @@ class TeacherTrainer:
         self.last_metrics: dict[str, float] = {}
         self.term_sums = {k: 0.0 for k in ("v", "d", "b", "s", "T", "reward")}  # since the last ``pop_terms``
         self.term_count = 0
-        self.min_buffer = max(cfg.batch_size, min(cfg.learning_starts, cfg.buffer_capacity))
         n = cfg.n_robots
         self._return = np.zeros(n)
         self._obs = self.env.observe()
@@ -301,11 +300,8 @@ class TeacherTrainer:
         g = cfg.sac.gamma
         return np.where(success, r_best * g * (1.0 - g**n) / (1.0 - g), 0.0)
 
-    def step(self) -> list[EpisodeRecord]:
-        """``collect`` then ``learn``: one pass of the training loop; returns the episodes that finished."""
-        finished = self.collect()
-        self.learn()
-        return finished
+    def transitions(self) -> int:
+        return self.decisions
 
     def collect(self) -> list[EpisodeRecord]:
         """One decision of every robot into the buffer (steps 1–3 of the module docstring); returns the episodes
@@ -358,17 +354,6 @@ class TeacherTrainer:
             obs = env.reset(out.done, levels=self.curriculum.levels)
         self._obs = obs
         return finished
-
-    def learn(self) -> None:
-        """``updates_per_step`` updates (step 4), once the warm-up is done and the buffer holds a warm-up's worth
-        (also after a resume without the stored buffer: the current policy refills it first); the first one
-        fits the observation normaliser."""
-        if self.decisions < self.cfg.learning_starts or len(self.buffer) < self.min_buffer:
-            return
-        if not self.normalise.fitted:
-            self._fix_obs_norm()
-        for _ in range(self.cfg.updates_per_step):
-            self.last_metrics = self.update()
 
     def update(self) -> dict[str, float]:
         """One SAC update on a minibatch, the critics conditioned on (t, d_l) as configured."""

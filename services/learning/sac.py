@@ -11,6 +11,8 @@ References
 What is level-specific — the reward (LSD's φ for mid, the task rewards for high), the environment, the
 replay contents — stays in the level's trainer, which builds a ``SacBatch`` and calls ``Sac.update``.
 
+``SacTrainer`` is the loop step every level's trainer shares: collect into the buffer, then the updates once warm.
+
 ``FusedTwinQCritic`` holds both Q networks in one set of (2, in, out) weights and evaluates them with
 batched matrix products (``torch.baddbmm``): one op per layer instead of two, which is what bounds a
 small network's update on a CPU (``cns bench train`` measures both). Same interface as
@@ -19,15 +21,19 @@ small network's update on a CPU (``cns bench train`` measures both). Same interf
 
 from __future__ import annotations
 
+import abc
 import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import torch
 from torch import nn
 
 from services.learning.networks import TanhGaussianActor, TwinQCritic, activation
+from services.learning.obs_norm import ObsNormaliser
+from services.learning.replay import ReplayBuffer
 
 
 @dataclass(frozen=True)
@@ -226,3 +232,64 @@ class Sac:
         if self.alpha_opt is not None and state["alpha_opt"] is not None:
             self.alpha_opt.load_state_dict(state["alpha_opt"])  # type: ignore[arg-type]
         self.updates = int(state["updates"])  # type: ignore[call-overload]
+
+
+
+class WarmUp(Protocol):
+    """The fields of a level's trainer config that ``SacTrainer.learn`` reads (``LsdConfig``, ``HighSacConfig``)."""
+
+    @property
+    def learning_starts(self) -> int: ...  # transitions collected before the first update
+    @property
+    def updates_per_step(self) -> int: ...  # gradient updates after each vector step
+    @property
+    def batch_size(self) -> int: ...
+    @property
+    def buffer_capacity(self) -> int: ...
+
+
+class SacTrainer(abc.ABC):
+    """What a level's SAC trainer shares with the others: ``step`` = ``collect`` (the level's environment into
+    ``buffer``) then ``learn``, which runs ``cfg.updates_per_step`` updates once ``cfg.learning_starts``
+    transitions are collected and the buffer holds a minibatch's and a warm-up's worth (after a resume without the
+    stored buffer the current policy refills it first), fitting the observation normaliser before the first.
+
+    A subclass sets ``cfg``, ``buffer``, ``normalise`` and ``last_metrics`` and implements the abstract methods."""
+
+    cfg: WarmUp
+    buffer: ReplayBuffer
+    normalise: ObsNormaliser
+    last_metrics: dict[str, float]
+
+    @abc.abstractmethod
+    def transitions(self) -> int:
+        """Transitions collected so far (robots x steps of the level)."""
+
+    @abc.abstractmethod
+    def collect(self) -> list[Any]:
+        """One step of every robot into ``buffer``; returns the episodes that finished."""
+
+    @abc.abstractmethod
+    def _fix_obs_norm(self) -> None:
+        """Fit ``normalise`` on the buffer (the warm-up transitions)."""
+
+    @abc.abstractmethod
+    def update(self) -> dict[str, float]:
+        """One gradient update; returns its metrics."""
+
+    def step(self) -> list[Any]:
+        """``collect`` then ``learn``: one pass of the training loop; returns the episodes that finished."""
+        finished = self.collect()
+        self.learn()
+        return finished
+
+    def learn(self) -> None:
+        """``cfg.updates_per_step`` updates once warm (see the class docstring)."""
+        cfg = self.cfg
+        min_buffer = max(cfg.batch_size, min(cfg.learning_starts, cfg.buffer_capacity))
+        if self.transitions() < cfg.learning_starts or len(self.buffer) < min_buffer:
+            return
+        if not self.normalise.fitted:
+            self._fix_obs_norm()
+        for _ in range(cfg.updates_per_step):
+            self.last_metrics = self.update()

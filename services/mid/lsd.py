@@ -47,7 +47,7 @@ from services.cpg.morphology import sample_morphology
 from services.learning.networks import TanhGaussianActor, mlp
 from services.learning.obs_norm import ObsNormaliser
 from services.learning.replay import ReplayBuffer
-from services.learning.sac import Sac, SacBatch, SacConfig
+from services.learning.sac import Sac, SacBatch, SacConfig, SacTrainer
 from services.mid.policy_io import MID_OBS_DIM, MID_OBS_LAYOUT
 from services.mid.skills import OBS_HIGH, OBS_LOW, W_VZ, Z_DIM, sample_z
 from services.runtime.observations import SD, SD_DIM, SD_LAYOUT
@@ -273,7 +273,7 @@ class EpisodeStats:
     fell: bool
 
 
-class LsdTrainer:
+class LsdTrainer(SacTrainer):
     """State of a training run (runtime, buffer, networks, counters) and its step; see the module docstring."""
 
     def __init__(self, cfg: LsdConfig) -> None:
@@ -305,7 +305,6 @@ class LsdTrainer:
         self.env_steps = 0  # transitions collected
         self.episodes = 0  # episodes finished
         self.last_metrics: dict[str, float] = {}
-        self.min_buffer = max(cfg.batch_size, min(cfg.learning_starts, cfg.buffer_capacity))
         self._start_episodes(np.ones(cfg.n_robots, dtype=bool))
         if cfg.stagger_start:
             self.env.limit[:] = self.rng.integers(1, cfg.episode_steps + 1, size=cfg.n_robots)
@@ -340,11 +339,8 @@ class LsdTrainer:
         return out
 
     # -- the algorithm ---------------------------------------------------------------------------
-    def step(self) -> list[EpisodeStats]:
-        """``collect`` then ``learn``: one pass of the training loop; returns the episodes that finished."""
-        finished = self.collect()
-        self.learn()
-        return finished
+    def transitions(self) -> int:
+        return self.env_steps
 
     def collect(self) -> list[EpisodeStats]:
         """One vector step of all robots into the buffer (steps 1–3 of the module docstring); returns the
@@ -400,17 +396,6 @@ class LsdTrainer:
             next_sd = env.skill_state()
         self._obs, self._sd = next_obs, next_sd
         return finished
-
-    def learn(self) -> None:
-        """``updates_per_step`` updates (step 4), once the warm-up is done and the buffer holds a warm-up's worth
-        (also after a resume without the stored buffer: the current policy refills it first); the first one
-        fits the observation normaliser."""
-        if self.env_steps < self.cfg.learning_starts or len(self.buffer) < self.min_buffer:
-            return
-        if not self.normalise.fitted:
-            self._fix_obs_norm()
-        for _ in range(self.cfg.updates_per_step):
-            self.last_metrics = self.update()
 
     def update(self) -> dict[str, float]:
         """One gradient step of φ (4a) and of SAC on the LSD reward with the new φ (4b, 4c)."""

@@ -28,14 +28,12 @@ DEGRADED while holding.
 from __future__ import annotations
 
 import logging
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from schemas.cpg_state_pb2 import CpgState
 from schemas.heartbeat_pb2 import ServiceState
@@ -58,8 +56,7 @@ from services.high.observation import (  # noqa: F401  (re-exported: checkpoints
     high_observation_vector,
     split_action,
 )
-from services.learning.checkpoint import CheckpointError, load_policy
-from services.mid.policy_io import DecisionGate, clip_to_unit_disk, proprio_vector
+from services.mid.policy_io import DecisionGate, clip_to_unit_disk, load_service_policy, proprio_vector
 
 log = logging.getLogger("cns.high")
 
@@ -128,11 +125,8 @@ class HighConfig:
 
 def main(cfg: HighConfig, stop: Stop | None = None) -> int:
     """Run the teacher policy until SIGINT/SIGTERM (or ``stop``); exit code 0, or 2 (one line) for a bad checkpoint."""
-    torch.set_num_threads(cfg.torch_threads)
-    try:
-        policy = load_policy(cfg.checkpoint, HIGH_SPEC)
-    except CheckpointError as e:  # before touching the bus
-        print(f"high: {e}", file=sys.stderr)
+    policy = load_service_policy(cfg.checkpoint, HIGH_SPEC, cfg.torch_threads)
+    if policy is None:
         return 2
     n_heights = policy.field("heights").stop - policy.field("heights").start
     log.info("loaded %s: %d height samples", cfg.checkpoint, n_heights)

@@ -10,11 +10,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, NoReturn
 
-from services.clitools import CliError
+from services.clitools import CliError, positive_float, standalone_main
 from services.launcher.config import LOCAL_HOST
 
 if TYPE_CHECKING:
@@ -27,16 +26,6 @@ SERVICES = ("sim", "cpg", "mid", "high", "camera", "recorder")
 
 def _fail(message: str) -> NoReturn:
     raise CliError(message)
-
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid number {text!r}") from None
-    if not v > 0.0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {v:g}")
-    return v
 
 
 def _signal_name(text: str) -> str:
@@ -175,7 +164,7 @@ def _client_arguments(p: argparse.ArgumentParser) -> None:
         "and $CNS_ZENOH_CONNECT)",
     )
     p.add_argument("--host", default="*", help="ask only this host's launcher (default: all)")
-    p.add_argument("--timeout", type=_positive_float, default=5.0, metavar="S", help="wait for answers [s]")
+    p.add_argument("--timeout", type=positive_float, default=5.0, metavar="S", help="wait for answers [s]")
 
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
@@ -200,15 +189,15 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         "Format: docs/launcher.md.",
     )
     up.add_argument("file", nargs="?", metavar="LAUNCH.yaml", help="launch file (default: the packaged default)")
-    up.add_argument("--duration", type=_positive_float, metavar="S", help="stop everything after S seconds")
+    up.add_argument("--duration", type=positive_float, metavar="S", help="stop everything after S seconds")
     up.add_argument("--json", action="store_true", help="print one JSON object at exit; service output to stderr")
     up.add_argument("--host", default=LOCAL_HOST, help="start the services of this host (default: local)")
     up.add_argument("--task", choices=["stairs", "gap", "alley", "slope"], help="the sim plays a task course")
     up.add_argument("--level", type=int, choices=range(1, 6), default=1, metavar="1..5", help="task level")
     up.add_argument("--seed", type=int, default=0, help="seed of the task's targets")
     up.add_argument("--terrain", metavar="FILE", help="the sim plays your height map (grayscale PNG or .npy)")
-    up.add_argument("--scale-xy", type=_positive_float, default=0.02, help="--terrain: metres per pixel")
-    up.add_argument("--scale-z", type=_positive_float, default=0.1, help="--terrain: metres for full white")
+    up.add_argument("--scale-xy", type=positive_float, default=0.02, help="--terrain: metres per pixel")
+    up.add_argument("--scale-z", type=positive_float, default=0.1, help="--terrain: metres for full white")
     up.add_argument("--broken-leg", action="append", default=[], metavar="LEG", help="the sim breaks a leg (Fig. 5)")
     up.add_argument(
         "--record",
@@ -246,23 +235,6 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     down.set_defaults(func=cmd_down)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """A stand-alone parser with the launcher commands (``python -m services.launcher``)."""
-    p = argparse.ArgumentParser(prog="cns", description="cns launcher: run, up, ps, kill, restart, down")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
-    add_commands(sub)
-    return p
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``python -m services.launcher``; errors as ``cns`` prints them."""
-    args = build_parser().parse_args(argv)
-    try:
-        return args.func(args)
-    except CliError as e:
-        print(f"cns {args.command}: error: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"cns {args.command}: interrupted", file=sys.stderr)
-        return 130
+    return standalone_main("cns", "cns launcher: run, up, ps, kill, restart, down", add_commands, argv)

@@ -1,11 +1,12 @@
 """Talk to running launchers over Zenoh: ``cns ps | kill | restart | down`` from any machine.
 
-    from services.launcher import client
-    for s in client.ps():                        # every launcher of robot $CNS_ROBOT
-        print(s.host, s.name, s.state, s.restarts)
-    client.kill("cpg", "KILL")
-    client.restart("cpg")
-    client.down()
+    from services.launcher.client import LauncherClient
+    with LauncherClient() as client:             # every launcher of robot $CNS_ROBOT
+        for s in client.ps():
+            print(s.host, s.name, s.state, s.restarts)
+        client.kill("cpg", "KILL")
+        client.restart("cpg")
+        client.down()
 
 Each call is a short-lived ``Node("cli")`` that connects to the hub and to the local launcher's
 control endpoint (so it works while the sim, the hub, is down), waits until a launcher is on the bus,
@@ -218,58 +219,3 @@ class LauncherClient:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def ps(
-    robot: str | None = None,
-    hub: str | None = None,
-    *,
-    connect: Sequence[str] | None = None,
-    host: str = "*",
-    timeout_s: float = DEFAULT_TIMEOUT_S,
-) -> list[ServiceStatus]:
-    """Services of every launcher (or of ``host``'s)."""
-    with LauncherClient(robot, hub, connect, host) as c:
-        return c.ps(timeout_s)
-
-
-def kill(
-    name: str,
-    signal: str = "TERM",
-    robot: str | None = None,
-    hub: str | None = None,
-    *,
-    connect: Sequence[str] | None = None,
-    host: str = "*",
-    timeout_s: float = DEFAULT_TIMEOUT_S,
-) -> list[ServiceStatus]:
-    """Send ``signal`` (TERM, KILL, INT, STOP, CONT, ...) to service ``name``; its restart policy applies."""
-    with LauncherClient(robot, hub, connect, host) as c:
-        return c.kill(name, signal, timeout_s)
-
-
-def restart(
-    name: str,
-    robot: str | None = None,
-    hub: str | None = None,
-    *,
-    connect: Sequence[str] | None = None,
-    host: str = "*",
-    timeout_s: float = 60.0,
-) -> list[ServiceStatus]:
-    """Restart service ``name`` (TERM, then KILL after its grace, then start)."""
-    with LauncherClient(robot, hub, connect, host) as c:
-        return c.restart(name, timeout_s)
-
-
-def down(
-    robot: str | None = None,
-    hub: str | None = None,
-    *,
-    connect: Sequence[str] | None = None,
-    host: str = "*",
-    timeout_s: float = DOWN_TIMEOUT_S,
-) -> list[ServiceStatus]:
-    """Stop everything; every launcher asked exits."""
-    with LauncherClient(robot, hub, connect, host) as c:
-        return c.down(timeout_s)

@@ -27,13 +27,11 @@ from __future__ import annotations
 
 import logging
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from schemas.clock_pb2 import ClockMode
 from schemas.heartbeat_pb2 import ServiceState
@@ -43,8 +41,15 @@ from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Input, Node
 from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
 from services.cpg.rules import CPG_STATE_RULES
-from services.learning.checkpoint import CheckpointError, load_policy
-from services.mid.policy_io import MID_SPEC, SKILL_RULES, DecisionGate, action_to_cpg_command, mid_observation, skill_z
+from services.mid.policy_io import (
+    MID_SPEC,
+    SKILL_RULES,
+    DecisionGate,
+    action_to_cpg_command,
+    load_service_policy,
+    mid_observation,
+    skill_z,
+)
 
 log = logging.getLogger("cns.mid")
 
@@ -93,11 +98,8 @@ def is_lockstep(clock: Input, timeout_s: float) -> bool:
 
 def main(cfg: MidConfig, stop: Stop | None = None) -> int:
     """Run the mid service until SIGINT/SIGTERM (or ``stop``); exit code 0, or 2 (one line) for a bad checkpoint."""
-    torch.set_num_threads(cfg.torch_threads)
-    try:
-        policy = load_policy(cfg.checkpoint, MID_SPEC)
-    except CheckpointError as e:  # before touching the bus
-        print(f"mid: {e}", file=sys.stderr)
+    policy = load_service_policy(cfg.checkpoint, MID_SPEC, cfg.torch_threads)
+    if policy is None:
         return 2
     log.info("loaded %s (%s)", cfg.checkpoint, policy.meta.get("notes") or policy.meta.get("command", ""))
     with stop_on_signals(stop) as stop_event, Node(cfg.name, cfg.bus) as node:

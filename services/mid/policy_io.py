@@ -26,9 +26,12 @@ Output a = [μ (6), ω (6)] ∈ [-1, 1]^12, legs LF..RH -> ``CpgCommand(mu, omeg
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
+import torch
 
 from schemas.cpg_command_pb2 import CpgCommand
 from schemas.cpg_state_pb2 import CpgState
@@ -39,7 +42,7 @@ from services.constants import N_LEGS
 from services.cpg.cpg import N_ACTION
 from services.cpg.morphology import MORPH_DEFAULT
 from services.cpg.oscillator import omega_max_from_z_norm
-from services.learning.checkpoint import PolicySpec
+from services.learning.checkpoint import CheckpointError, Policy, PolicySpec, load_policy
 from services.mid.skills import OBS_HIGH, OBS_LOW, Z_DIM
 from services.runtime.observations import PROPRIO_DIM, PROPRIO_LAYOUT
 
@@ -162,3 +165,14 @@ class DecisionGate:
             self.late_decisions += int(not on_time)
             return True
         return False
+
+
+def load_service_policy(path: Path, spec: PolicySpec, torch_threads: int) -> Policy | None:
+    """The deterministic policy a service runs, on ``torch_threads`` intra-op threads; None after one line on
+    stderr (``<level>: <path>: <what is wrong>``) when the checkpoint cannot serve ``spec`` (before any bus)."""
+    torch.set_num_threads(torch_threads)
+    try:
+        return load_policy(path, spec)
+    except CheckpointError as e:
+        print(f"{spec.level}: {e}", file=sys.stderr)
+        return None

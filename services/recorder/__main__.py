@@ -1,8 +1,7 @@
 """The recorder service: ``python -m services.recorder OUT.mcap [--duration S] [--topics a,b]``.
 
-The recording arguments of ``cns record`` (its ``--recover`` is a tool, not the service: use
-``cns record --recover``); exit code 0 after a clean stop (SIGINT, SIGTERM or the duration), 2 on
-bad arguments.
+Same arguments as ``cns record``; exit code 0 after a clean stop (SIGINT, SIGTERM or the duration), 2 on
+bad arguments. ``--recover BROKEN.mcap`` is a tool, not the service: it runs ``cns record --recover``.
 """
 
 from __future__ import annotations
@@ -11,6 +10,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from services.recorder import cli
 from services.recorder.cli import add_record_arguments, record_config
 from services.recorder.record import RecorderConfig, main
 
@@ -29,4 +29,5 @@ def parse(argv: Sequence[str] | None = None) -> RecorderConfig:
 
 
 if __name__ == "__main__":
-    sys.exit(main(parse()))
+    args = sys.argv[1:]
+    sys.exit(cli.main(["record", *args]) if "--recover" in args else main(parse(args)))

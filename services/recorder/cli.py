@@ -16,20 +16,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from services.bus.config import BusConfig
-from services.clitools import standalone_main
+from services.clitools import positive_float, standalone_main
 
 if TYPE_CHECKING:
     from services.recorder.record import RecorderConfig
-
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid number {text!r}") from None
-    if not v > 0.0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {v:g}")
-    return v
 
 
 def _names(text: str) -> tuple[str, ...]:
@@ -53,7 +43,7 @@ def _error(command: str, message: str) -> int:
 def add_record_arguments(p: argparse.ArgumentParser, recover: bool = True) -> None:
     """Arguments of ``cns record`` (and, without ``recover``, of ``python -m services.recorder``)."""
     p.add_argument("out", nargs="?", metavar="OUT.mcap", help="output file, or a directory for a timestamped file")
-    p.add_argument("--duration", type=_positive_float, metavar="S", help="stop after S seconds (default: Ctrl-C)")
+    p.add_argument("--duration", type=positive_float, metavar="S", help="stop after S seconds (default: Ctrl-C)")
     p.add_argument("--topics", type=_names, metavar="A,B", help="topic names to record (default: all of the table)")
     p.add_argument("--robot", help="robot name in the keys (default: $CNS_ROBOT or phage)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
@@ -102,7 +92,7 @@ def record_config(args: argparse.Namespace) -> RecorderConfig:
 def add_replay_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``cns replay``."""
     p.add_argument("path", metavar="IN.mcap", help="a recording (cns record)")
-    p.add_argument("--rate", type=_positive_float, default=1.0, help="speed factor (default 1.0: recorded timing)")
+    p.add_argument("--rate", type=positive_float, default=1.0, help="speed factor (default 1.0: recorded timing)")
     p.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
     p.add_argument("--topics", type=_names, metavar="A,B", help="topic names to replay (default: every channel)")
     p.add_argument("--force", action="store_true", help="replay even while a live sim is on the bus")

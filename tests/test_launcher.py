@@ -12,14 +12,13 @@ import json
 import math
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 import pytest
@@ -29,35 +28,13 @@ from schemas.body_state_pb2 import BodyState
 from services.launcher.client import LauncherClient, ServiceStatus
 from services.launcher.config import LaunchFileError, default_launch_text, parse_launch, plan
 from services.launcher.summary import BodyTrack
+from tests.stack import free_port, wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = "services.launcher.example_service"
-T = TypeVar("T")
 
 
 # -- helpers ---------------------------------------------------------------------------------------------
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def wait_for(fn: Callable[[], T], timeout_s: float, what: str) -> T:
-    """Poll ``fn`` until it returns something truthy; AssertionError with the last value after the timeout."""
-    deadline = time.monotonic() + timeout_s
-    last: Any = None
-    while time.monotonic() < deadline:
-        try:
-            last = fn()
-        except AssertionError as e:
-            last = e
-        else:
-            if last:
-                return last
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}; last: {last!r}")
-
-
 def processes_with(marker: bytes) -> list[int]:
     """Pids of this user's processes whose environment contains ``marker``."""
     pids = []

@@ -233,3 +233,29 @@ def require(cfg: Any, *, positive: Sequence[str] = (), at_least_one: Sequence[st
         v = getattr(cfg, name)
         if not all(x >= 1 for x in (v if isinstance(v, tuple) else (v,))) or v == ():
             raise ValueError(f"{name} must be >= 1, got {v}")
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    """What a command reports as one line: a bad value (ValueError), a missing or unreadable file (OSError), and a
+    checkpoint that cannot serve (``checkpoint.CheckpointError``, once that module is loaded: nothing else raises
+    it)."""
+    checkpoint = sys.modules.get("services.learning.checkpoint")
+    return (ValueError, OSError, *((checkpoint.CheckpointError,) if checkpoint is not None else ()))
+
+
+def one_line_errors(prog: str) -> Callable[[Callable[[argparse.Namespace], int]], Callable[[argparse.Namespace], int]]:
+    """Decorate a command's entry ``f(args) -> exit code``: a user error (``_user_errors``) becomes one line on
+    stderr, ``<prog>: error: <message>``, and exit code 2."""
+
+    def wrap(f: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
+        @functools.wraps(f)
+        def run(args: argparse.Namespace) -> int:
+            try:
+                return f(args)
+            except _user_errors() as e:
+                print(f"{prog}: error: {' '.join(str(e).split())}", file=sys.stderr)
+                return 2
+
+        return run
+
+    return wrap

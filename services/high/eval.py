@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from services.clitools import standalone_main
-from services.flags import Flag, add_command, add_flags, apply_flags
+from services.flags import Flag, add_command, add_flags, apply_flags, one_line_errors
 from services.runtime.episode import mean_time_to_goal_s, rate
 from services.sim.tasks import N_LEVELS, Task
 
@@ -306,16 +306,10 @@ FLAGS: tuple[Flag, ...] = (
 """the flags of ``cns eval tasks``, from ``EvalTasksConfig``"""
 
 
+@one_line_errors("cns eval tasks")
 def run_eval_tasks(args: argparse.Namespace) -> int:
-    """``cns eval tasks`` entry: exit code 2 with one line on stderr for a bad checkpoint or argument."""
-    from services.learning.checkpoint import CheckpointError
-
-    try:
-        cfg = replace(apply_flags(EvalTasksConfig(), args, FLAGS), progress=not args.json)
-        result = eval_tasks(cfg)
-    except (CheckpointError, ValueError, OSError) as e:
-        print(f"cns eval tasks: error: {e}", file=sys.stderr)
-        return 2
+    """``cns eval tasks`` entry: the exit code (2 with one line on stderr for a bad checkpoint or argument)."""
+    result = eval_tasks(replace(apply_flags(EvalTasksConfig(), args, FLAGS), progress=not args.json))
     if args.json:
         print(json.dumps(result))
         return 0

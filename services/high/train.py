@@ -38,7 +38,7 @@ import numpy as np
 
 from services.clitools import standalone_main
 from services.constants import HIGH_PERIOD_TICKS
-from services.flags import Flag, add_command, add_flags, apply_flags
+from services.flags import Flag, add_command, add_flags, apply_flags, one_line_errors
 from services.learning import runs
 from services.learning.run_dir import Curves, RunDir, RunSettings, Speed, StateFormat, load_state
 
@@ -431,16 +431,10 @@ def config_from_args(args: argparse.Namespace) -> TrainHighConfig:
     return replace(cfg, progress=cfg.progress and not args.json)
 
 
+@one_line_errors("cns train high")
 def run_train_high(args: argparse.Namespace) -> int:
-    """``cns train high`` entry: returns the exit code (2 with one line on stderr for a bad config)."""
-    from services.learning.checkpoint import CheckpointError
-
-    try:
-        cfg = config_from_args(args)
-        summary = train_high(cfg)
-    except (ValueError, FileExistsError, FileNotFoundError, CheckpointError) as e:
-        print(f"cns train high: error: {' '.join(str(e).split())}", file=sys.stderr)
-        return 2
+    """``cns train high`` entry: the exit code (2 with one line on stderr for a bad config)."""
+    summary = train_high(config_from_args(args))
     if args.json:
         print(json.dumps(summary))
     else:

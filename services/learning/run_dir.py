@@ -143,11 +143,13 @@ def load_state(run_dir: Path, fmt: StateFormat) -> dict[str, Any]:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no train state to resume from")
     state = torch.load(path, map_location="cpu", weights_only=True)
-    found = (state.get("format"), state.get("version")) if isinstance(state, dict) else (None, None)
-    if found != (fmt.name, fmt.version):
+    name, version = (state.get("format"), state.get("version")) if isinstance(state, dict) else (None, None)
+    if name != fmt.name:
+        raise ValueError(f"{path}: a {name or 'unknown'} train state, not a {fmt.name} one (another trainer's run?)")
+    if version != fmt.version:
         raise ValueError(
-            f"{path}: a {found[0] or 'unknown'} v{found[1]} train state, not {fmt.name} v{fmt.version}; "
-            "resume it with the version of cns that wrote it, or start a new run"
+            f"{path}: {fmt.name} version {version}, this cns reads version {fmt.version}; resume it with the cns "
+            "that wrote it, or start a new run"
         )
     return state
 

@@ -38,7 +38,7 @@ import numpy as np
 from services.clitools import standalone_main
 from services.constants import CPG_DT_S, MID_PERIOD_TICKS
 from services.cpg.morphology import MORPH_DEFAULT, sample_morphology
-from services.flags import Flag, add_command, add_flags, apply_flags
+from services.flags import Flag, add_command, add_flags, apply_flags, one_line_errors
 
 # torch, mujoco and matplotlib are imported where they are used, so that registering the command
 # (``add_commands``) keeps ``cns --help`` fast.
@@ -252,16 +252,10 @@ FLAGS: tuple[Flag, ...] = (
 """the flags of ``cns eval skills``, from ``EvalSkillsConfig``"""
 
 
+@one_line_errors("cns eval skills")
 def run_eval_skills(args: argparse.Namespace) -> int:
-    """``cns eval skills`` entry: exit code 2 with one line on stderr for a bad checkpoint or argument."""
-    from services.learning.checkpoint import CheckpointError
-
-    try:
-        cfg = replace(apply_flags(EvalSkillsConfig(), args, FLAGS), progress=not args.json)
-        result = eval_skills(cfg)
-    except (CheckpointError, ValueError) as e:
-        print(f"cns eval skills: error: {e}", file=sys.stderr)
-        return 2
+    """``cns eval skills`` entry: the exit code (2 with one line on stderr for a bad checkpoint or argument)."""
+    result = eval_skills(replace(apply_flags(EvalSkillsConfig(), args, FLAGS), progress=not args.json))
     if args.json:
         print(json.dumps(result))
     else:

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from services.clitools import standalone_main
-from services.flags import Flag, add_command, add_flags, apply_flags
+from services.flags import Flag, add_command, add_flags, apply_flags, one_line_errors
 from services.learning import runs
 from services.learning.run_dir import Curves, RunDir, RunSettings, Speed, StateFormat, load_state
 
@@ -366,14 +366,10 @@ def config_from_args(args: argparse.Namespace) -> TrainMidConfig:
     return replace(cfg, progress=cfg.progress and not args.json)
 
 
+@one_line_errors("cns train mid")
 def run_train_mid(args: argparse.Namespace) -> int:
-    """``cns train mid`` entry: returns the exit code (2 with one line on stderr for a bad config)."""
-    try:
-        cfg = config_from_args(args)
-        summary = train_mid(cfg)
-    except (ValueError, FileExistsError, FileNotFoundError) as e:
-        print(f"cns train mid: error: {e}", file=sys.stderr)
-        return 2
+    """``cns train mid`` entry: the exit code (2 with one line on stderr for a bad config)."""
+    summary = train_mid(config_from_args(args))
     if args.json:
         print(json.dumps(summary))
     else:

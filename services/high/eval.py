@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -42,7 +41,6 @@ from typing import Any
 
 import numpy as np
 
-from services.clitools import standalone_main
 from services.flags import Flag, add_command, add_flags, apply_flags, one_line_errors
 from services.runtime.episode import mean_time_to_goal_s, rate
 from services.sim.tasks import N_LEVELS, Task
@@ -344,11 +342,3 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         "default: 100 robots, 60 s, 5 runs.",
     )
     p.set_defaults(func=run_eval_tasks)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    return standalone_main("python -m services.high.eval", __doc__.split("\n")[0], add_commands, argv)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

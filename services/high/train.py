@@ -26,7 +26,6 @@ import datetime as dt
 import hashlib
 import json
 import math
-import sys
 import typing
 from collections import deque
 from collections.abc import Sequence
@@ -36,7 +35,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from services.clitools import standalone_main
 from services.constants import HIGH_PERIOD_TICKS
 from services.flags import Flag, add_command, add_flags, apply_flags, one_line_errors
 from services.learning import runs
@@ -465,11 +463,3 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         "own with --resume.",
     )
     p.set_defaults(func=run_train_high)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    return standalone_main("python -m services.high.train", __doc__.split("\n")[0], add_commands, argv)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

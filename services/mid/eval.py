@@ -26,16 +26,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from services.clitools import standalone_main
 from services.constants import CPG_DT_S, MID_PERIOD_TICKS
 from services.cpg.morphology import MORPH_DEFAULT, sample_morphology
 from services.flags import Flag, add_command, add_flags, apply_flags, one_line_errors
@@ -287,11 +284,3 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         "skills.json (direction_coverage_deg, norm_ratio_min, fall_rate, per-skill displacement and heading).",
     )
     p.set_defaults(func=run_eval_skills)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    return standalone_main("python -m services.mid.eval", __doc__.split("\n")[0], add_commands, argv)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -23,7 +23,6 @@ import argparse
 import datetime as dt
 import json
 import math
-import sys
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -32,7 +31,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from services.clitools import standalone_main
 from services.flags import Flag, add_command, add_flags, apply_flags, one_line_errors
 from services.learning import runs
 from services.learning.run_dir import Curves, RunDir, RunSettings, Speed, StateFormat, load_state
@@ -392,11 +390,3 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         "services/mid/lsd.py and services/mid/train.py (docs/mid_training.md), or the run's own with --resume.",
     )
     p.set_defaults(func=run_train_mid)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    return standalone_main("python -m services.mid.train", __doc__.split("\n")[0], add_commands, argv)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -17,8 +17,9 @@ from services.high import __main__ as high_main
 from services.high import train as high_train
 from services.high.observation import HIGH_ACT_DIM, HIGH_SPEC, high_obs_dim
 from services.high.rewards import TASK_WEIGHTS
-from services.high.teacher import HighSacConfig, TeacherTrainer, layout_slice
+from services.high.teacher import HighSacConfig, TeacherTrainer
 from services.learning.checkpoint import load_policy, random_policy_checkpoint
+from services.learning.obs_norm import layout_slice
 from services.learning.sac import SacConfig
 from services.mid.policy_io import MID_SPEC
 from services.sim.tasks import Task

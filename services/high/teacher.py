@@ -68,7 +68,7 @@ from services.high.curriculum import Curriculum
 from services.high.env import COLLISION_FORCES, HighEnvConfig, HighStep, HighTaskEnv
 from services.high.observation import HIGH_ACT_DIM, HIGH_OBS_LAYOUT
 from services.learning.checkpoint import Policy
-from services.learning.obs_norm import ObsNormaliser
+from services.learning.obs_norm import ObsNormaliser, layout_slice
 from services.learning.replay import ReplayBuffer
 from services.learning.sac import Sac, SacBatch, SacConfig, SacTrainer
 from services.sim import tasks as K
@@ -86,16 +86,6 @@ POOLED_OBS_FIELDS: tuple[str, ...] = ("heights",)
 def obs_layout(n_heights: int) -> tuple[tuple[str, int], ...]:
     """``HIGH_OBS_LAYOUT`` with the height grid's size filled in (the layout a checkpoint stores)."""
     return tuple((name, int(n_heights) if size is None else int(size)) for name, size in HIGH_OBS_LAYOUT)
-
-
-def layout_slice(layout: tuple[tuple[str, int], ...], name: str) -> slice:
-    """Where a field of ``layout`` sits in o."""
-    k = 0
-    for n, size in layout:
-        if n == name:
-            return slice(k, k + size)
-        k += size
-    raise KeyError(name)
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,16 @@ import torch
 from services.learning.checkpoint import ObsNorm
 
 
+def layout_slice(layout: Sequence[tuple[str, int]], name: str) -> slice:
+    """Where field ``name`` of an observation layout ((name, size), ...) sits in o; KeyError if it has none."""
+    k = 0
+    for n, size in layout:
+        if n == name:
+            return slice(k, k + size)
+        k += size
+    raise KeyError(name)
+
+
 class ObsNormaliser:
     """õ = clip((o − mean) / std, ±clip) in float32 on torch tensors; identity until ``fit``."""
 

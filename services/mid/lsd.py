@@ -45,7 +45,7 @@ from torch import nn
 from services.cpg.cpg import N_ACTION
 from services.cpg.morphology import sample_morphology
 from services.learning.networks import TanhGaussianActor, mlp
-from services.learning.obs_norm import ObsNormaliser
+from services.learning.obs_norm import ObsNormaliser, layout_slice
 from services.learning.replay import ReplayBuffer
 from services.learning.sac import Sac, SacBatch, SacConfig, SacTrainer
 from services.mid.policy_io import MID_OBS_DIM, MID_OBS_LAYOUT
@@ -77,16 +77,6 @@ def phi_input_index(name: str) -> np.ndarray:
         sl = slice(SD["xyz"].start, SD["xyz"].start + 2) if f == "xy" else SD[f]
         parts.append(np.arange(sl.start, sl.stop))
     return np.concatenate(parts)
-
-
-def obs_field(name: str) -> slice:
-    """Where a field of ``MID_OBS_LAYOUT`` sits in o (36,)."""
-    k = 0
-    for n, size in MID_OBS_LAYOUT:
-        if n == name:
-            return slice(k, k + size)
-        k += size
-    raise KeyError(name)
 
 
 @dataclass(frozen=True)
@@ -328,7 +318,9 @@ class LsdTrainer(SacTrainer):
     def _fix_obs_norm(self) -> None:
         """Mean and std of o over the warm-up transitions, frozen from here on."""
         obs = self.buffer.data["obs"][: len(self.buffer)]
-        self.normalise.fit(obs, OBS_STD_FLOOR, unscaled=[obs_field(name) for name in UNSCALED_OBS_FIELDS])
+        self.normalise.fit(
+            obs, OBS_STD_FLOOR, unscaled=[layout_slice(MID_OBS_LAYOUT, name) for name in UNSCALED_OBS_FIELDS]
+        )
 
     @torch.no_grad()
     def phi_of(self, sd: np.ndarray) -> np.ndarray:

@@ -1,5 +1,5 @@
-"""The shape every service shares (STYLE 6): a stop flag set by SIGINT/SIGTERM, checked by the loop, and
-the entry point's logging flag.
+"""The shape every service shares (STYLE 6): a stop flag set by SIGINT/SIGTERM, checked by the loop, the
+order of the loop's heartbeat states, and the entry point's logging flag.
 
 The flag is a plain attribute, safe to set from a signal handler (a ``threading.Event`` is not: its
 lock may be held by the interrupted main thread) and from another thread (tests, replay workers).
@@ -15,6 +15,8 @@ import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from types import FrameType
+
+from schemas.heartbeat_pb2 import ServiceState
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -61,6 +63,16 @@ def stop_on_signals(stop: Stop | None = None, signals: Sequence[signal.Signals] 
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
+
+
+def loop_state(error: str = "", waiting: bool = False, degraded: bool = False) -> int:
+    """A level's heartbeat state after one loop: ERROR (``error`` says why) before WAITING (no sim) before
+    DEGRADED (a fallback in use) before RUNNING."""
+    if error:
+        return ServiceState.SERVICE_STATE_ERROR
+    if waiting:
+        return ServiceState.SERVICE_STATE_WAITING
+    return ServiceState.SERVICE_STATE_DEGRADED if degraded else ServiceState.SERVICE_STATE_RUNNING
 
 
 LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")

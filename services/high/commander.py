@@ -39,7 +39,7 @@ import numpy as np
 
 from schemas.heartbeat_pb2 import ServiceState
 from services.bus.config import BusConfig
-from services.bus.lifecycle import Stop, stop_on_signals
+from services.bus.lifecycle import Stop, loop_state, stop_on_signals
 from services.bus.node import Node
 from services.constants import HIGH_PERIOD_TICKS
 from services.cpg.morphology import MORPH_NAMES, N_MORPH
@@ -197,8 +197,7 @@ def main(cfg: CommanderConfig, stop: Stop | None = None) -> int:
                         publish_command(lateral_out, skill_out, teleop.next_delta(), teleop.z, tick)
                         if cfg.keyboard:
                             _show(teleop.status(tick))
-                waiting = prop_in.age_s() > cfg.sim_timeout_s
-                node.set_state(ServiceState.SERVICE_STATE_WAITING if waiting else ServiceState.SERVICE_STATE_RUNNING)
+                node.set_state(loop_state(waiting=prop_in.age_s() > cfg.sim_timeout_s))
                 node.heartbeat(tick)
                 stop_event.wait(cfg.poll_period_s)
             if cfg.keyboard:

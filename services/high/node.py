@@ -42,7 +42,7 @@ from schemas.privileged_terrain_pb2 import PrivilegedTerrain
 from schemas.proprioception_pb2 import Proprioception
 from schemas.skill_pb2 import Skill
 from services.bus.config import BusConfig
-from services.bus.lifecycle import Stop, stop_on_signals
+from services.bus.lifecycle import Stop, loop_state, stop_on_signals
 from services.bus.node import Node, Output
 from services.constants import HIGH_PERIOD_TICKS
 from services.cpg.morphology import N_MORPH
@@ -166,14 +166,8 @@ def main(cfg: HighConfig, stop: Stop | None = None) -> int:
                     holding = not decided
                     if holding and last_z is not None:  # hold: same z, shape kept (δm_p = 0)
                         publish_command(lateral_out, skill_out, np.zeros(N_MORPH), last_z, t)
-            if terrain_error:
-                node.set_state(ServiceState.SERVICE_STATE_ERROR, terrain_error)
-            elif prop_in.age_s() > cfg.sim_timeout_s:
-                node.set_state(ServiceState.SERVICE_STATE_WAITING)
-            elif holding:
-                node.set_state(ServiceState.SERVICE_STATE_DEGRADED)
-            else:
-                node.set_state(ServiceState.SERVICE_STATE_RUNNING)
+            waiting = prop_in.age_s() > cfg.sim_timeout_s
+            node.set_state(loop_state(terrain_error, waiting, degraded=holding), terrain_error)
             node.heartbeat(tick)
             stop_event.wait(cfg.poll_period_s)
         node.set_state(ServiceState.SERVICE_STATE_STOPPING)

@@ -37,7 +37,7 @@ from schemas.clock_pb2 import ClockMode
 from schemas.heartbeat_pb2 import ServiceState
 from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
-from services.bus.lifecycle import Stop, stop_on_signals
+from services.bus.lifecycle import Stop, loop_state, stop_on_signals
 from services.bus.node import Input, Node
 from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
 from services.cpg.rules import CPG_STATE_RULES
@@ -151,14 +151,8 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> int:
                     else:
                         action_error = ""
                         command_out.put(command, t)
-            if action_error:
-                node.set_state(ServiceState.SERVICE_STATE_ERROR, action_error)
-            elif prop_in.age_s() > cfg.sim_timeout_s:
-                node.set_state(ServiceState.SERVICE_STATE_WAITING)
-            elif skill_seen and not high_alive:
-                node.set_state(ServiceState.SERVICE_STATE_DEGRADED)
-            else:
-                node.set_state(ServiceState.SERVICE_STATE_RUNNING)
+            waiting = prop_in.age_s() > cfg.sim_timeout_s
+            node.set_state(loop_state(action_error, waiting, degraded=skill_seen and not high_alive), action_error)
             node.heartbeat(tick)
             stop_event.wait(cfg.poll_period_s)
         node.set_state(ServiceState.SERVICE_STATE_STOPPING)

@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO
+from typing import BinaryIO, Protocol
 
 import zenoh
 from google.protobuf.message import DecodeError, Message
@@ -344,20 +344,30 @@ def record(
 
 def main(cfg: RecorderConfig, stop: Stop | None = None) -> int:
     """Run the recorder service until SIGINT/SIGTERM, ``stop`` or the duration; print the summary. Exit code."""
+
+    def ready(path: Path) -> None:
+        what = f"{len(recordable_topics(cfg.topics))} topics of robot {cfg.bus.robot}"
+        until = f"for {cfg.duration_s:g} s" if cfg.duration_s is not None else "until Ctrl-C"
+        print(f"recording {what} to {path} {until}", file=sys.stderr, flush=True)
+
+    return run_until_stopped("record", lambda s: record(cfg, s, on_ready=ready), stop)
+
+
+class _Formats(Protocol):
+    def format(self) -> str: ...
+
+
+def run_until_stopped(command: str, work: Callable[[Stop], _Formats], stop: Stop | None = None) -> int:
+    """``work`` under a ``Stop`` set by SIGINT/SIGTERM, then its summary on stdout: exit code 0; a RecorderError
+    or a bus that cannot be opened is one line ``cns <command>: error: ...`` on stderr, exit code 2."""
     try:
         with stop_on_signals(stop) as stop_event:
-
-            def ready(path: Path) -> None:
-                what = f"{len(recordable_topics(cfg.topics))} topics of robot {cfg.bus.robot}"
-                until = f"for {cfg.duration_s:g} s" if cfg.duration_s is not None else "until Ctrl-C"
-                print(f"recording {what} to {path} {until}", file=sys.stderr, flush=True)
-
-            summary = record(cfg, stop_event, on_ready=ready)
+            summary = work(stop_event)
     except RecorderError as e:
-        print(f"cns record: error: {e}", file=sys.stderr)
+        print(f"cns {command}: error: {e}", file=sys.stderr)
         return 2
     except zenoh.ZError as e:
-        print(f"cns record: error: cannot open the Zenoh session: {e}", file=sys.stderr)
+        print(f"cns {command}: error: cannot open the Zenoh session: {e}", file=sys.stderr)
         return 2
     print(summary.format(), flush=True)
     return 0

@@ -26,7 +26,7 @@ from schemas.topics import key as topic_key
 from schemas.topics import liveliness_key, load_topics
 from services.bus.config import BusConfig
 from services.bus.node import Node
-from services.recorder.record import TOPIC_METADATA, RecorderError, Stop, stop_on_signals, topic_of_key
+from services.recorder.record import TOPIC_METADATA, RecorderError, Stop, run_until_stopped, topic_of_key
 
 SERVICE = "replay"
 _SLICE_S = 0.02  # longest sleep between checks of the stop flag and heartbeats
@@ -197,16 +197,10 @@ def _play_once(
     return n
 
 
-def main(cfg: ReplayConfig) -> int:
-    """Replay until the end (never with ``loop``) or SIGINT/SIGTERM; print the summary. Exit code."""
-    try:
-        with stop_on_signals() as stop:
-            summary = replay(cfg, stop, on_ready=lambda: print(f"replaying {cfg.path}", file=sys.stderr, flush=True))
-    except RecorderError as e:
-        print(f"cns replay: error: {e}", file=sys.stderr)
-        return 2
-    except zenoh.ZError as e:
-        print(f"cns replay: error: cannot open the Zenoh session: {e}", file=sys.stderr)
-        return 2
-    print(summary.format(), flush=True)
-    return 0
+def main(cfg: ReplayConfig, stop: Stop | None = None) -> int:
+    """Replay until the end (never with ``loop``), ``stop`` or SIGINT/SIGTERM; print the summary. Exit code."""
+
+    def ready() -> None:
+        print(f"replaying {cfg.path}", file=sys.stderr, flush=True)
+
+    return run_until_stopped("replay", lambda s: replay(cfg, s, on_ready=ready), stop)

@@ -259,3 +259,29 @@ def one_line_errors(prog: str) -> Callable[[Callable[[argparse.Namespace], int]]
         return run
 
     return wrap
+
+
+@dataclass(frozen=True)
+class ConfigCommand:
+    """A ``cns`` sub-command whose flags come from a config: its name and texts, the config (the defaults), the
+    flags, the entry ``run(args) -> exit code`` and ``--json``."""
+
+    name: str
+    config: Callable[[], Any]
+    """builds the config whose values the help shows as defaults (e.g. the config class)"""
+    flags: Callable[[], Sequence[Flag]]
+    """the flags (a function: their choices may come from modules that import torch)"""
+    run: Callable[[argparse.Namespace], int]
+    help: str
+    description: str
+    json_help: str = "print the result as one JSON line (no progress bar)"
+
+    def add_arguments(self, p: argparse.ArgumentParser) -> None:
+        add_flags(p, self.config(), self.flags())
+        p.add_argument("--json", action="store_true", help=self.json_help)
+
+    def add_to(self, subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+        """Register the command (its flags are added when it is chosen, ``add_command``)."""
+        p = add_command(subparsers, self.name, self.add_arguments, help=self.help, description=self.description)
+        p.set_defaults(func=self.run)
+        return p

@@ -6,7 +6,7 @@ import argparse
 import json
 from dataclasses import dataclass
 
-from services.flags import Flag, add_command, add_flags, apply_flags, require
+from services.flags import ConfigCommand, Flag, apply_flags, one_line_errors, require
 
 
 @dataclass(frozen=True)
@@ -71,46 +71,6 @@ class BusBench:
         require(self, at_least_one=("round_trips", "ticks"))
 
 
-COMMANDS: dict[str, tuple[type, tuple[Flag, ...], str, str]] = {
-    "physics": (
-        PhysicsBench,
-        (Flag("seconds"), Flag("threads"), Flag("layouts")),
-        "in-process runtime steps/s vs the mujoco.rollout ceiling, N = 1 and 64",
-        "Steps/s (robot x 5 ms physics step) of the in-process runtime with the CPG in the loop, against "
-        "mujoco.rollout of the same model on the same threads, measured in the same run.",
-    ),
-    "train": (
-        TrainBench,
-        (
-            Flag("seconds"),
-            Flag("robots"),
-            Flag("hidden"),
-            Flag("batch_size"),
-            Flag("threads"),
-            Flag("physics", "--no-physics", negate=True, help="skip the physics ceiling"),
-        ),
-        "mid-level training speed: env steps/s, LSD+SAC updates/s, the training loop, physics ceiling",
-        "Transitions/s of collection (N robots, 1 and 2 physics threads), LSD + SAC updates/s (network widths, "
-        "batch sizes, fused vs two-MLP critics, torch threads), the default training loop, and the physics ceiling "
-        "of `cns bench physics` at N = 64, all in one run.",
-    ),
-    "camera": (
-        CameraBench,
-        (Flag("seconds"), Flag("threads")),
-        "depth camera frames/s, ray casting and GL, 1 and 64 robots",
-        "Frames/s of the head depth camera (docs/camera.md) with both renderers, for 1 and 64 robots.",
-    ),
-    "bus": (
-        BusBench,
-        (Flag("round_trips"), Flag("ticks")),
-        "Zenoh round trips (raw vs our sim->cpg->sim hop) and the lockstep real-time factor",
-        "Raw zenoh-python ping-pong, the same hop through cns's bus layer and through the real cpg service, and "
-        "the real-time factor of the lockstep sim + cpg stack, all in one run on loopback.",
-    ),
-}
-"""name -> (config, flags, help, description) of each ``cns bench`` command"""
-
-
 def measure(name: str, cfg: PhysicsBench | TrainBench | CameraBench | BusBench) -> dict:
     """Run the benchmark ``name`` with its config; the JSON-able result."""
     if isinstance(cfg, PhysicsBench):
@@ -130,18 +90,64 @@ def measure(name: str, cfg: PhysicsBench | TrainBench | CameraBench | BusBench) 
     return bench_bus(n=cfg.round_trips, ticks=cfg.ticks)
 
 
+@one_line_errors("cns bench")
 def _run(args: argparse.Namespace) -> int:
-    import sys
-
-    cls, flags, _, _ = COMMANDS[args.bench]
-    try:
-        cfg = apply_flags(cls(), args, flags)
-    except ValueError as e:
-        print(f"cns bench {args.bench}: error: {e}", file=sys.stderr)
-        return 2
-    result = measure(args.bench, cfg)
+    cmd = next(c for c in COMMANDS if c.name == args.bench)
+    result = measure(args.bench, apply_flags(cmd.config(), args, cmd.flags()))
     print(json.dumps(result) if args.json else json.dumps(result, indent=2))
     return 0
+
+
+COMMANDS: tuple[ConfigCommand, ...] = (
+    ConfigCommand(
+        "physics",
+        PhysicsBench,
+        lambda: (Flag("seconds"), Flag("threads"), Flag("layouts")),
+        _run,
+        "in-process runtime steps/s vs the mujoco.rollout ceiling, N = 1 and 64",
+        "Steps/s (robot x 5 ms physics step) of the in-process runtime with the CPG in the loop, against "
+        "mujoco.rollout of the same model on the same threads, measured in the same run.",
+        "one-line JSON",
+    ),
+    ConfigCommand(
+        "train",
+        TrainBench,
+        lambda: (
+            Flag("seconds"),
+            Flag("robots"),
+            Flag("hidden"),
+            Flag("batch_size"),
+            Flag("threads"),
+            Flag("physics", "--no-physics", negate=True, help="skip the physics ceiling"),
+        ),
+        _run,
+        "mid-level training speed: env steps/s, LSD+SAC updates/s, the training loop, physics ceiling",
+        "Transitions/s of collection (N robots, 1 and 2 physics threads), LSD + SAC updates/s (network widths, "
+        "batch sizes, fused vs two-MLP critics, torch threads), the default training loop, and the physics ceiling "
+        "of `cns bench physics` at N = 64, all in one run.",
+        "one-line JSON",
+    ),
+    ConfigCommand(
+        "camera",
+        CameraBench,
+        lambda: (Flag("seconds"), Flag("threads")),
+        _run,
+        "depth camera frames/s, ray casting and GL, 1 and 64 robots",
+        "Frames/s of the head depth camera (docs/camera.md) with both renderers, for 1 and 64 robots.",
+        "one-line JSON",
+    ),
+    ConfigCommand(
+        "bus",
+        BusBench,
+        lambda: (Flag("round_trips"), Flag("ticks")),
+        _run,
+        "Zenoh round trips (raw vs our sim->cpg->sim hop) and the lockstep real-time factor",
+        "Raw zenoh-python ping-pong, the same hop through cns's bus layer and through the real cpg service, and "
+        "the real-time factor of the lockstep sim + cpg stack, all in one run on loopback.",
+        "one-line JSON",
+    ),
+)
+"""the ``cns bench`` commands"""
 
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
@@ -149,11 +155,5 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     b = subparsers.add_parser("bench", help="benchmarks (speed is measured here, not in tests)")
     sub = b.add_subparsers(dest="bench", metavar="WHAT")
     sub.required = True
-    for name, (cls, flags, help_, description) in COMMANDS.items():
-
-        def populate(p: argparse.ArgumentParser, cls: type = cls, flags: tuple[Flag, ...] = flags) -> None:
-            add_flags(p, cls(), flags)
-            p.add_argument("--json", action="store_true", help="one-line JSON")
-
-        p = add_command(sub, name, populate, help=help_, description=description)
-        p.set_defaults(func=_run)
+    for cmd in COMMANDS:
+        cmd.add_to(sub)

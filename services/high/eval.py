@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from services.flags import Flag, add_command, add_flags, apply_flags, one_line_errors
+from services.flags import ConfigCommand, Flag, apply_flags, one_line_errors
 from services.runtime.episode import mean_time_to_goal_s, rate
 from services.sim.tasks import N_LEVELS, Task
 
@@ -324,21 +324,17 @@ def run_eval_tasks(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    add_flags(p, EvalTasksConfig(), FLAGS)
-    p.add_argument("--json", action="store_true", help="print the result as one JSON line (no progress bar)")
+HELP = "Fig. 4c task test of a high-level policy (or the scripted one): success per task and level"
+"""the one line ``cns eval --help`` shows"""
+DESCRIPTION = """Every chosen task and level with --robots robots for --seconds, --runs times (seeds seed, seed + 1,
+...), under the frozen mid policy. Writes tasks.json (success mean/std over runs, time to goal, fall
+rate, collisions per minute per task and level) and tasks.png (Fig. 4c). The paper's protocol is the
+default: 100 robots, 60 s, 5 runs."""
+"""what ``cns eval tasks --help`` says above the flags"""
+COMMAND = ConfigCommand("tasks", EvalTasksConfig, lambda: FLAGS, run_eval_tasks, HELP, DESCRIPTION)
+"""``cns eval tasks``"""
 
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add ``tasks`` to the sub-commands of ``cns eval`` (sets ``func``)."""
-    p = add_command(
-        subparsers,
-        "tasks",
-        add_arguments,
-        help="Fig. 4c task test of a high-level policy (or the scripted one): success per task and level",
-        description="Every chosen task and level with --robots robots for --seconds, --runs times (seeds seed, "
-        "seed + 1, ...), under the frozen mid policy. Writes tasks.json (success mean/std over runs, time to goal, "
-        "fall rate, collisions per minute per task and level) and tasks.png (Fig. 4c). The paper's protocol is the "
-        "default: 100 robots, 60 s, 5 runs.",
-    )
-    p.set_defaults(func=run_eval_tasks)
+    COMMAND.add_to(subparsers)

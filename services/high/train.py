@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from services.constants import HIGH_PERIOD_TICKS
-from services.flags import Flag, add_command, add_flags, apply_flags, one_line_errors
+from services.flags import ConfigCommand, Flag, apply_flags, one_line_errors
 from services.learning import runs
 from services.learning.run_dir import Curves, RunDir, RunSettings, Speed, StateFormat, load_state
 
@@ -407,11 +407,6 @@ def flags() -> tuple[Flag, ...]:
     )
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    add_flags(p, TrainHighConfig(), flags())
-    p.add_argument("--json", action="store_true", help="print the summary as one JSON line (no progress bar)")
-
-
 def config_from_args(args: argparse.Namespace) -> TrainHighConfig:
     """The run's config: the stored one with --resume (else the defaults, and --task is required), with the
     given flags applied. ValueError (one line) for a bad value."""
@@ -448,18 +443,21 @@ def run_train_high(args: argparse.Namespace) -> int:
     return 0
 
 
+JSON_HELP = "print the summary as one JSON line (no progress bar)"
+"""what ``--json`` does"""
+HELP = "train a high-level teacher for one task (SAC, step-conditioned critic, Methods §3.4)"
+"""the one line ``cns train --help`` shows"""
+DESCRIPTION = """SAC with a step-conditioned critic for the teacher η(a^h | s, s^e) of one task on N robots in
+process, over the task's 5 curriculum levels, the frozen mid policy underneath; reward eq. (12)–(18)
+with the task's weights. Writes runs/high/<name>/ (policy.pt for `python -m services.high
+--checkpoint` and `cns eval tasks --policy`, train_state.pt for --resume, log.csv, curves.png).
+Flags not given keep the defaults of services/high/teacher.py and services/high/train.py
+(docs/high_training.md), or the run's own with --resume."""
+"""what ``cns train high --help`` says above the flags"""
+COMMAND = ConfigCommand("high", TrainHighConfig, flags, run_train_high, HELP, DESCRIPTION, JSON_HELP)
+"""``cns train high``"""
+
+
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add ``high`` to the sub-commands of ``cns train`` (sets ``func``)."""
-    p = add_command(
-        subparsers,
-        "high",
-        add_arguments,
-        help="train a high-level teacher for one task (SAC, step-conditioned critic, Methods §3.4)",
-        description="SAC with a step-conditioned critic for the teacher η(a^h | s, s^e) of one task on N robots in "
-        "process, over the task's 5 curriculum levels, the frozen mid policy underneath; reward eq. (12)–(18) with "
-        "the task's weights. Writes runs/high/<name>/ (policy.pt for `python -m services.high --checkpoint` and "
-        "`cns eval tasks --policy`, train_state.pt for --resume, log.csv, curves.png). Flags not given keep the "
-        "defaults of services/high/teacher.py and services/high/train.py (docs/high_training.md), or the run's "
-        "own with --resume.",
-    )
-    p.set_defaults(func=run_train_high)
+    COMMAND.add_to(subparsers)

@@ -35,7 +35,7 @@ import numpy as np
 
 from services.constants import CPG_DT_S, MID_PERIOD_TICKS
 from services.cpg.morphology import MORPH_DEFAULT, sample_morphology
-from services.flags import Flag, add_command, add_flags, apply_flags, one_line_errors
+from services.flags import ConfigCommand, Flag, apply_flags, one_line_errors
 
 # torch, mujoco and matplotlib are imported where they are used, so that registering the command
 # (``add_commands``) keeps ``cns --help`` fast.
@@ -267,20 +267,16 @@ def run_eval_skills(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    add_flags(p, EvalSkillsConfig(), FLAGS)
-    p.add_argument("--json", action="store_true", help="print the result as one JSON line (no progress bar)")
+HELP = "Fig. 3b/3c skill test of a mid checkpoint: 24 skills, random morphologies, 30 s"
+"""the one line ``cns eval --help`` shows"""
+DESCRIPTION = """24 skills (‖z‖ = 1/3, 2/3, 1 in 8 directions) on robots with random Table 1 morphologies (round-
+robin), 30 s each with the deterministic policy. Writes trajectories.png, gaits.png and skills.json
+(direction_coverage_deg, norm_ratio_min, fall_rate, per-skill displacement and heading)."""
+"""what ``cns eval skills --help`` says above the flags"""
+COMMAND = ConfigCommand("skills", EvalSkillsConfig, lambda: FLAGS, run_eval_skills, HELP, DESCRIPTION)
+"""``cns eval skills``"""
 
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add ``skills`` to the sub-commands of ``cns eval`` (sets ``func``)."""
-    p = add_command(
-        subparsers,
-        "skills",
-        add_arguments,
-        help="Fig. 3b/3c skill test of a mid checkpoint: 24 skills, random morphologies, 30 s",
-        description="24 skills (‖z‖ = 1/3, 2/3, 1 in 8 directions) on robots with random Table 1 morphologies "
-        "(round-robin), 30 s each with the deterministic policy. Writes trajectories.png, gaits.png and "
-        "skills.json (direction_coverage_deg, norm_ratio_min, fall_rate, per-skill displacement and heading).",
-    )
-    p.set_defaults(func=run_eval_skills)
+    COMMAND.add_to(subparsers)

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from services.flags import Flag, add_command, add_flags, apply_flags, one_line_errors
+from services.flags import ConfigCommand, Flag, apply_flags, one_line_errors
 from services.learning import runs
 from services.learning.run_dir import Curves, RunDir, RunSettings, Speed, StateFormat, load_state
 
@@ -347,11 +347,6 @@ def flags() -> tuple[Flag, ...]:
     )
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    add_flags(p, TrainMidConfig(), flags())
-    p.add_argument("--json", action="store_true", help="print the summary as one JSON line (no progress bar)")
-
-
 def config_from_args(args: argparse.Namespace) -> TrainMidConfig:
     """The run's config: the stored one with --resume (else the defaults), with the given flags applied."""
     ns = vars(args)
@@ -377,16 +372,20 @@ def run_train_mid(args: argparse.Namespace) -> int:
     return 0
 
 
+JSON_HELP = "print the summary as one JSON line (no progress bar)"
+"""what ``--json`` does"""
+HELP = "train the mid-level skill policy (LSD + SAC, Methods §3.3) on N robots in process"
+"""the one line ``cns train --help`` shows"""
+DESCRIPTION = """LSD + SAC skill discovery of the mid level on the vectorised runtime: eq. (10) skills, Table 1
+morphologies, reward eq. (8). Writes runs/mid/<name>/ (policy.pt for `python -m services.mid`,
+train_state.pt for --resume, log.csv, curves.png). Flags not given keep the defaults of
+services/mid/lsd.py and services/mid/train.py (docs/mid_training.md), or the run's own with
+--resume."""
+"""what ``cns train mid --help`` says above the flags"""
+COMMAND = ConfigCommand("mid", TrainMidConfig, flags, run_train_mid, HELP, DESCRIPTION, JSON_HELP)
+"""``cns train mid``"""
+
+
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add ``mid`` to the sub-commands of ``cns train`` (sets ``func``)."""
-    p = add_command(
-        subparsers,
-        "mid",
-        add_arguments,
-        help="train the mid-level skill policy (LSD + SAC, Methods §3.3) on N robots in process",
-        description="LSD + SAC skill discovery of the mid level on the vectorised runtime: eq. (10) skills, Table 1 "
-        "morphologies, reward eq. (8). Writes runs/mid/<name>/ (policy.pt for `python -m services.mid`, "
-        "train_state.pt for --resume, log.csv, curves.png). Flags not given keep the defaults of "
-        "services/mid/lsd.py and services/mid/train.py (docs/mid_training.md), or the run's own with --resume.",
-    )
-    p.set_defaults(func=run_train_mid)
+    COMMAND.add_to(subparsers)

@@ -9,13 +9,17 @@ import argparse
 import json
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 # Headless by default: MuJoCo picks its GL backend when first imported, so this must come first.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from services import __version__
-from services.clitools import CliError
+from services.clitools import CliError, dispatch, positive_float
+from services.constants import LEG_NAMES
+from services.cpg.oscillator import CpgVariant
+from services.sim.environments import ENVIRONMENTS
+from services.sim.tasks import N_LEVELS, Task
 
 
 def _fraction(text: str) -> float:
@@ -29,13 +33,6 @@ def _positive_int(text: str) -> int:
     v = int(text)
     if v < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
-    return v
-
-
-def _positive_float(text: str) -> float:
-    v = float(text)
-    if not v > 0.0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {v}")
     return v
 
 
@@ -165,7 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
         "alpha), in the vectorised in-process runtime. Morphology options use the paper's symbols "
         "(Table 1); unset ones keep the defaults of services/cpg/morphology.py.",
     )
-    w.add_argument("--seconds", type=_positive_float, default=20.0, help="simulated time [s] (default 20)")
+    w.add_argument("--seconds", type=positive_float, default=20.0, help="simulated time [s] (default 20)")
     w.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     w.add_argument("--l", type=float, help="step length l [m], Table 1 range [-0.12, 0.12]; < 0 walks backward")
     w.add_argument("--h", type=float, help="body height h [m], [0.02, 0.08]")
@@ -177,18 +174,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     w.add_argument("--robots", type=_positive_int, default=1, help="robots walking side by side (metrics are means)")
     w.add_argument("--seed", type=int, default=0, help="seed of the initial-state noise")
+    w.add_argument("--variant", choices=tuple(CpgVariant), default="paper", help="CPG variant (baselines of Fig. 4c)")
+    w.add_argument("--task", choices=tuple(Task), help="walk a task course (docs/terrain.md)")
     w.add_argument(
-        "--variant", choices=["paper", "no_alpha", "cpg_rl"], default="paper", help="CPG variant (baselines of Fig. 4c)"
+        "--level",
+        type=int,
+        choices=range(1, N_LEVELS + 1),
+        default=1,
+        metavar=f"1..{N_LEVELS}",
+        help="task level (default 1)",
     )
-    w.add_argument("--task", choices=["stairs", "gap", "alley", "slope"], help="walk a task course (docs/terrain.md)")
-    w.add_argument("--level", type=int, choices=range(1, 6), default=1, metavar="1..5", help="task level (default 1)")
-    w.add_argument(
-        "--env", choices=["rough", "curb", "cave", "bridge", "course"], help="an unknown environment (Fig. 6)"
-    )
+    w.add_argument("--env", choices=ENVIRONMENTS, help="an unknown environment (Fig. 6)")
     w.add_argument("--terrain", metavar="FILE", help="your height map (grayscale PNG or .npy)")
-    w.add_argument("--scale-xy", type=_positive_float, default=0.02, help="--terrain: metres per pixel")
-    w.add_argument("--scale-z", type=_positive_float, default=0.1, help="--terrain: metres for full white")
-    w.add_argument("--broken-leg", action="append", default=[], metavar="LEG", help="break a leg (Fig. 5): LF..RH")
+    w.add_argument("--scale-xy", type=positive_float, default=0.02, help="--terrain: metres per pixel")
+    w.add_argument("--scale-z", type=positive_float, default=0.1, help="--terrain: metres for full white")
+    w.add_argument("--broken-leg", action="append", default=[], choices=LEG_NAMES, help="break a leg (Fig. 5)")
     w.add_argument("--video", metavar="OUT.mp4", help="render robot 0 headless (MUJOCO_GL=egl or osmesa)")
     w.add_argument("--gait-plot", metavar="OUT.png", help="stance/swing diagram per leg like Fig. 2b")
     w.set_defaults(func=_cmd_walk)
@@ -199,9 +199,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Send a LegDamage command to the sim on the bus: the leg's joints are held folded and its "
         "encoders read constants until repaired.",
     )
-    d.add_argument("leg", help="LF, LM, LH, RF, RM or RH")
+    d.add_argument("leg", choices=LEG_NAMES, help="the leg")
     d.add_argument("--repair", action="store_true", help="repair instead of break")
-    d.add_argument("--timeout", type=_positive_float, default=10.0, help="how long to look for the sim [s]")
+    d.add_argument("--timeout", type=positive_float, default=10.0, help="how long to look for the sim [s]")
     d.set_defaults(func=_cmd_damage)
 
     t = sub.add_parser("topics", help="the bus topic table (keys, messages, rates, publishers)")
@@ -251,23 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as e:  # --help, --version, or a usage error (printed already)
-        return e.code if isinstance(e.code, int) else int(e.code is not None)
-    func: Callable[[argparse.Namespace], int] = args.func
-    try:
-        return func(args)
-    except CliError as e:
-        print(f"cns {args.command}: error: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"cns {args.command}: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # `cns ... | head`: the reader left; not an error of ours
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
+    return dispatch("cns", build_parser(), argv)
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable, Sequence
 
@@ -22,16 +23,14 @@ def positive_float(text: str) -> float:
     return v
 
 
-def standalone_main(
-    prog: str, description: str, add_commands: Callable[[argparse._SubParsersAction], None], argv: Sequence[str] | None
-) -> int:
-    """Parse ``argv`` with the sub-commands that ``add_commands`` adds and run the chosen one's ``func``;
-    a ``CliError`` is one line on stderr and exit code 2, Ctrl-C exit code 130."""
-    parser = argparse.ArgumentParser(prog=prog, description=description)
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
-    add_commands(sub)
-    args = parser.parse_args(argv)
+def dispatch(prog: str, parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> int:
+    """Parse ``argv`` and run the chosen command's ``func``; returns the exit code: argparse's for ``--help`` or a
+    usage error (already printed), 2 for a ``CliError`` (one line on stderr), 130 for Ctrl-C, 0 when the reader
+    of stdout left (``cns ... | head``)."""
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:
+        return e.code if isinstance(e.code, int) else int(e.code is not None)
     try:
         return int(args.func(args))
     except CliError as e:
@@ -40,3 +39,17 @@ def standalone_main(
     except KeyboardInterrupt:
         print(f"{prog} {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader left; not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+
+
+def standalone_main(
+    prog: str, description: str, add_commands: Callable[[argparse._SubParsersAction], None], argv: Sequence[str] | None
+) -> int:
+    """``dispatch`` over a parser with the sub-commands that ``add_commands`` adds."""
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    add_commands(sub)
+    return dispatch(prog, parser, argv)

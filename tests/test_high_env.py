@@ -107,7 +107,7 @@ def test_env_reset_step_shapes_lanes_and_the_bus_observation(random_mid: Path) -
     mid = load_policy(random_mid, MID_SPEC)
     cfg = HighEnvConfig(n_robots=3, tasks=("gap", "alley"))
     with HighTaskEnv(mid, cfg, task_of=np.array(["gap", "alley", "alley"]), level=np.array([1, 5, 2])) as env:
-        obs = env.observe()
+        obs = env.observation()
         assert obs.shape == (3, env.obs_dim) == (3, 34 + 121 + 2) and obs.dtype == np.float32
         assert env.lane.tolist() == [0, 9, 6] and env.max_decisions == 100
         assert np.allclose(env.start_xy_m, env.arena.start_xy_m(env.lane))

@@ -330,7 +330,7 @@ class HighTaskEnv:
         task_of: np.ndarray | None = None,
     ) -> np.ndarray:
         """Start new episodes for all robots or those in ``mask`` (N,) bool, optionally on new levels / tasks
-        ((N,) arrays, read where ``mask``); returns ``observe()`` of all robots.
+        ((N,) arrays, read where ``mask``); returns ``observation()`` of all robots.
 
         A new episode: the lane of its (task, level), the home pose with seeded noise (``VecRuntime.reset``),
         the default morphology and ‖z‖ = 0.5 (a fresh cpg's), z = 0, new targets from the env's generator."""
@@ -338,7 +338,7 @@ class HighTaskEnv:
         if mask.shape != (self.n,):
             raise ValueError(f"mask must have shape ({self.n},), got {mask.shape}")
         if not mask.any():
-            return self.observe()
+            return self.observation()
         self._set_assignment(mask, task_of, levels)
         self.lane = self.arena.lane(self.task_of, self.level)
         self.weights[mask] = R.weight_matrix(self.task_of, self.tasks, self._weights_by_task)[mask]
@@ -361,7 +361,7 @@ class HighTaskEnv:
         self.collisions[idx] = self.torso_collisions[idx] = 0
         self._progress_at_end[idx] = 0.0
         self._touching[idx] = self._torso_touching[idx] = False
-        return self.observe()
+        return self.observation()
 
     def _refresh_sensors(self, idx: np.ndarray) -> None:
         """Sensors of moved reset states, evaluated as ``VecRuntime.reset`` does (the state, its ctrl, forward)."""
@@ -397,7 +397,7 @@ class HighTaskEnv:
     def task_names(self) -> np.ndarray:
         return np.array([self.tasks[k].value for k in self.task_of])
 
-    def observe(self) -> np.ndarray:
+    def observation(self) -> np.ndarray:
         """o (N, obs_dim) float32, layout v1 (``services.high.observation``)."""
         heights, heading = privileged_terrain_arrays(
             self.scanner, self.rt.torso_xyz(), yaw_from_quat(self.rt.torso_quat()), self.targets_m
@@ -532,7 +532,7 @@ class HighTaskEnv:
         }
         terms = {k: np.where(valid, v, 0.0) for k, v in terms.items()}
         reward = np.where(valid, R.total_reward(terms, self.weights, self.level), 0.0)
-        obs = self.observe()
+        obs = self.observation()
         return HighStep(
             obs=obs,
             reward=reward,

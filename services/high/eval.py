@@ -154,7 +154,7 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
         )
         with HighTaskEnv(mid, env_cfg, task_of=task_of, level=level_of) as env:
             controller = None if calibration is None else ScriptedController(calibration, n, scripted)
-            obs = env.observe()
+            obs = env.observation()
             bar = tqdm(
                 range(env.max_decisions),
                 desc=f"eval tasks run {r + 1}/{cfg.runs}",

@@ -237,7 +237,7 @@ class TeacherTrainer(SacTrainer):
         self.term_count = 0
         n = cfg.n_robots
         self._return = np.zeros(n)
-        self._obs = self.env.observe()
+        self._obs = self.env.observation()
 
     # -- networks --------------------------------------------------------------------------------
     def _fix_obs_norm(self) -> None:

@@ -38,7 +38,7 @@ import numpy as np
 from services.constants import HIGH_PERIOD_TICKS
 from services.flags import ConfigCommand, Flag, apply_flags, one_line_errors
 from services.learning import runs
-from services.learning.run_dir import Curves, RunDir, RunSettings, Speed, StateFormat, load_state
+from services.learning.run_dir import Curves, PolicyToSave, RunDir, RunSettings, Speed, StateFormat, load_state
 
 if TYPE_CHECKING:
     from services.high.teacher import EpisodeRecord, HighSacConfig, TeacherTrainer
@@ -208,7 +208,6 @@ def log_row(tr: TeacherTrainer, window: Sequence[EpisodeRecord], wall_s: float, 
 def save(run: RunDir, tr: TeacherTrainer, mid: MidInfo, last: dict[str, float]) -> Path:
     """Policy (latest + snapshot), train state and (optionally) the replay buffer."""
     from services.high.observation import HIGH_SPEC
-    from services.learning.checkpoint import save_policy
 
     cfg: TrainHighConfig = run.cfg
 
@@ -216,9 +215,6 @@ def save(run: RunDir, tr: TeacherTrainer, mid: MidInfo, last: dict[str, float]) 
         return None if not math.isfinite(v) else round(float(v), 4)
 
     meta = {
-        "commands": run.commands,
-        "started": run.started,
-        "wall_s": round(run.wall_s(), 1),
         "task": cfg.teacher.task,
         "decisions": tr.decisions,
         "updates": tr.sac.updates,
@@ -235,21 +231,9 @@ def save(run: RunDir, tr: TeacherTrainer, mid: MidInfo, last: dict[str, float]) 
         f"run {run.path.name}"
     )
 
-    def write_policy(path: Path) -> Path:
-        return save_policy(
-            path,
-            tr.sac.actor,
-            HIGH_SPEC,
-            tr.layout,
-            obs_norm=tr.normalise.frozen(),
-            command=run.commands[-1],
-            seed=cfg.teacher.seed,
-            notes=note,
-            extra_meta=meta,
-        )
-
+    policy = PolicyToSave(tr.sac.actor, HIGH_SPEC, tr.layout, tr.normalise.frozen(), cfg.teacher.seed, note, meta)
     snapshot = f"policy_{tr.decisions:09d}.pt"
-    return run.save(tr, write_policy, snapshot, cfg.save_replay, extra_state={"mid_sha256": mid.sha256})
+    return run.save(tr, policy, snapshot, cfg.save_replay, extra_state={"mid_sha256": mid.sha256})
 
 
 def stored_config(run_dir: Path) -> TrainHighConfig:

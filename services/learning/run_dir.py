@@ -126,6 +126,24 @@ class Speed:
         return Rates((transitions - n0) / dt_s, (updates - u0) / dt_s)
 
 
+@dataclass(frozen=True)
+class PolicyToSave:
+    """What ``RunDir.save`` writes as the run's ``policy.pt`` (``checkpoint.save_policy``'s arguments)."""
+
+    actor: Any
+    """the actor network (``networks.TanhGaussianActor``)"""
+    spec: Any
+    """the level's ``checkpoint.PolicySpec``"""
+    layout: Sequence[tuple[str, int]]
+    """the observation layout the actor reads"""
+    obs_norm: Any
+    """its ``checkpoint.ObsNorm``"""
+    seed: int
+    notes: str
+    meta: Mapping[str, Any]
+    """the trainer's facts (counters, config), after the run's commands, start and wall time"""
+
+
 class Resumable(Protocol):
     """What ``RunDir`` needs of a trainer: its state (without the buffer) and its replay buffer."""
 
@@ -302,14 +320,28 @@ class RunDir:
     def save(
         self,
         trainer: Resumable,
-        save_policy: Callable[[Path], Path],
+        policy: PolicyToSave,
         snapshot: str,
         save_replay: bool,
         extra_state: Mapping[str, object] | None = None,
     ) -> Path:
-        """The policy (``save_policy(path)`` writes it; a copy in ``checkpoints/<snapshot>``), the train state
-        (with ``extra_state``), the replay buffer when ``save_replay``, and the curves. Returns the policy's path."""
-        path = save_policy(self.path / "policy.pt")
+        """The policy (``checkpoint.save_policy``; its meta starts with the commands, start and wall time of the
+        run; a copy in ``checkpoints/<snapshot>``), the train state (with ``extra_state``), the replay buffer when
+        ``save_replay``, and the curves. Returns the policy's path."""
+        from services.learning.checkpoint import save_policy
+
+        meta = {"commands": self.commands, "started": self.started, "wall_s": round(self.wall_s(), 1), **policy.meta}
+        path = save_policy(
+            self.path / "policy.pt",
+            policy.actor,
+            policy.spec,
+            policy.layout,
+            obs_norm=policy.obs_norm,
+            command=self.commands[-1],
+            seed=policy.seed,
+            notes=policy.notes,
+            extra_meta=meta,
+        )
         snap = self.path / "checkpoints" / snapshot
         snap.parent.mkdir(exist_ok=True)
         snap.write_bytes(path.read_bytes())

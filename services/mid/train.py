@@ -33,7 +33,7 @@ import numpy as np
 
 from services.flags import ConfigCommand, Flag, apply_flags, one_line_errors
 from services.learning import runs
-from services.learning.run_dir import Curves, RunDir, RunSettings, Speed, StateFormat, load_state
+from services.learning.run_dir import Curves, PolicyToSave, RunDir, RunSettings, Speed, StateFormat, load_state
 
 if TYPE_CHECKING:
     from services.mid.lsd import EpisodeStats, LsdConfig, LsdTrainer
@@ -194,35 +194,19 @@ def log_row(tr: LsdTrainer, window: Sequence[EpisodeStats], wall_s: float, speed
 
 def save(run: RunDir, tr: LsdTrainer) -> Path:
     """Policy (latest + snapshot), train state and (optionally) the replay buffer."""
-    from services.learning.checkpoint import save_policy
     from services.mid.policy_io import MID_OBS_LAYOUT, MID_SPEC
 
     cfg: TrainMidConfig = run.cfg
     meta = {
-        "commands": run.commands,
-        "started": run.started,
-        "wall_s": round(run.wall_s(), 1),
         "env_steps": tr.env_steps,
         "updates": tr.sac.updates,
         "episodes": tr.episodes,
         "phi_input": cfg.lsd.phi_input,
         "lsd_config": config_to_dict(cfg)["lsd"],
     }
-
-    def write_policy(path: Path) -> Path:
-        return save_policy(
-            path,
-            tr.sac.actor,
-            MID_SPEC,
-            MID_OBS_LAYOUT,
-            obs_norm=tr.normalise.frozen(),
-            command=run.commands[-1],
-            seed=cfg.lsd.seed,
-            notes=f"LSD + SAC skill policy (services/mid/train.py), run {run.path.name}",
-            extra_meta=meta,
-        )
-
-    return run.save(tr, write_policy, f"policy_{tr.env_steps:010d}.pt", cfg.save_replay)
+    notes = f"LSD + SAC skill policy (services/mid/train.py), run {run.path.name}"
+    policy = PolicyToSave(tr.sac.actor, MID_SPEC, MID_OBS_LAYOUT, tr.normalise.frozen(), cfg.lsd.seed, notes, meta)
+    return run.save(tr, policy, f"policy_{tr.env_steps:010d}.pt", cfg.save_replay)
 
 
 def stored_config(run_dir: Path) -> TrainMidConfig:

@@ -1,16 +1,10 @@
 """``cns train high``: train a high-level teacher η(a^h | s, s^e) for one task (``services.high.teacher``), §3.4.
 
-A run lives in ``runs/high/<name>/``:
-
-| file                               | what                                                                      |
-|------------------------------------|---------------------------------------------------------------------------|
-| ``config.json``                    | the ``TrainHighConfig`` of the run (every hyperparameter)                 |
-| ``policy.pt``                      | latest teacher, ``services.learning.checkpoint`` format, level "high"     |
-| ``checkpoints/policy_<decisions>.pt`` | a snapshot at every checkpoint                                         |
-| ``train_state.pt``                 | resumable state: networks, optimisers, obs_norm, curriculum, counters, RNGs |
-| ``replay.pt``                      | the replay buffer (``save_replay``; without it a resume refills it first) |
-| ``log.csv``                        | one row per ``log_every_decisions``: ``LOG_COLUMNS``                      |
-| ``curves.png``                     | learning curves from ``log.csv``                                          |
+The loop of ``train_high`` is the whole algorithm's schedule: collect one decision of every robot (the
+curriculum moves finished robots), update SAC once warm, log a row of ``LOG_COLUMNS`` every
+``log_every_decisions``, checkpoint every ``checkpoint_every_s``. A run lives in ``runs/high/<name>/`` (the files
+of ``services.learning.run_dir``; the snapshots are ``checkpoints/policy_<decisions>.pt``; the train state holds
+networks, optimisers, obs_norm, curriculum levels, counters and RNG states).
 
 ``policy.pt`` is what ``python -m services.high --checkpoint`` and ``cns eval tasks --policy`` load. Its meta
 holds the exact commands, the seed, the wall time, the counters, the task, the mid checkpoint (path and sha256)
@@ -207,7 +201,7 @@ def log_row(tr: TeacherTrainer, window: Sequence[EpisodeRecord], wall_s: float, 
 
 def save(run: RunDir, tr: TeacherTrainer, mid: MidInfo, last: dict[str, float]) -> Path:
     """Policy (latest + snapshot), train state and (optionally) the replay buffer."""
-    from services.high.observation import HIGH_SPEC
+    from services.high.policy_io import HIGH_SPEC
 
     cfg: TrainHighConfig = run.cfg
 

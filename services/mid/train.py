@@ -1,16 +1,10 @@
 """``cns train mid``: train the mid-level skill policy with LSD + SAC (``services.mid.lsd``), Methods §3.3.
 
-A run lives in ``runs/mid/<name>/``:
-
-| file                          | what                                                                      |
-|-------------------------------|---------------------------------------------------------------------------|
-| ``config.json``               | the ``TrainMidConfig`` of the run (every hyperparameter)                  |
-| ``policy.pt``                 | latest policy, ``services.learning.checkpoint`` format, level "mid"       |
-| ``checkpoints/policy_<steps>.pt`` | a snapshot at every checkpoint                                        |
-| ``train_state.pt``            | resumable state: networks, optimisers, φ, obs_norm, counters, RNG states  |
-| ``replay.pt``                 | the replay buffer (``save_replay``; without it a resume refills it first) |
-| ``log.csv``                   | one row per ``log_every_env_steps``: ``LOG_COLUMNS``                      |
-| ``curves.png``                | learning curves from ``log.csv``                                          |
+The loop of ``train_mid`` is the whole algorithm's schedule: collect one mid step of every robot, update φ and
+SAC once warm, log a row of ``LOG_COLUMNS`` every ``log_every_env_steps``, checkpoint every
+``checkpoint_every_s``. A run lives in ``runs/mid/<name>/`` (the files of ``services.learning.run_dir``; the
+snapshots are ``checkpoints/policy_<env_steps>.pt``; the train state holds networks, optimisers, φ, obs_norm,
+counters and RNG states).
 
 The policy meta holds the exact command, the seed, the wall time, the step counts and the LSD config.
 ``--resume`` continues a run from its ``train_state.pt`` (and ``replay.pt``) with the stored config;

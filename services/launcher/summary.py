@@ -22,20 +22,22 @@ class BodyTrack:
         self.targets_m = targets_m
         """(2, 2) world xy [m] of the course's targets; None: no task, no success metrics"""
         self.episode: Episode | None = None
+        self.start_tick = 0
+        """sim tick of the first body state"""
 
     def update(self, msg: BodyState) -> None:
-        t_s = msg.header.sim_tick * CPG_DT_S
         xyz, quat = [list(msg.position)], [list(msg.orientation)]
         if self.episode is None:
-            self.episode = Episode(t_s, xyz, quat, self.targets_m)
-        self.episode.update(t_s, xyz, quat)
+            self.start_tick = int(msg.header.sim_tick)
+            self.episode = Episode(0.0, xyz, quat, self.targets_m, ends=False)  # the sim plays on
+        self.episode.update((msg.header.sim_tick - self.start_tick) * CPG_DT_S, xyz, quat)  # since the first sample
 
     def metrics(self) -> dict[str, object]:
         """``UP_METRICS`` of the robot; None (success False) before the first body state."""
         if self.episode is None:
             out: dict[str, object] = {"distance_m": None, "forward_m": None, "fell": None}
             return out if self.targets_m is None else {**out, "success": False, "time_to_goal_s": None}
-        m = self.episode.metrics()
+        m = self.episode.metrics(goal_digits=2)  # the summary's time to goal in 0.01 s
         return {k: m[k] for k in UP_METRICS if k in m}
 
 

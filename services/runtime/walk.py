@@ -68,7 +68,7 @@ def walk(cfg: WalkConfig) -> tuple[dict[str, object], WalkRecord | None, VecRunt
     t0 = time.perf_counter()
     for _ in tqdm(range(n_blocks), desc="walk", unit="block", disable=None if cfg.progress else True):
         states, sensors, _ = rt.step_mid(None)
-        episode.update(rt.time_s, rt.torso_xyz(), rt.torso_quat(), fallen=rt.fallen())
+        episode.update(rt.time_s, rt.torso_xyz(), rt.torso_quat(), fell_now=rt.fallen())
         if rec is not None:
             rec.qpos.append(rt.qpos(states[0]).copy())
             rec.contact.append(rt.foot_contact(sensors[0]))

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from services.high.observation import HIGH_SPEC
+from services.high.policy_io import HIGH_SPEC
 from services.learning.checkpoint import (
     FORMAT_VERSION,
     RANDOM_INIT_NOTE,

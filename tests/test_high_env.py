@@ -28,7 +28,7 @@ from services.cpg.oscillator import omega_max_from_z_norm
 from services.high import rewards as R
 from services.high.env import HighEnvConfig, HighTaskEnv
 from services.high.node import high_observation
-from services.high.observation import HIGH_SPEC
+from services.high.policy_io import HIGH_SPEC
 from services.high.scripted import Calibration, ScriptedController, calibrate
 from services.learning.checkpoint import RANDOM_INIT_NOTE, load_policy, random_policy_checkpoint
 from services.mid.policy_io import MID_SPEC

@@ -11,7 +11,7 @@ from schemas.heartbeat_pb2 import ServiceState
 from schemas.privileged_terrain_pb2 import PrivilegedTerrain
 from services.cpg.morphology import N_MORPH
 from services.high.node import command_messages, high_observation
-from services.high.observation import HIGH_SPEC
+from services.high.policy_io import HIGH_SPEC
 from services.learning.checkpoint import load_policy, random_policy_checkpoint
 from tests.messages import home_proprioception
 from tests.service_bus import Bus, next_message, service, stop

@@ -19,7 +19,7 @@ from schemas.proprioception_pb2 import Proprioception
 from schemas.skill_pb2 import Skill
 from services.bus.config import BusConfig
 from services.bus.node import Node, stamp
-from services.high.observation import HIGH_SPEC
+from services.high.policy_io import HIGH_SPEC
 from services.learning.checkpoint import load_policy, random_policy_checkpoint
 from services.mid.policy_io import MID_SPEC, mid_observation
 from tests.messages import cpg_state_message, home_proprioception

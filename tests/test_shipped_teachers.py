@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from services.high.observation import HIGH_SPEC
+from services.high.policy_io import HIGH_SPEC
 from services.learning.checkpoint import load_policy
 
 pytestmark = pytest.mark.maths

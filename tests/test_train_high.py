@@ -15,7 +15,7 @@ import torch
 from services import cli
 from services.high import __main__ as high_main
 from services.high import train as high_train
-from services.high.observation import HIGH_ACT_DIM, HIGH_SPEC, high_obs_dim
+from services.high.policy_io import HIGH_ACT_DIM, HIGH_SPEC, high_obs_dim
 from services.high.rewards import TASK_WEIGHTS
 from services.high.teacher import HighSacConfig, TeacherTrainer
 from services.learning.checkpoint import load_policy, random_policy_checkpoint

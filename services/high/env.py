@@ -12,13 +12,13 @@ Measured with 64 robots while a training run shared the 2 cores: arena 24.6k, a 
 the flat scene 22.1k robot-steps/s (noise of the busy machine; docs/terrain.md: "steps as fast as the flat
 scene"), compile 0.1 s. One model per (task, level) would need one runtime (and one Python round trip) each.
 
-One decision, ``step(a)`` with a^h = [δm_p, z] (N, 7) (``observation.decode_action``):
+One decision, ``step(a)`` with a^h = [δm_p, z] (N, 7) (``policy_io.decode_action``):
 1. lateral pathway: δm_p ∈ [-1, 1]^5 applied once by eq. (5), ‖z‖ -> ω_m = u(‖z‖) Ω (``VecRuntime.set_lateral``);
 2. ventromedial pathway: z (on the unit disk) held for the mid policy during the decision's 10 mid steps;
 3. after every mid step (60 ms): success / fall / time-up (``targets.episode_outcome``, latched at the first
    mid step it holds, so time_to_goal has 60 ms resolution), the intermediate target, collisions.
 
-Observation: ``observation.high_observation_vector`` of s (``VecRuntime.proprioception``), the height scan
+Observation: ``policy_io.high_observation_vector`` of s (``VecRuntime.proprioception``), the height scan
 (``scanner.HeightScanner``, x-major) and the eq. (13) headings (``targets.target_headings`` as angles): the same
 builder and the same numbers as the bus service gets from the sim's ``PrivilegedTerrain`` (a test checks it).
 
@@ -90,7 +90,7 @@ from services.constants import CPG_HZ, HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
 from services.cpg.morphology import MORPH_DEFAULT
 from services.cpg.oscillator import omega_max_from_z_norm
 from services.high import rewards as R
-from services.high.observation import (
+from services.high.policy_io import (
     HIGH_ACT_DIM,
     decode_action,
     high_obs_dim,
@@ -398,7 +398,7 @@ class HighTaskEnv:
         return np.array([self.tasks[k].value for k in self.task_of])
 
     def observation(self) -> np.ndarray:
-        """o (N, obs_dim) float32, layout v1 (``services.high.observation``)."""
+        """o (N, obs_dim) float32, layout v1 (``services.high.policy_io``)."""
         heights, heading = privileged_terrain_arrays(
             self.scanner, self.rt.torso_xyz(), yaw_from_quat(self.rt.torso_quat()), self.targets_m
         )

@@ -119,7 +119,7 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     from tqdm import tqdm
 
     from services.high.env import HighEnvConfig, HighTaskEnv
-    from services.high.observation import HIGH_ACT_DIM, HIGH_SPEC
+    from services.high.policy_io import HIGH_ACT_DIM, HIGH_SPEC
     from services.high.scripted import ScriptedConfig, ScriptedController, calibration_for
     from services.learning.checkpoint import CheckpointError, load_policy
     from services.mid.policy_io import MID_SPEC

@@ -12,7 +12,7 @@ below), computes a^h = η(o) (deterministic) and publishes, stamped with the tic
 
 with z = a^h[5:7] scaled back onto the unit disk when ‖z‖ > 1 (the actor's tanh gives a square).
 
-High observation, layout v1: ``services.high.observation`` (``HIGH_OBS_LAYOUT``, one builder shared with the
+High observation, layout v1: ``services.high.policy_io`` (``HIGH_OBS_LAYOUT``, one builder shared with the
 in-process task environment ``services.high.env``): s (34, clipped as the mid level's) + PrivilegedTerrain.heights
 (n = nx * ny, x-major) + PrivilegedTerrain.target_heading (2). n is fixed by the checkpoint; a PrivilegedTerrain
 with another grid size cannot be used (state ERROR).
@@ -47,7 +47,7 @@ from services.bus.node import Node, Output
 from services.constants import HIGH_PERIOD_TICKS
 from services.cpg.morphology import N_MORPH
 from services.cpg.rules import CPG_STATE_RULES
-from services.high.observation import (  # noqa: F401  (re-exported: checkpoints and tests read them here)
+from services.high.policy_io import (  # noqa: F401  (re-exported: checkpoints and tests read them here)
     HIGH_ACT_DIM,
     HIGH_OBS_LAYOUT,
     HIGH_SPEC,

@@ -8,7 +8,7 @@ The algorithm, top to bottom (``TeacherTrainer.step``):
    up one level on success (the torso within 0.2 m of the final target), down one when it got less than half
    way, else unchanged. The level is d_l of eq. (12): the env's reward already multiplies by it.
 2. Every decision (0.6 s, 1.67 Hz) the actor acts on o = [s, heights, target headings] (``HIGH_OBS_LAYOUT``,
-   normalised, see below) with a^h = [δm_p, z] ∈ [-1, 1]^7 (``observation.decode_action``: δm_p by eq. 5 once,
+   normalised, see below) with a^h = [δm_p, z] ∈ [-1, 1]^7 (``policy_io.decode_action``: δm_p by eq. 5 once,
    z onto the unit disk, ‖z‖ -> ω_m). The first ``learning_starts`` decisions are uniform in [-1, 1]^7.
 3. A transition stores o, a^h, r^h (eq. 12, the env's per-decision reward; interpretations in
    ``services.high.env``), o', the decision step t of o within its episode, the robot's level and ``not_done``.
@@ -66,7 +66,7 @@ import torch
 from services.high import rewards as R
 from services.high.curriculum import Curriculum
 from services.high.env import COLLISION_FORCES, HighEnvConfig, HighStep, HighTaskEnv
-from services.high.observation import HIGH_ACT_DIM, HIGH_OBS_LAYOUT
+from services.high.policy_io import HIGH_ACT_DIM, HIGH_OBS_LAYOUT
 from services.learning.checkpoint import Policy
 from services.learning.obs_norm import ObsNormaliser, layout_slice
 from services.learning.replay import ReplayBuffer

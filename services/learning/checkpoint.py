@@ -22,7 +22,7 @@ Every way a file can be unusable raises ``CheckpointError`` whose message is one
 file and what is wrong with it (design brief §7, STYLE.md item 10).
 
 The level that reads or writes a checkpoint passes its ``PolicySpec`` (its name, observation layout
-and action size: ``services.mid.policy_io.MID_SPEC``, ``services.high.observation.HIGH_SPEC``), so this
+and action size: ``services.mid.policy_io.MID_SPEC``, ``services.high.policy_io.HIGH_SPEC``), so this
 library imports no level. ``python -m services.tools.checkpoint`` writes plumbing checkpoints and shows
 what a file holds.
 """

@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from services.high.observation import HIGH_SPEC
+from services.high.policy_io import HIGH_SPEC
 from services.learning.checkpoint import (
     FORMAT,
     LEVELS,

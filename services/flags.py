@@ -60,10 +60,14 @@ class Flag:
         return self.flag.lstrip("-").replace("-", "_")
 
 
-@functools.cache
+_FIELD_DOCS: dict[type, dict[str, str]] = {}
+
+
 def field_docs(cls: type) -> dict[str, str]:
     """The docstring under each field of a dataclass (a string literal after the annotated line), one line each;
     a field a subclass declares again without one keeps its base class's."""
+    if cls in _FIELD_DOCS:
+        return _FIELD_DOCS[cls]
     out: dict[str, str] = {}
     for base in reversed(cls.__mro__[1:]):
         if dataclasses.is_dataclass(base):
@@ -71,6 +75,7 @@ def field_docs(cls: type) -> dict[str, str]:
     try:
         tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
     except (OSError, TypeError):
+        _FIELD_DOCS[cls] = out
         return out
     body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
     for node, nxt in itertools.pairwise(body):
@@ -82,6 +87,7 @@ def field_docs(cls: type) -> dict[str, str]:
             and isinstance(nxt.value.value, str)
         ):
             out[node.target.id] = " ".join(nxt.value.value.split())
+    _FIELD_DOCS[cls] = out
     return out
 
 
@@ -201,7 +207,7 @@ class _FlagsOnParse(argparse.ArgumentParser):
 
     populate: Callable[[argparse.ArgumentParser], None] | None = None
 
-    def parse_known_args(self, args: Any = None, namespace: Any = None) -> Any:  # type: ignore[override]
+    def parse_known_args(self, args: Any = None, namespace: Any = None) -> Any:
         if self.populate is not None:
             populate, self.populate = self.populate, None
             populate(self)
@@ -218,7 +224,7 @@ def add_command(
     argument exits with one line (code 2)."""
     p = subparsers.add_parser(name, **kw)
     p.__class__ = _FlagsOnParse
-    p.populate = populate  # type: ignore[attr-defined]
+    p.populate = populate
     return p
 
 

@@ -188,7 +188,7 @@ class EpisodeRecord:
     collisions: int
 
 
-class TeacherTrainer(SacTrainer):
+class TeacherTrainer(SacTrainer[HighSacConfig]):
     """State of a teacher's training (env, curriculum, buffer, networks, counters) and its step; see the module."""
 
     def __init__(self, cfg: HighSacConfig, mid_policy: Policy) -> None:

@@ -26,7 +26,7 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Generic, Protocol, TypeVar
 
 import torch
 from torch import nn
@@ -248,7 +248,10 @@ class WarmUp(Protocol):
     def buffer_capacity(self) -> int: ...
 
 
-class SacTrainer(abc.ABC):
+WarmUpT = TypeVar("WarmUpT", bound=WarmUp)
+
+
+class SacTrainer(abc.ABC, Generic[WarmUpT]):
     """What a level's SAC trainer shares with the others: ``step`` = ``collect`` (the level's environment into
     ``buffer``) then ``learn``, which runs ``cfg.updates_per_step`` updates once ``cfg.learning_starts``
     transitions are collected and the buffer holds a minibatch's and a warm-up's worth (after a resume without the
@@ -256,7 +259,7 @@ class SacTrainer(abc.ABC):
 
     A subclass sets ``cfg``, ``buffer``, ``normalise`` and ``last_metrics`` and implements the abstract methods."""
 
-    cfg: WarmUp
+    cfg: WarmUpT
     buffer: ReplayBuffer
     normalise: ObsNormaliser
     last_metrics: dict[str, float]

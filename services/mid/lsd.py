@@ -263,7 +263,7 @@ class EpisodeStats:
     fell: bool
 
 
-class LsdTrainer(SacTrainer):
+class LsdTrainer(SacTrainer[LsdConfig]):
     """State of a training run (runtime, buffer, networks, counters) and its step; see the module docstring."""
 
     def __init__(self, cfg: LsdConfig) -> None:

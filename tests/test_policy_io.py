@@ -11,7 +11,8 @@ import pytest
 from schemas.privileged_terrain_pb2 import PrivilegedTerrain
 from services.cpg.cpg import Cpg
 from services.high.commander import CommanderConfig, Teleop, split_keys
-from services.high.node import HIGH_OBS_LAYOUT, command_messages, high_observation
+from services.high.node import command_messages, high_observation
+from services.high.policy_io import HIGH_OBS_LAYOUT
 from services.mid.policy_io import (
     MID_OBS_DIM,
     MID_OBS_LAYOUT,

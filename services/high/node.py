@@ -47,9 +47,7 @@ from services.bus.node import Node, Output
 from services.constants import HIGH_PERIOD_TICKS
 from services.cpg.morphology import N_MORPH
 from services.cpg.rules import CPG_STATE_RULES
-from services.high.policy_io import (  # noqa: F401  (re-exported: checkpoints and tests read them here)
-    HIGH_ACT_DIM,
-    HIGH_OBS_LAYOUT,
+from services.high.policy_io import (
     HIGH_SPEC,
     N_TARGETS,
     decode_action,

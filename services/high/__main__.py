@@ -25,7 +25,6 @@ def parse(argv: Sequence[str] | None = None) -> node.HighConfig | commander.Comm
     mode = parser.add_mutually_exclusive_group(required=True)
     mode.add_argument("--checkpoint", type=Path, help="teacher policy checkpoint of level high")
     mode.add_argument("--commander", action="store_true", help="no network: send --z and --delta-m (or keyboard)")
-    defaults = commander.CommanderConfig.__dataclass_fields__
     parser.add_argument(
         "--z", type=float, nargs=2, metavar=("ZX", "ZY"), default=None, help="commander: skill z in the unit disk"
     )
@@ -49,8 +48,8 @@ def parse(argv: Sequence[str] | None = None) -> node.HighConfig | commander.Comm
         parser.error("--keyboard needs a terminal on stdin")
     try:
         return commander.CommanderConfig(
-            z=tuple(args.z) if args.z is not None else defaults["z"].default,
-            delta_m_p=tuple(args.delta_m) if args.delta_m is not None else defaults["delta_m_p"].default,
+            z=(args.z[0], args.z[1]) if args.z is not None else commander.CommanderConfig.z,
+            delta_m_p=tuple(args.delta_m) if args.delta_m is not None else commander.CommanderConfig.delta_m_p,
             keyboard=args.keyboard,
         )
     except ValueError as e:

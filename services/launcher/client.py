@@ -138,7 +138,11 @@ class LauncherClient:
                 time.sleep(SETTLE_S)
 
     def request(
-        self, command: int, service: str = "", signal: str = "", timeout_s: float = DEFAULT_TIMEOUT_S
+        self,
+        command: LauncherCommand,
+        service: str = "",
+        signal: str = "",
+        timeout_s: float = DEFAULT_TIMEOUT_S,
     ) -> list[LauncherReply]:
         """Send one request; the replies of every launcher that answered (at least one).
 

@@ -26,7 +26,7 @@ class BodyTrack:
         """sim tick of the first body state"""
 
     def update(self, msg: BodyState) -> None:
-        xyz, quat = [list(msg.position)], [list(msg.orientation)]
+        xyz, quat = np.array([msg.position], dtype=float), np.array([msg.orientation], dtype=float)
         if self.episode is None:
             self.start_tick = int(msg.header.sim_tick)
             self.episode = Episode(0.0, xyz, quat, self.targets_m, ends=False)  # the sim plays on

@@ -270,9 +270,9 @@ class Supervisor:
         for name, p in self._watch.peers.items():
             self._tokens[name], self._beats[name] = p.alive_token, p.last_beat_s
         for svc in self.services.values():
-            p = self._watch.peers.get(svc.spec.bus_name)
-            if p is not None and svc.proc is not None and _in_group(p.pid, svc.proc.pid):
-                svc.last_beat_s = p.last_beat_s
+            peer = self._watch.peers.get(svc.spec.bus_name)
+            if peer is not None and svc.proc is not None and _in_group(peer.pid, svc.proc.pid):
+                svc.last_beat_s = peer.last_beat_s
         while (s := self._body.try_recv()) is not None:
             msg = BodyState()
             try:
@@ -504,7 +504,7 @@ class Supervisor:
 
     def run(self) -> Summary:
         """Start, supervise, stop; returns the summary. Raises LauncherError if the bus cannot be opened."""
-        old: dict[int, Callable | int | None] = {}
+        old: dict[signal.Signals, Callable | int | None] = {}
         in_main = threading.current_thread() is threading.main_thread()
         if in_main:
             for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):

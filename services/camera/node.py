@@ -38,6 +38,7 @@ from services.camera.depth import (
     camera_model,
     make_renderer,
 )
+from services.robot.initial import reset_to_home
 from services.robot.model import SCENES, model_index
 from services.sim.tasks import scene_from_env
 from services.sim.terrain import build_spec
@@ -93,8 +94,7 @@ class DepthCamera:
         self.model = camera_model(cfg.scene, cfg.camera, spec=spec)
         self.index = model_index(self.model)
         self.data = mujoco.MjData(self.model)
-        home = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "home")
-        mujoco.mj_resetDataKeyframe(self.model, self.data, home)  # legs at the neutral stance
+        reset_to_home(self.model, self.data)  # legs at the neutral stance
         self.home_joint_pos_rad = self.data.qpos[self.index.joint_qpos].copy()
         self.renderer = make_renderer(cfg.renderer, self.model, cfg.camera)
         self.noise = DepthNoise(cfg.noise, cfg.camera)

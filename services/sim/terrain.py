@@ -36,6 +36,7 @@ from typing import Literal
 import mujoco
 import numpy as np
 
+from services.robot.initial import HOME_KEY
 from services.robot.model import load_model, scene_path
 
 TERRAIN_GROUP = 1
@@ -76,7 +77,7 @@ def home_torso_height_m() -> float:
     """Torso centre above the ground at the ``home`` stance [m], read from the flat scene's keyframe (0.062 m:
     h + foot radius at the default morphology, hexapod.xml)."""
     model = load_model("flat")
-    return float(model.key_qpos[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")][2])
+    return float(model.key_qpos[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, HOME_KEY)][2])
 
 
 # -- geometry descriptions -------------------------------------------------------------------------------------------
@@ -342,7 +343,7 @@ def build_spec(terrain: Terrain) -> mujoco.MjSpec:
             friction=list(GROUND_FRICTION),
             material="cns_rough",
         )
-    key = spec.key("home")
+    key = spec.key(HOME_KEY)
     q = list(key.qpos)
     q[0], q[1] = terrain.start_xy_m
     q[2] = terrain.start_ground_z_m + home_torso_height_m()  # the flat scene's stance height above the start
@@ -358,7 +359,7 @@ def build_model(terrain: Terrain) -> mujoco.MjModel:
 
 def start_qpos(model: mujoco.MjModel, start_xy_m: tuple[float, float], ground_z_m: float = 0.0) -> np.ndarray:
     """The ``home`` keyframe's qpos with the torso moved to a start (yaw 0), for arenas with several starts."""
-    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")
+    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, HOME_KEY)
     q = model.key_qpos[key].copy()
     q[0], q[1] = start_xy_m
     q[2] = ground_z_m + home_torso_height_m()

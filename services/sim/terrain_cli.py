@@ -116,6 +116,7 @@ def render_scene(scene: TaskScene, width: int = 960, height: int = 600, label: s
     _gl()
     import mujoco
 
+    from services.robot.initial import reset_to_home
     from services.sim.terrain import build_spec
 
     spec = build_spec(scene.terrain)
@@ -124,7 +125,7 @@ def render_scene(scene: TaskScene, width: int = 960, height: int = 600, label: s
     spec.visual.quality.shadowsize = 4096
     model = spec.compile()
     data = mujoco.MjData(model)
-    mujoco.mj_resetDataKeyframe(model, data, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home"))
+    reset_to_home(model, data)
     mujoco.mj_forward(model, data)
     view = view_for(scene, float(model.vis.global_.fovy), width / height)
     cam = mujoco.MjvCamera()

@@ -234,7 +234,6 @@ class Sac:
         self.updates = int(state["updates"])  # type: ignore[call-overload]
 
 
-
 class WarmUp(Protocol):
     """The fields of a level's trainer config that ``SacTrainer.learn`` reads (``LsdConfig``, ``HighSacConfig``)."""
 

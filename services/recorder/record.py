@@ -258,9 +258,8 @@ def record(
     t_start_s = time.monotonic()
     t_end_s = t_start_s + cfg.duration_s if cfg.duration_s is not None else float("inf")
 
-    node = Node(SERVICE, cfg.bus)  # before the file: a bad bus setting leaves no empty file behind
     sink: McapSink | None = None
-    try:
+    with Node(SERVICE, cfg.bus) as node:  # before the file: a bad bus setting leaves no empty file behind
         path.parent.mkdir(parents=True, exist_ok=True)
         with open(path, "wb") as f:
             writer = Writer(f, chunk_size=cfg.chunk_size_bytes, compression=CompressionType.ZSTD)
@@ -330,8 +329,6 @@ def record(
                 while drain():
                     pass
                 writer.finish()
-    finally:
-        node.close()
     return RecordSummary(
         path=path,
         size_bytes=path.stat().st_size,

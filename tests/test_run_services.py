@@ -3,6 +3,8 @@ loopback hub (scouting off) with its liveliness token and heartbeat, and exits w
 
 from __future__ import annotations
 
+import importlib
+import inspect
 import signal
 import subprocess
 import sys
@@ -32,6 +34,16 @@ CASES = [
 
 def test_every_service_has_a_case() -> None:
     assert {service for _, service, _, _ in CASES} == set(SERVICES)
+
+
+@pytest.mark.parametrize("service", SERVICES)
+def test_every_entry_point_has_the_one_shape(service: str) -> None:
+    """``parse(argv) -> config`` and ``main(cfg, stop=None) -> int``, what ``cns run`` calls."""
+    entry = importlib.import_module(f"services.{service}.__main__")
+    assert list(inspect.signature(entry.parse).parameters) == ["argv"]
+    main = inspect.signature(entry.main)
+    assert list(main.parameters) == ["cfg", "stop"] and main.parameters["stop"].default is None
+    assert main.return_annotation in (int, "int")
 
 
 @pytest.mark.parametrize(("service", "args", "sig"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])

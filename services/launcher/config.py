@@ -547,15 +547,15 @@ def plan(
 ) -> tuple[Planned, ...]:
     """This host's services for one run, in file order: argv, env and skip reason of each.
 
-    ``checkpoint_exists`` is checked on this machine for this host's services only (another host's
-    files are its launcher's business); ``record`` and skipped dependencies count for all.
+    ``checkpoint_exists`` and ``env_set`` are checked on this machine for this host's services only (another
+    host's files and environment are its launcher's business); ``record`` and skipped dependencies count for all.
     """
     record_on = launch.record if record is None else record
     values = run_values(launch, host, run, python)
     skipped: dict[str, str] = {}
     for s in launch.start_order():  # dependencies first, so a skip cascades
         reason = None
-        if s.enabled_if.env_unset:
+        if s.enabled_if.env_unset and s.host == host:  # another host's environment is its launcher's business
             unset = s.enabled_if.env_unset[0]
             by = f" ({SET_BY[unset]} sets it)" if unset in SET_BY else ""
             reason = f"enabled_if: {unset} is not set{by}"

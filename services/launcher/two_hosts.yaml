@@ -44,7 +44,7 @@ services:
     args: ["--checkpoint", "{root}/checkpoints/high/${CNS_TASK:-no-task}/policy.pt"]
     host: brain
     depends_on: {mid: healthy}
-    enabled_if: {checkpoint_exists: "checkpoints/high/${CNS_TASK:-no-task}/policy.pt"}
+    enabled_if: {env_set: CNS_TASK, checkpoint_exists: "checkpoints/high/${CNS_TASK:-no-task}/policy.pt"}
     restart: on-failure
     healthy_timeout_s: 60
   camera:

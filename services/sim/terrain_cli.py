@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from services.clitools import standalone_main
+from services.clitools import positive_float, standalone_main
 
 if TYPE_CHECKING:
     import mujoco
@@ -281,16 +281,6 @@ def _level(text: str) -> int:
     return v
 
 
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid number {text!r}") from None
-    if not v > 0.0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {v:g}")
-    return v
-
-
 def _pixels(text: str) -> int:
     try:
         v = int(text)
@@ -321,8 +311,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     pv.add_argument("--level", type=_level, default=1, help="difficulty 1..5 (default 1)")
     pv.add_argument("--env", choices=ENV_NAMES, help="an unknown environment of Fig. 6 instead of a task")
     pv.add_argument("--terrain", metavar="FILE", help="a user height map (.png grayscale or .npy) instead of a task")
-    pv.add_argument("--scale-xy", type=_positive, default=0.02, help="--terrain: metres per pixel (default 0.02)")
-    pv.add_argument("--scale-z", type=_positive, default=0.1, help="--terrain: metres of full scale (default 0.1)")
+    pv.add_argument("--scale-xy", type=positive_float, default=0.02, help="--terrain: metres per pixel (default 0.02)")
+    pv.add_argument("--scale-z", type=positive_float, default=0.1, help="--terrain: metres of full scale (default 0.1)")
     pv.add_argument("--seed", type=int, default=0, help="seed of the targets and of random geometry (default 0)")
     pv.add_argument("--out", default="terrain.png", metavar="OUT.png", help="output picture (default terrain.png)")
     pv.add_argument("--width", type=_pixels, default=960, help="picture width [px] (default 960)")

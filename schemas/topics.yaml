@@ -107,7 +107,7 @@ topics:
     publisher: high
     subscribers: [cpg]
     latest: true
-    doc: lateral pathway δm_p (applied once per message, eq. 5) and ‖z‖ / ω_m
+    doc: lateral pathway δm_p (applied once per message, eq. (5)) and ‖z‖ / ω_m
 
   - name: depth
     key: camera/depth

@@ -1,4 +1,4 @@
-"""The CPG module of N robots: oscillator (eq. 1–3) -> pose solver (eq. 4) -> IK -> 18 joint targets.
+"""The CPG module of N robots: oscillator (eq. (1)–(3)) -> pose solver (eq. (4)) -> IK -> 18 joint targets.
 
 This object is the one source of the spinal cord: the in-process runtime, the Gymnasium
 environments, training, evaluation and the cpg service all step it.
@@ -133,7 +133,7 @@ class Cpg:
         return q.reshape(self.n, N_JOINTS)
 
     def step(self) -> np.ndarray:
-        """Advance one tick (eq. 3) and return the new joint targets (N, 18)."""
+        """Advance one tick (eq. (3)) and return the new joint targets (N, 18)."""
         self.state = osc.step(self.state, self.mu, self.omega, self.omega_m, self.variant, self.dt)
         self.ticks_since_start += 1
         return self.joint_targets()

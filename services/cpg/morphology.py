@@ -14,7 +14,7 @@ N_MORPH = 5
 MORPH_MIN = np.array([-0.12, 0.02, 0.03, 0.04, 1.1])
 MORPH_MAX = np.array([0.12, 0.08, 0.06, 0.08, 1.5])
 # Default shape (paper silent): forward step l = 0.06 m, mid-range height and width, the smallest
-# penetration (it makes the torso bob, eq. 4) and a clearance that clears 5 cm. Chosen and measured
+# penetration (it makes the torso bob, eq. (4)) and a clearance that clears 5 cm. Chosen and measured
 # in docs/robot.md.
 MORPH_DEFAULT = np.array([0.06, 0.05, 0.03, 0.05, 1.3])
 #: eq. (5): g(δx) = 0.02 (x_max - x_min) δx, the largest change of one high-level decision.

@@ -2,7 +2,7 @@
 
 On every sim tick t (``clock``) it applies the lateral command, publishes its state
 (``cpg_state``: the oscillator at tick t, and m_p and ω_m, which end the mid level's input s),
-applies the mid command, advances the CPG one step (eq. 3) and publishes the joint targets for the
+applies the mid command, advances the CPG one step (eq. (3)) and publishes the joint targets for the
 step t -> t+1. While the sim steps, it computes tick t+1 ahead with the inputs held and uses that
 unless a command changes them (the CPG is open loop).
 

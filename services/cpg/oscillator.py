@@ -44,12 +44,12 @@ PSI = (
         ]
     )
 )
-COUPLING_M = np.ones((N_LEGS, N_LEGS))  # m_ij = 1 (text under eq. 1)
+COUPLING_M = np.ones((N_LEGS, N_LEGS))  # m_ij = 1 (text under eq. (1))
 #: Tripod initial phases consistent with Ψ: group {LF, LH, RM} at 0, the other group at π.
 TRIPOD_PHASE0 = np.array([0.0, np.pi, 0.0, np.pi, 0.0, np.pi])
 
 A_CONVERGENCE = 150.0  # a [1/s], convergence factor of eq. (1); paper silent, CPG-RL's value
-MU_MIN, MU_MAX = 1.0, 4.0  # f(μ) range [-] (text under eq. 2)
+MU_MIN, MU_MAX = 1.0, 4.0  # f(μ) range [-] (text under eq. (2))
 OMEGA_MIN = 0.0  # [rad/s] lower end of f(ω)
 OMEGA_MAX_RAD_S = 8.0 * np.pi  # Ω [rad/s]; the paper writes "8π Hz", a phase rate
 U_MIN, U_MAX = 0.2, 1.0  # u: ‖z‖ ∈ [0, 1] -> [0.2, 1.0]
@@ -192,7 +192,7 @@ def step(
 
 
 def mixed_phase(s: OscillatorState, variant: CpgVariant = CpgVariant.PAPER) -> np.ndarray:
-    """φ_i = α_i + θ_i (text under eq. 1); the CPG-RL baseline uses θ alone."""
+    """φ_i = α_i + θ_i (text under eq. (1)); the CPG-RL baseline uses θ alone."""
     if variant is CpgVariant.CPG_RL:
         return s.theta
     return s.alpha + s.theta

@@ -1,5 +1,5 @@
 """The bus checks of the CPG's messages that need the CPG: the size and Table 1 ranges of m_p and the
-range of ω_m (Ω of eq. 3). Receivers pass them to ``Node.input(topic, rules=...)``: the cpg for the
+range of ω_m (Ω of eq. (3)). Receivers pass them to ``Node.input(topic, rules=...)``: the cpg for the
 lateral command it obeys, the mid and high levels for the CpgState they read."""
 
 from __future__ import annotations

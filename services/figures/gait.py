@@ -31,7 +31,7 @@ def gait_plot(
     contact: np.ndarray, phase: np.ndarray, out: str | Path, window_s: float = 4.0, title: str = "CPG-only tripod gait"
 ) -> Path:
     """Two panels over the last ``window_s`` seconds: measured foot contact and the CPG's commanded
-    stance (sin φ <= 0 in eq. 4). contact, phase: (ticks, 6)."""
+    stance (sin φ <= 0 in eq. (4)). contact, phase: (ticks, 6)."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     n = min(len(contact), round(window_s / CPG_DT_S))
@@ -39,7 +39,7 @@ def gait_plot(
     t0 = start * CPG_DT_S
     fig, axes = plt.subplots(2, 1, figsize=(9, 4.2), sharex=True)
     stance_bars(axes[0], contact[start:], "measured foot contact (dark = stance)", t0)
-    stance_bars(axes[1], np.sin(phase[start:]) <= 0.0, "CPG command: stance when sin φ ≤ 0 (eq. 4)", t0)
+    stance_bars(axes[1], np.sin(phase[start:]) <= 0.0, "CPG command: stance when sin φ ≤ 0 (eq. (4))", t0)
     axes[1].set_xlabel("time [s]")
     fig.suptitle(title)
     fig.tight_layout()

@@ -34,7 +34,7 @@ def parse(argv: Sequence[str] | None = None) -> node.HighConfig | commander.Comm
         nargs=N_MORPH,
         metavar=tuple(m.upper() for m in MORPH_NAMES),
         default=None,
-        help="commander: δm_p sent with every decision, each in [-1, 1] (eq. 5; default 0 = keep the shape)",
+        help="commander: δm_p sent with every decision, each in [-1, 1] (eq. (5); default 0 = keep the shape)",
     )
     parser.add_argument("--keyboard", action="store_true", help="commander: teleop from the keyboard (terminal only)")
     add_log_level(parser)

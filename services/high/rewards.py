@@ -120,8 +120,9 @@ def reward_T(n: int) -> np.ndarray:
 
 
 def best_terms(n: int, v_max_m_s: float = V_MAX_M_S) -> dict[str, np.ndarray]:
-    """The largest value each term of eq. (12) can take, for n robots: r_v = v_max (14), r_d = 1 (15), r_b = 0 (16),
-    r_s = 0 (17), r_T = −0.1 (18); ``total_reward`` of them is the most one decision can pay."""
+    """The largest value each term of eq. (12) can take, for n robots: r_v = v_max (eq. (14)), r_d = 1 (eq. (15)),
+    r_b = 0 (eq. (16)), r_s = 0 (eq. (17)), r_T = −0.1 (eq. (18)); ``total_reward`` of them is the most one decision
+    can pay."""
     best = {"v": v_max_m_s, "d": 1.0, "b": 0.0, "s": 0.0, "T": R_T_PER_DECISION}
     return {k: np.full(int(n), best[k]) for k in TERMS}
 

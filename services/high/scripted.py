@@ -200,7 +200,7 @@ class ScriptedController:
         self.last_xy_m = np.full((n_robots, 2), np.nan)
 
     def wanted_heading_rad(self, env: HighTaskEnv) -> np.ndarray:
-        """(N,) world direction from each torso to its current target (eq. 13 as an angle)."""
+        """(N,) world direction from each torso to its current target (eq. (13) as an angle)."""
         d = env.current_target_m - env.torso_xy_m
         return np.arctan2(d[:, 1], d[:, 0])
 

@@ -8,9 +8,9 @@ The algorithm, top to bottom (``TeacherTrainer.step``):
    up one level on success (the torso within 0.2 m of the final target), down one when it got less than half
    way, else unchanged. The level is d_l of eq. (12): the env's reward already multiplies by it.
 2. Every decision (0.6 s, 1.67 Hz) the actor acts on o = [s, heights, target headings] (``HIGH_OBS_LAYOUT``,
-   normalised, see below) with a^h = [δm_p, z] ∈ [-1, 1]^7 (``policy_io.decode_action``: δm_p by eq. 5 once,
+   normalised, see below) with a^h = [δm_p, z] ∈ [-1, 1]^7 (``policy_io.decode_action``: δm_p by eq. (5) once,
    z onto the unit disk, ‖z‖ -> ω_m). The first ``learning_starts`` decisions are uniform in [-1, 1]^7.
-3. A transition stores o, a^h, r^h (eq. 12, the env's per-decision reward; interpretations in
+3. A transition stores o, a^h, r^h (eq. (12), the env's per-decision reward; interpretations in
    ``services.high.env``), o', the decision step t of o within its episode, the robot's level and ``not_done``.
 4. After every vector decision of all robots, ``updates_per_step`` SAC updates (``services.learning.sac``,
    clipped double Q, automatic α, Polyak targets) on minibatches of ``batch_size``.
@@ -44,7 +44,7 @@ Ends of an episode (``not_done`` = 0: no bootstrap):
   v_max + w_d + w_T r_T) (r_v at v_max, r_d = 1, r_b = r_s = 0): the stored reward of the success decision t is
   r + Σ_{k=1}^{n} γ^k r_best with n = T − 1 − t decisions left, and the target stops there. No decision can pay
   more than r_best, so arriving sooner never loses, and gains (r_best − r) for every decision saved: what r_T
-  "urges the robot to complete the task quickly" (eq. 18) means, which eq. (12)'s positive r_d defeats when the
+  "urges the robot to complete the task quickly" (eq. (18)) means, which eq. (12)'s positive r_d defeats when the
   success bootstraps (slope-v4: 56.7 s to the top of the 25° ramp, 0.41 within the 60 s);
 - time-up terminates (see above), and a success at the last decision too.
 
@@ -119,7 +119,7 @@ class HighSacConfig:
     """the critics also see d_l / 5 (an addition; see the module docstring)"""
     timeout_bootstraps: bool = False
     """bootstrap after the episode's last decision (a truncation); False: time-up terminates (finite horizon,
-    eq. 11). Set True with ``step_conditioned`` False, where the critic cannot know the time left"""
+    eq. (11)). Set True with ``step_conditioned`` False, where the critic cannot know the time left"""
     success_bootstraps: bool = True
     """bootstrap after a success (a deviation, see the module docstring); False: success terminates"""
     success_pays_best: bool = False

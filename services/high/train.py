@@ -57,19 +57,19 @@ LOG_COLUMNS: tuple[str, ...] = (
     "decisions_per_s",  # transitions per wall second since the last row
     "physics_steps_per_s",  # robot x 5 ms physics steps per wall second (120 per decision)
     "updates_per_s",  # updates per wall second since the last row
-    "level_mean",  # mean curriculum level of the robots now (d_l of eq. 12)
+    "level_mean",  # mean curriculum level of the robots now (d_l of eq. (12))
     "level_max",  # highest curriculum level of a robot now
     "ep_level",  # mean level of the window's episodes
     "success_rate",  # fraction of the window's episodes that reached the final target
     "fall_rate",  # ... that fell
     "timeout_rate",  # ... that ran out of time
     "time_to_goal_s",  # mean time of success over the window's successful episodes [s]
-    "ep_return",  # mean Σ r^h (eq. 12) of the window's episodes
+    "ep_return",  # mean Σ r^h (eq. (12)) of the window's episodes
     "ep_len",  # mean episode length [decisions]
     "progress",  # mean targets.progress at the end of the window's episodes
     "collisions_per_min",  # non-foot contacts begun per episode minute, over the window
     "reward",  # mean r^h per decision since the last row
-    "r_v",  # mean unweighted terms per decision since the last row (eq. 14–18)
+    "r_v",  # mean unweighted terms per decision since the last row (eq. (14)–(18))
     "r_d",
     "r_b",
     "r_s",

@@ -174,7 +174,7 @@ class Sac:
         alpha = self.log_alpha.detach().exp()
         c_obs = b.obs if b.critic_obs is None else b.critic_obs
         c_next = b.next_obs if b.next_critic_obs is None else b.next_critic_obs
-        # critics: soft Bellman target with clipped double Q (Haarnoja et al. 2018, eq. 5 and §5)
+        # critics: soft Bellman target with clipped double Q (Haarnoja et al. 2018, eq. (5) and §5)
         with torch.no_grad():
             next_a, next_logp, _ = self.actor.sample(b.next_obs)
             q_next = self.critic_target.min_q(c_next, next_a).squeeze(-1) - alpha * next_logp.squeeze(-1)
@@ -199,7 +199,7 @@ class Sac:
         _clip(list(self.actor.parameters()), cfg.grad_clip_norm)
         self.actor_opt.step()
         self.critic.requires_grad_(True)
-        # temperature: hold the entropy at the target (Haarnoja et al. 2018, eq. 18)
+        # temperature: hold the entropy at the target (Haarnoja et al. 2018, eq. (18))
         entropy = -logp.detach().mean()
         if self.alpha_opt is not None:
             alpha_loss = self.log_alpha * (entropy - self.target_entropy).detach()

@@ -3,7 +3,7 @@
 The algorithm, top to bottom (``LsdTrainer.step``):
 
 1. Each robot runs episodes of ``episode_steps`` mid steps (0.06 s each). At the start of an episode it
-   draws a skill z uniformly in the unit disk (eq. 10) and a morphology m_p uniformly from Table 1;
+   draws a skill z uniformly in the unit disk (eq. (10)) and a morphology m_p uniformly from Table 1;
    the lateral pathway sets ω_m = u(‖z‖) Ω from ‖z‖.
 2. The policy π(a | s, z) acts on o = [s, z] (``MID_OBS_LAYOUT``: clipped to the skill environment's
    bounds, float32, exactly what the mid service feeds it), a = [μ, ω] ∈ [-1, 1]^12 held for 12 ticks.
@@ -11,15 +11,15 @@ The algorithm, top to bottom (``LsdTrainer.step``):
    the CPG's gait is safe on Table 1 morphologies); the first ``learning_starts`` transitions, collected
    before any update, use that mean with noise (``warmup_actions``).
 3. Each transition stores o, a, o', the φ input of s^d and s'^d, z, the motion reward
-   r^m = −w_z v_z² (eq. 7, v_z the torso's world vertical velocity at the end of the step, as in
+   r^m = −w_z v_z² (eq. (7), v_z the torso's world vertical velocity at the end of the step, as in
    ``cns/HexapodSkill-v0``) and ``not_done``: 0 after a fall (termination), 1 otherwise, so a
    time-limit truncation bootstraps (Pardo et al. 2018).
 4. After every vector step, ``updates_per_step`` gradient updates, each on one minibatch:
-   a. φ: minimise −mean((φ(s'^d) − φ(s^d))ᵀ z) (the LSD repository's loss, eq. 6); φ is 1-Lipschitz
-      by spectral normalisation of every linear layer with ReLU between them (the constraint of eq. 6);
-   b. reward with the updated φ, no gradient: r = (φ(s'^d) − φ(s^d))ᵀ z − w_z v_z² (eq. 8), minus
+   a. φ: minimise −mean((φ(s'^d) − φ(s^d))ᵀ z) (the LSD repository's loss, eq. (6)); φ is 1-Lipschitz
+      by spectral normalisation of every linear layer with ReLU between them (the constraint of eq. (6));
+   b. reward with the updated φ, no gradient: r = (φ(s'^d) − φ(s^d))ᵀ z − w_z v_z² (eq. (8)), minus
       ``fall_penalty`` on a fall (a deviation, see ``LsdConfig.fall_penalty``), times ``reward_scale``;
-   c. SAC (``services.learning.sac``) on r: critics, actor, temperature, target critics (eq. 9).
+   c. SAC (``services.learning.sac``) on r: critics, actor, temperature, target critics (eq. (9)).
 
 The φ input (``phi_input``) is a subset of s^d (``SD_LAYOUT``, 60 values): the paper feeds all of
 it, but a 1-Lipschitz φ over s^d earns at most ‖Δs^d‖ per episode from each part, and the oscillator
@@ -126,7 +126,7 @@ class LsdConfig:
     and eq. (4) strides grow with r − 1; over 12 s on Table 1 morphologies constant μ = −1, −0.75, −0.5 (the
     CPG's neutral) and 0 fall in 0 %, ≤ 1 %, 13–16 % and ~34 % of robots: start where the gait is safe"""
     init_omega: float = 0.0
-    """initial mean command ω (equal on all legs keeps the tripod of eq. 2: θ̇ = ω_m / 2 everywhere)"""
+    """initial mean command ω (equal on all legs keeps the tripod of eq. (2): θ̇ = ω_m / 2 everywhere)"""
     init_std: float = 0.1
     """initial pre-tanh std of the actor. ω is a phase-rate command, so white exploration noise on it is
     integrated into the phases θ and breaks the tripod: around the initial mean, pre-tanh noise of 0, 0.03,
@@ -160,7 +160,7 @@ class LsdConfig:
 
 
 def make_phi(in_dim: int, hidden: tuple[int, ...]) -> nn.Sequential:
-    """φ: R^in -> R^2, every linear layer spectrally normalised, ReLU between: 1-Lipschitz (eq. 6)."""
+    """φ: R^in -> R^2, every linear layer spectrally normalised, ReLU between: 1-Lipschitz (eq. (6))."""
     return mlp(in_dim, Z_DIM, hidden, act="relu", spectral_norm=True)
 
 

@@ -1,4 +1,4 @@
-"""The mid level's policy input and output on the bus (Methods §3.3, eq. 6–10).
+"""The mid level's policy input and output on the bus (Methods §3.3, eq. (6)–(10)).
 
 Input o = [s, z] (36 values), built from the latest messages exactly as the skill environment builds
 it in process (``services.mid.gym_env``: the same layout, the same clipping to the observation
@@ -63,7 +63,7 @@ def _z_in_unit_disk(msg: Skill) -> str | None:
     return f"Skill.z norm {n:.4f} > 1 (z lives in the unit disk, eq. 10)" if n > 1.0 + 1e-6 else None
 
 
-#: The mid level's own bus check of the Skill it obeys: z (2,) in [-1, 1]^2 and inside the unit disk (eq. 10).
+#: The mid level's own bus check of the Skill it obeys: z (2,) in [-1, 1]^2 and inside the unit disk (eq. (10)).
 SKILL_RULES = Rules({"z": Rule(Z_DIM, -1.0, 1.0)}, across=_z_in_unit_disk)
 
 
@@ -100,7 +100,7 @@ def clip_proprio(s: np.ndarray) -> np.ndarray:
 
 
 def clip_to_unit_disk(z: Sequence[float] | np.ndarray) -> np.ndarray:
-    """z (2,) scaled back onto the unit disk if ‖z‖ > 1 (eq. 10: z lives in the unit disk)."""
+    """z (2,) scaled back onto the unit disk if ‖z‖ > 1 (eq. (10): z lives in the unit disk)."""
     v = np.asarray(z, dtype=float).reshape(Z_DIM)
     n = float(np.hypot(v[0], v[1]))
     return v / n if n > 1.0 else v

@@ -14,7 +14,7 @@ from services.cpg.oscillator import omega_max_from_z_norm
 from services.runtime.observations import PROPRIO, PROPRIO_DIM
 
 Z_DIM = 2
-"""size of the skill z, a command direction in the unit disk (eq. 10)"""
+"""size of the skill z, a command direction in the unit disk (eq. (10))"""
 W_VZ = 0.1  # w_z of eq. (7), weight of the v_z^2 penalty [s^2/m]
 GYRO_BOUND_RAD_S = 50.0
 """clip bound of s's gyro [rad/s]"""

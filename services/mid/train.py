@@ -48,7 +48,7 @@ LOG_COLUMNS: tuple[str, ...] = (
     "ep_lsd_return",  # mean (φ(s_T) − φ(s_0))ᵀ z of the window's episodes, = Σ r^lsd [-]
     "ep_phi_dist",  # mean ‖φ(s_T) − φ(s_0)‖
     "ep_phi_align",  # mean cos(φ(s_T) − φ(s_0), z) over ‖z‖ >= 0.5
-    "ep_motion_return",  # mean Σ −w_z v_z² (eq. 7)
+    "ep_motion_return",  # mean Σ −w_z v_z² (eq. (7))
     "ep_xy_dist_m",  # mean torso displacement over an episode [m]
     "ep_len",  # mean episode length [mid steps]
     "fall_rate",  # fraction of the window's episodes that ended by a fall

@@ -1,59 +1,35 @@
 """The high-level teacher η(a^h | s, s^e): SAC with a step-conditioned critic, Methods §3.4, eq. (11)–(18).
 
-The algorithm, top to bottom (``TeacherTrainer.step``):
+The algorithm, top to bottom (``TeacherTrainer.step``; docs/high_training.md says more):
 
-1. N robots on the five levels of ONE task (``HighTaskEnv``, ``tasks=(task,)``; a teacher per task, as the paper
-   trains "multiple high-level policies"), the frozen mid policy underneath (deterministic, 16.67 Hz) and the
-   CPG below it. Each robot has its own level, set by the curriculum (``curriculum.Curriculum``): after an episode,
-   up one level on success (the torso within 0.2 m of the final target), down one when it got less than half
-   way, else unchanged. The level is d_l of eq. (12): the env's reward already multiplies by it.
-2. Every decision (0.6 s, 1.67 Hz) the actor acts on o = [s, heights, target headings] (``HIGH_OBS_LAYOUT``,
-   normalised, see below) with a^h = [δm_p, z] ∈ [-1, 1]^7 (``policy_io.decode_action``: δm_p by eq. (5) once,
-   z onto the unit disk, ‖z‖ -> ω_m). The first ``learning_starts`` decisions are uniform in [-1, 1]^7.
-3. A transition stores o, a^h, r^h (eq. (12), the env's per-decision reward; interpretations in
-   ``services.high.env``), o', the decision step t of o within its episode, the robot's level and ``not_done``.
-4. After every vector decision of all robots, ``updates_per_step`` SAC updates (``services.learning.sac``,
-   clipped double Q, automatic α, Polyak targets) on minibatches of ``batch_size``.
+1. N robots on the five levels of ONE task (``HighTaskEnv``, ``tasks=(task,)``), the frozen mid policy and the
+   CPG underneath; each robot's level d_l of eq. (12) is set by ``curriculum.Curriculum`` after every episode.
+2. Every decision (0.6 s) the actor acts on the normalised o (``HIGH_OBS_LAYOUT``) with a^h = [δm_p, z] ∈
+   [-1, 1]^7 (``policy_io.decode_action``); the first ``learning_starts`` decisions are uniform in [-1, 1]^7.
+3. A transition stores o, a^h, r^h (eq. (12), ``services.high.env``), o', the decision step t of o within its
+   episode, the robot's level and ``not_done``.
+4. After every vector decision, ``updates_per_step`` SAC updates (``services.learning.sac``).
 
-Step-conditioned critic (the paper: "we use step-conditioned critic SAC" against the low sample efficiency of
-time-abstracted decisions; its reference and Supplementary Section 8 are not available, so this is our reading):
-
-- the twin critics are Q(o, a, t/T) with t the index of the decision within the episode (0..T−1, T = 100
-  decisions of a 60 s episode, ``HighTaskEnv.decision_step``) appended to the normalised o; the target uses
-  (t + 1)/T with o'. The ACTOR does not see t: the deployed policy (``python -m services.high``) has no
-  episode clock, and a robot on the bus has no episode at all;
-- eq. (11) is a finite sum, J = E[Σ_{t=0}^{T−1} γ^t r_t]: with t in its input the critic can represent that
-  finite-horizon value, so the time limit is a real termination (``timeout_bootstraps`` False: no bootstrap
-  after the last decision), where a critic without t would have to treat it as a truncation and bootstrap
-  (Pardo et al. 2018, "Time Limits in Reinforcement Learning": time-awareness vs partial-episode bootstrapping);
-- ``critic_sees_level`` (default on, an addition): the critics also get d_l / 5. The reward is scaled by d_l,
-  which o does not show until the obstacle is in the height scan, so without it the critic's targets at the
-  same start state differ five-fold between levels. The actor does not get it.
+Step-conditioned critic (our reading of the paper's name; its reference is not available): the twin critics are
+Q(o, a, t/T), t the decision within the episode (T = 100), the target uses (t + 1)/T with o'. The actor does not
+see t: the deployed policy has no episode clock. ``critic_sees_level`` (an addition) also gives the critics
+d_l / 5: the reward scales with d_l, which o does not show.
 
 Ends of an episode (``not_done`` = 0: no bootstrap):
 
-- a fall terminates. Eq. (12) pays ~0.8 d_l per decision on average even for random actions (r_d ∈ [e^-2, 1]
-  outweighs r_T = −0.1; measured: 0.78 on alley level 1), so what a fall costs is the reward it forgoes;
-- a success (``success_bootstraps`` True, a deviation): the env ends the episode at the goal, but the target
-  still bootstraps from Q(o_goal, (t + 1)/T). With a terminal success the same positive per-decision reward
-  would make reaching the goal early a LOSS of the remaining decisions' reward, and the teacher would learn to
-  stop short of the goal. (In the paper the curriculum decides on the episode's outcome; it says nothing of
-  ending it.) False makes success terminate as a fall does;
-- a success with ``success_pays_best`` (a deviation, off by default, overrides the above): the goal is an
-  absorbing state that pays the BEST per-decision reward of eq. (12) until the episode's end, r_best = d_l (w_v
-  v_max + w_d + w_T r_T) (r_v at v_max, r_d = 1, r_b = r_s = 0): the stored reward of the success decision t is
-  r + Σ_{k=1}^{n} γ^k r_best with n = T − 1 − t decisions left, and the target stops there. No decision can pay
-  more than r_best, so arriving sooner never loses, and gains (r_best − r) for every decision saved: what r_T
-  "urges the robot to complete the task quickly" (eq. (18)) means, which eq. (12)'s positive r_d defeats when the
-  success bootstraps (slope-v4: 56.7 s to the top of the 25° ramp, 0.41 within the 60 s);
-- time-up terminates (see above), and a success at the last decision too.
+- a fall terminates, with no penalty: eq. (12) pays a positive reward per decision, so a fall costs what it forgoes;
+- time-up terminates (``timeout_bootstraps`` False): eq. (11) is a finite sum, which a critic that sees t can
+  represent (Pardo et al. 2018, "Time Limits in Reinforcement Learning");
+- a success bootstraps from Q(o_goal, (t + 1)/T) (``success_bootstraps``, a deviation): with a terminal success
+  the positive per-decision reward would make arriving early a loss;
+- with ``success_pays_best`` (a deviation, off by default) the goal is an absorbing state paying eq. (12)'s best
+  per-decision reward for the decisions left (``goal_value``): arriving sooner then gains, as r_T of eq. (18)
+  intends.
 
-Observation normalisation: the actor and critics see clip((o − mean) / std, ±``obs_norm_clip``), mean and std
-frozen at the first update from the warm-up's observations. Per component for s (std floor 1e-3; the
-quaternion unscaled), ONE mean and std pooled over all height samples (std at least ``height_std_floor_m``: the
-warm-up runs on level 1, whose heights hardly vary, and the harder levels must not saturate the clip), the target
-headings unscaled (radians). The same numbers are the checkpoint's ``obs_norm``, which ``load_policy`` applies:
-the high service and ``cns eval tasks`` feed the raw o.
+Observation normalisation: clip((o − mean) / std, ±``obs_norm_clip``), frozen at the first update from the
+warm-up: per component for s (the quaternion unscaled), one pooled mean and std for the heights (std ≥
+``height_std_floor_m``, because the level-1 warm-up's heights hardly vary), the headings unscaled. Stored as the
+checkpoint's ``obs_norm``, which ``load_policy`` applies.
 """
 
 from __future__ import annotations
@@ -110,9 +86,9 @@ class HighSacConfig:
     heading: str = "motion"
     """d_c of eq. (15): direction of motion ("motion") or the torso's forward axis ("yaw"), ``HighEnvConfig``"""
     sac: SacConfig = field(default_factory=lambda: SacConfig(hidden=(128, 128), init_alpha=0.1))
-    """SAC hyperparameters: actor and each critic 128 x 128 ReLU (256 x 256 halves the updates/s on this CPU:
-    59 vs 114 at batch 256), γ 0.99 (~ the horizon T = 100), τ 0.005, learning rates 3e-4, α auto-tuned from 0.1
-    to a target entropy of −7 (−1 per action dimension)"""
+    """SAC hyperparameters: actor and each critic 128 x 128 ReLU (256 x 256 halves the updates/s), γ 0.99
+    (~ the horizon T = 100), τ 0.005, learning rates 3e-4, α auto-tuned from 0.1 to a target entropy of −7 (−1 per
+    action dimension)"""
     step_conditioned: bool = True
     """the critics see t/T, the decision step within the episode (the paper's step-conditioned critic)"""
     critic_sees_level: bool = True
@@ -130,10 +106,9 @@ class HighSacConfig:
     batch_size: int = 256
     """minibatch size of every update"""
     updates_per_step: int = 8
-    """gradient updates after each vector decision; update-to-data ratio = updates_per_step / n_robots = 1/4
-    (measured: 150–190 decisions/s and 38–48 updates/s in the loop, 200–250 decisions/s collection alone)"""
+    """gradient updates after each vector decision; update-to-data ratio = updates_per_step / n_robots = 1/4"""
     buffer_capacity: int = 300_000
-    """replay buffer size [decisions] (~390 MB); ~30 min of collection at the default speed"""
+    """replay buffer size [decisions] (~390 MB when full)"""
     learning_starts: int = 4_000
     """decisions collected (with ``warmup_actions``) before the first update; they also fix obs_norm"""
     warmup_actions: str = "uniform"
@@ -266,7 +241,7 @@ class TeacherTrainer(SacTrainer[HighSacConfig]):
         return ended & out.fell, ended & out.success & ~out.fell
 
     def not_done(self, out: HighStep) -> np.ndarray:
-        """(N,) 1 where the target bootstraps from o' (see "Ends of an episode" in the module docstring)."""
+        """(N,) 1 where the target bootstraps from o' ("Ends of an episode" in the module docstring)."""
         cfg = self.cfg
         fell, success = TeacherTrainer.ended_by(out)
         last = out.step + 1 >= self.horizon

@@ -1,0 +1,193 @@
+"""The depth-image student of the high level (Methods, second stage; eq. (19)–(20)).
+
+The student sees what a robot without privileged information has: the head camera's noisy depth image and the
+proprioception s. From them it predicts the teacher's privileged inputs — the height samples ĥ near the robot
+and the headings d̂ to the two targets, as unit vectors so that eq. (19)'s ‖d − d̂‖ < 0.6 compares vectors — and
+the action â^h = [δm_p, z] from s, ĥ and the headings.
+
+Input, ``StudentNet.forward``:
+
+| name  | shape          | unit | what                                                                   |
+|-------|----------------|------|------------------------------------------------------------------------|
+| depth | (N, H, W)      | m    | z-depth of the head camera (``CameraConfig``: 64 x 64, 0.05–3 m), noisy |
+| s     | (N, 34)        | SI   | proprioception (``PROPRIO_LAYOUT``: joints, IMU, m_p, ω_m), clipped      |
+
+Output ``StudentOut``: ĥ (N, n) [m] in the teacher's x-major grid order, d̂ (N, 2, 2) unit vectors (forward,
+left) in the yaw frame, â^h (N, 7) in [-1, 1].
+
+Network (the paper's Supplementary, with its sizes, is not available; chosen for a 2-core CPU): a 4-layer
+strided CNN (64 → 4 px) gives a 128-d image code; with the normalised s an MLP trunk (256, 256) gives the
+features that two linear heads read (ĥ, d̂); the action head is an MLP (256, 256) over [s, ĥ, d_mix] with a
+tanh output, so the action sees the predictions the teacher would have seen as observations.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from services.learning.networks import mlp
+
+HEADING_TOLERANCE = 0.6
+"""eq. (19): the student's own heading d̂ replaces the true d in its action input where ‖d − d̂‖ < 0.6"""
+N_TARGETS = 2
+"""targets whose headings are predicted (intermediate, final)"""
+
+
+@dataclass(frozen=True)
+class StudentNetConfig:
+    """Sizes of the student's network."""
+
+    image_hw: tuple[int, int] = (64, 64)
+    """depth image height, width [px] (the camera's)"""
+    max_range_m: float = 3.0
+    """the camera's far range [m]: depth d enters the CNN as 1 − d / max_range (near = 1, nothing = 0)"""
+    n_heights: int = 121
+    """height samples to predict (the teachers' 11 x 11 grid)"""
+    proprio_dim: int = 34
+    """size of s"""
+    act_dim: int = 7
+    """size of a^h"""
+    channels: tuple[int, ...] = (16, 32, 32, 32)
+    """output channels of the strided convolutions (stride 2 each)"""
+    image_code: int = 128
+    """size of the image code"""
+    trunk: tuple[int, ...] = (256, 256)
+    """hidden sizes of the trunk over [image code, s]"""
+    actor: tuple[int, ...] = (256, 256)
+    """hidden sizes of the action head over [s, ĥ, d_mix]"""
+
+    def __post_init__(self) -> None:
+        h, w = self.image_hw
+        k = 2 ** len(self.channels)
+        if h % k or w % k:
+            raise ValueError(f"image {h} x {w} must be divisible by 2^{len(self.channels)} = {k}")
+        if self.max_range_m <= 0.0:
+            raise ValueError(f"max_range_m must be > 0, got {self.max_range_m}")
+
+
+@dataclass(frozen=True)
+class StudentOut:
+    """What the student predicts for N robots (tensors)."""
+
+    heights_m: torch.Tensor
+    """ĥ (N, n) [m]"""
+    headings: torch.Tensor
+    """d̂ (N, 2, 2) unit vectors (forward, left), yaw frame"""
+    action: torch.Tensor
+    """â^h (N, 7) in [-1, 1]"""
+
+
+def headings_to_vectors(angle_rad: np.ndarray | torch.Tensor) -> torch.Tensor:
+    """Heading angles (..., 2) [rad] (atan2(left, forward), the teacher's observation) -> unit vectors (..., 2, 2)."""
+    a = torch.as_tensor(angle_rad, dtype=torch.float32)
+    return torch.stack([torch.cos(a), torch.sin(a)], dim=-1)
+
+
+def vectors_to_headings(d: torch.Tensor) -> torch.Tensor:
+    """Unit vectors (..., 2, 2) -> heading angles (..., 2) [rad] in (-π, π]."""
+    return torch.atan2(d[..., 1], d[..., 0])
+
+
+def mix_headings(d_true: torch.Tensor, d_hat: torch.Tensor, tol: float = HEADING_TOLERANCE) -> torch.Tensor:
+    """eq. (19): per target, the student's d̂ where ‖d − d̂‖ < tol, else the true d; both (..., 2, 2)."""
+    close = torch.linalg.vector_norm(d_true - d_hat, dim=-1, keepdim=True) < tol
+    return torch.where(close, d_hat, d_true)
+
+
+class StudentNet(nn.Module):
+    """Depth image + s -> (ĥ, d̂, â^h); see the module docstring."""
+
+    def __init__(self, cfg: StudentNetConfig = StudentNetConfig()) -> None:
+        super().__init__()
+        self.cfg = cfg
+        layers: list[nn.Module] = []
+        c_in = 1
+        for c in cfg.channels:
+            layers += [nn.Conv2d(c_in, c, kernel_size=3, stride=2, padding=1), nn.ELU()]
+            c_in = c
+        h, w = cfg.image_hw
+        k = 2 ** len(cfg.channels)
+        layers += [nn.Flatten(), nn.Linear(c_in * (h // k) * (w // k), cfg.image_code), nn.ELU()]
+        self.encoder = nn.Sequential(*layers)
+        self.trunk = mlp(cfg.image_code + cfg.proprio_dim, cfg.trunk[-1], cfg.trunk[:-1], act="elu", output_act="elu")
+        self.height_head = nn.Linear(cfg.trunk[-1], cfg.n_heights)
+        self.heading_head = nn.Linear(cfg.trunk[-1], 2 * N_TARGETS)
+        self.actor = mlp(cfg.proprio_dim + cfg.n_heights + 2 * N_TARGETS, cfg.act_dim, cfg.actor, act="elu")
+        # normalisation of s, set from data by the trainer (``set_proprio_norm``) and saved with the weights
+        self.s_mean: torch.Tensor
+        self.s_std: torch.Tensor
+        self.register_buffer("s_mean", torch.zeros(cfg.proprio_dim))
+        self.register_buffer("s_std", torch.ones(cfg.proprio_dim))
+
+    def set_proprio_norm(self, mean: np.ndarray, std: np.ndarray) -> None:
+        """Fix the normalisation of s: (s − mean) / std, std floored at 1e-3."""
+        self.s_mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
+        self.s_std.copy_(torch.as_tensor(np.maximum(std, 1e-3), dtype=torch.float32))
+
+    def features(self, depth_m: torch.Tensor, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(features, normalised s, d̂) of a batch; d̂ as unit vectors (N, 2, 2)."""
+        x = (1.0 - depth_m / self.cfg.max_range_m).clamp(0.0, 1.0).unsqueeze(1)
+        s_n = ((s - self.s_mean) / self.s_std).clamp(-10.0, 10.0)
+        f = self.trunk(torch.cat([self.encoder(x), s_n], dim=-1))
+        d = self.heading_head(f).reshape(-1, N_TARGETS, 2)
+        d = d / torch.linalg.vector_norm(d, dim=-1, keepdim=True).clamp_min(1e-6)
+        return f, s_n, d
+
+    def forward(
+        self, depth_m: torch.Tensor, s: torch.Tensor, d_true: torch.Tensor | None = None
+    ) -> StudentOut:
+        """ĥ, d̂ and â^h; with ``d_true`` (N, 2, 2) the action reads eq. (19)'s mix (training, DAgger rollouts),
+        without it the student's own d̂ (deployment: no privileged heading)."""
+        f, s_n, d_hat = self.features(depth_m, s)
+        heights = self.height_head(f)
+        d_in = d_hat.detach() if d_true is None else mix_headings(d_true, d_hat.detach())
+        a = torch.tanh(self.actor(torch.cat([s_n, heights, d_in.reshape(-1, 2 * N_TARGETS)], dim=-1)))
+        return StudentOut(heights, d_hat, a)
+
+
+@dataclass(frozen=True)
+class LossWeights:
+    """Weights of the terms of the student's loss."""
+
+    action: float = 1.0
+    """‖â − a_teacher‖² of eq. (20)"""
+    heading: float = 1.0
+    """‖d̂ − d‖² of eq. (20)"""
+    heights: float = 1.0
+    """mean squared error of ĥ [m²] (the text's height prediction; not in eq. (20), documented)"""
+
+
+def student_loss(
+    out: StudentOut, a_teacher: torch.Tensor, d_true: torch.Tensor, heights_m: torch.Tensor, w: LossWeights
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """eq. (20) + the height term: batch means; returns (loss, terms as floats)."""
+    la = ((out.action - a_teacher) ** 2).sum(-1).mean()
+    ld = ((out.headings - d_true) ** 2).sum((-1, -2)).mean()
+    lh = ((out.heights_m - heights_m) ** 2).mean()
+    loss = w.action * la + w.heading * ld + w.heights * lh
+    return loss, {"loss_action": float(la), "loss_heading": float(ld), "loss_heights": float(lh)}
+
+
+def heading_error_rate(out: StudentOut, d_true: torch.Tensor, tol: float = HEADING_TOLERANCE) -> float:
+    """Share of (robot, target) pairs whose d̂ is outside eq. (19)'s tolerance of d."""
+    return float((torch.linalg.vector_norm(out.headings - d_true, dim=-1) >= tol).float().mean())
+
+
+def student_action(
+    net: StudentNet, depth_m: np.ndarray, s: np.ndarray, d_true_rad: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """â^h (N, 7) float64 and d̂ (N, 2) [rad] of N robots, no gradient; ``d_true_rad`` (N, 2) mixes by eq. (19)."""
+    with torch.inference_mode():
+        d = None if d_true_rad is None else headings_to_vectors(d_true_rad)
+        out = net(torch.as_tensor(depth_m, dtype=torch.float32), torch.as_tensor(s, dtype=torch.float32), d)
+    return out.action.numpy().astype(np.float64), vectors_to_headings(out.headings).numpy().astype(np.float64)
+
+
+def parameter_count(modules: Sequence[nn.Module]) -> int:
+    """Number of parameters of the modules together."""
+    return sum(p.numel() for m in modules for p in m.parameters())

@@ -1,0 +1,88 @@
+"""The depth-image student's network and loss (eq. (19)–(20)): shapes, the heading mix, the loss terms, and that
+a few gradient steps fit a fixed batch (the loss can go down)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from services.high.student import (
+    HEADING_TOLERANCE,
+    LossWeights,
+    StudentNet,
+    StudentNetConfig,
+    headings_to_vectors,
+    mix_headings,
+    student_action,
+    student_loss,
+    vectors_to_headings,
+)
+
+pytestmark = pytest.mark.maths
+
+
+def _batch(n: int, rng: np.random.Generator) -> tuple[torch.Tensor, ...]:
+    depth = torch.as_tensor(rng.uniform(0.05, 3.0, (n, 64, 64)), dtype=torch.float32)
+    s = torch.as_tensor(rng.normal(size=(n, 34)), dtype=torch.float32)
+    d = headings_to_vectors(rng.uniform(-math.pi, math.pi, (n, 2)))
+    h = torch.as_tensor(rng.normal(0.0, 0.05, (n, 121)), dtype=torch.float32)
+    a = torch.as_tensor(rng.uniform(-1, 1, (n, 7)), dtype=torch.float32)
+    return depth, s, d, h, a
+
+
+def test_shapes_and_ranges() -> None:
+    torch.manual_seed(0)
+    net = StudentNet()
+    depth, s, _, _, _ = _batch(5, np.random.default_rng(0))
+    out = net(depth, s)
+    assert out.heights_m.shape == (5, 121) and out.headings.shape == (5, 2, 2) and out.action.shape == (5, 7)
+    assert torch.allclose(torch.linalg.vector_norm(out.headings, dim=-1), torch.ones(5, 2), atol=1e-5)
+    assert float(out.action.detach().abs().max()) <= 1.0
+    a, d_rad = student_action(net, depth.numpy(), s.numpy())
+    assert a.shape == (5, 7) and d_rad.shape == (5, 2) and np.all(np.abs(d_rad) <= math.pi)
+
+
+def test_heading_mix_is_eq_19() -> None:
+    d_true = headings_to_vectors(torch.tensor([[0.0, 0.0]]))
+    near = headings_to_vectors(torch.tensor([[0.5, 0.7]]))  # chord 2 sin(a/2): 0.495 < 0.6 < 0.687
+    mixed = mix_headings(d_true, near)
+    assert torch.allclose(mixed[0, 0], near[0, 0]) and torch.allclose(mixed[0, 1], d_true[0, 1])
+    assert 2 * math.sin(0.25) < HEADING_TOLERANCE < 2 * math.sin(0.35)
+    angles = torch.tensor([[1.0, -2.5]])
+    assert torch.allclose(vectors_to_headings(headings_to_vectors(angles)), angles, atol=1e-6)
+
+
+def test_the_action_reads_the_mix_only_with_a_true_heading() -> None:
+    torch.manual_seed(1)
+    net = StudentNet()
+    depth, s, _, _, _ = _batch(3, np.random.default_rng(1))
+    own = net(depth, s).action
+    far = -net(depth, s).headings  # every true heading opposite the prediction: the mix takes the true one
+    assert not torch.allclose(net(depth, s, far).action, own)
+    assert torch.allclose(net(depth, s, net(depth, s).headings).action, own)
+
+
+def test_loss_is_the_sum_of_its_terms_and_can_be_fitted() -> None:
+    torch.manual_seed(2)
+    net = StudentNet(StudentNetConfig(channels=(8, 8, 8, 8), trunk=(64, 64), actor=(64,)))
+    depth, s, d, h, a = _batch(16, np.random.default_rng(2))
+    w = LossWeights(action=1.0, heading=0.5, heights=2.0)
+    loss, terms = student_loss(net(depth, s, d), a, d, h, w)
+    expected = terms["loss_action"] + 0.5 * terms["loss_heading"] + 2.0 * terms["loss_heights"]
+    assert float(loss) == pytest.approx(expected, rel=1e-5)
+    opt = torch.optim.Adam(net.parameters(), lr=3e-3)
+    first = float(loss)
+    for _ in range(60):
+        loss, _ = student_loss(net(depth, s, d), a, d, h, w)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert float(loss) < 0.5 * first
+
+
+def test_bad_image_size_is_refused() -> None:
+    with pytest.raises(ValueError, match="divisible"):
+        StudentNetConfig(image_hw=(60, 64))

@@ -1,19 +1,16 @@
 """Skill discovery of the mid level: LSD (Park et al. 2022) with SAC on N robots, Methods §3.3, eq. (6)–(10).
 
-The algorithm, top to bottom (``LsdTrainer.step``):
+The algorithm, top to bottom (``LsdTrainer.step``; docs/mid_training.md says more):
 
 1. Each robot runs episodes of ``episode_steps`` mid steps (0.06 s each). At the start of an episode it
    draws a skill z uniformly in the unit disk (eq. (10)) and a morphology m_p uniformly from Table 1;
    the lateral pathway sets ω_m = u(‖z‖) Ω from ‖z‖.
-2. The policy π(a | s, z) acts on o = [s, z] (``MID_OBS_LAYOUT``: clipped to the skill environment's
-   bounds, float32, exactly what the mid service feeds it), a = [μ, ω] ∈ [-1, 1]^12 held for 12 ticks.
-   The actor starts near μ = ``init_mu``, ω = ``init_omega`` with a small std (``init_action_prior``: where
-   the CPG's gait is safe on Table 1 morphologies); the first ``learning_starts`` transitions, collected
-   before any update, use that mean with noise (``warmup_actions``).
-3. Each transition stores o, a, o', the φ input of s^d and s'^d, z, the motion reward
-   r^m = −w_z v_z² (eq. (7), v_z the torso's world vertical velocity at the end of the step, as in
-   ``cns/HexapodSkill-v0``) and ``not_done``: 0 after a fall (termination), 1 otherwise, so a
-   time-limit truncation bootstraps (Pardo et al. 2018).
+2. The policy π(a | s, z) acts on o = [s, z] (``MID_OBS_LAYOUT``, exactly what the mid service feeds it),
+   a = [μ, ω] ∈ [-1, 1]^12 held for 12 ticks. The actor starts near μ = ``init_mu``, ω = ``init_omega`` with
+   a small std, where the CPG's gait is safe; the first ``learning_starts`` transitions use ``warmup_actions``.
+3. Each transition stores o, a, o', the φ input of s^d and s'^d, z, the motion reward r^m = −w_z v_z²
+   (eq. (7), v_z the torso's world vertical velocity at the end of the step) and ``not_done``: 0 after a
+   fall (termination), 1 otherwise, so a time-limit truncation bootstraps (Pardo et al. 2018).
 4. After every vector step, ``updates_per_step`` gradient updates, each on one minibatch:
    a. φ: minimise −mean((φ(s'^d) − φ(s^d))ᵀ z) (the LSD repository's loss, eq. (6)); φ is 1-Lipschitz
       by spectral normalisation of every linear layer with ReLU between them (the constraint of eq. (6));
@@ -21,16 +18,12 @@ The algorithm, top to bottom (``LsdTrainer.step``):
       ``fall_penalty`` on a fall (a deviation, see ``LsdConfig.fall_penalty``), times ``reward_scale``;
    c. SAC (``services.learning.sac``) on r: critics, actor, temperature, target critics (eq. (9)).
 
-The φ input (``phi_input``) is a subset of s^d (``SD_LAYOUT``, 60 values): the paper feeds all of
-it, but a 1-Lipschitz φ over s^d earns at most ‖Δs^d‖ per episode from each part, and the oscillator
-rates θ̇ (set by the policy through ω, up to ω_m = 25 rad/s on six legs) and amplitudes r can change
-by far more than the torso moves in metres (design brief §7 pitfall; docs/mid_training.md measures it).
-``"xy"`` (the torso's world xy, 2 values) makes the skills locomotion skills.
+The φ input (``phi_input``, a deviation) is a subset of s^d (``SD_LAYOUT``); the paper feeds all of it, but the
+policy sets the oscillator rates and amplitudes in s^d directly, and a 1-Lipschitz φ over them pays more than
+walking (design brief §7 pitfall). ``"xy"`` (the torso's world xy) makes the skills locomotion skills.
 
-Observation normalisation: the actor and critics see clip((o − mean) / std, ±``obs_norm_clip``), with
-mean and std frozen from the random-action warm-up (quaternion and z left as they are, they already
-live in [-1, 1]); the same numbers go into the policy checkpoint's ``obs_norm``, which the mid service
-applies, so the checkpoint acts on the raw o of ``policy_io.mid_observation``.
+Observation normalisation: clip((o − mean) / std, ±``obs_norm_clip``), frozen from the warm-up (quaternion and
+z kept as they are); stored as the checkpoint's ``obs_norm``, which the mid service applies to the raw o.
 """
 
 from __future__ import annotations
@@ -98,18 +91,15 @@ class LsdConfig:
     fall_penalty: float = 2.0
     """reward added once at a fall (the terminal transition), in the units of eq. (8) [m of φ progress].
     Deviation from the paper, which is silent on falls: with termination alone an early fall pays (it ends
-    the −w_z v_z² penalties, and a fall moves the torso along z); 0 = eq. (8) alone. 3 stalled the LSD
-    return in two 10-min trials, but those counted one-step belly dips as falls (docs/mid_training.md);
-    2 is for the acceptance bar of 5 % falls on Table 1 morphologies"""
+    the −w_z v_z² penalties, and a fall moves the torso along z); 0 = eq. (8) alone"""
     reward_scale: float = 10.0
     """factor on r of eq. (8) before SAC (per-step displacements are ~1 cm; this brings r to ~0.1)"""
     sac: SacConfig = field(default_factory=lambda: SacConfig(init_alpha=0.01, actor_delay_updates=2000))
-    """SAC hyperparameters (networks, γ, τ, learning rates, temperature). α starts at LSD's 0.01: at 0.1 the
-    entropy bonus outweighs r (~0.1 per step after ``reward_scale``) and widens the policy out of the safe
-    gait before any reward is learnt (trial C of docs/mid_training.md). The critics learn alone for the first
-    2000 updates: following a random critic, the actor left the prior within 600 updates (falls 5 % -> 58 %)"""
+    """SAC hyperparameters (networks, γ, τ, learning rates, temperature). α starts at LSD's 0.01, because a
+    larger entropy bonus outweighs r and widens the policy out of the safe gait; the critics learn alone for
+    the first 2000 updates, because an actor that follows a random critic leaves the safe gait"""
     batch_size: int = 512
-    """minibatch size of every update (φ and SAC share it); 512 costs about what 256 does here"""
+    """minibatch size of every update (φ and SAC share it)"""
     updates_per_step: int = 4
     """gradient updates after each vector step; update-to-data ratio = updates_per_step / n_robots"""
     buffer_capacity: int = 1_000_000
@@ -120,17 +110,15 @@ class LsdConfig:
     """actions before the first update: "prior" (tanh(atanh(a_init) + ``warmup_noise`` ε), around the actor's
     initial mean), "policy" (the initial actor sampled on unnormalised o) or "uniform" in [-1, 1]"""
     warmup_noise: float = 0.1
-    """std of the pre-tanh Gaussian noise of the "prior" warm-up; 0.1 falls in ~6 % of 12 s episodes"""
+    """std of the pre-tanh Gaussian noise of the "prior" warm-up"""
     init_mu: float = -0.75
-    """initial mean command μ of the actor (its mean-head bias is atanh of it). f(μ) maps [-1, 1] to r ∈ [1, 4]
-    and eq. (4) strides grow with r − 1; over 12 s on Table 1 morphologies constant μ = −1, −0.75, −0.5 (the
-    CPG's neutral) and 0 fall in 0 %, ≤ 1 %, 13–16 % and ~34 % of robots: start where the gait is safe"""
+    """initial mean command μ of the actor (its mean-head bias is atanh of it). Eq. (4) strides grow with
+    r − 1 = f(μ) − 1, so the actor starts at short strides, where the gait is safe"""
     init_omega: float = 0.0
     """initial mean command ω (equal on all legs keeps the tripod of eq. (2): θ̇ = ω_m / 2 everywhere)"""
     init_std: float = 0.1
-    """initial pre-tanh std of the actor. ω is a phase-rate command, so white exploration noise on it is
-    integrated into the phases θ and breaks the tripod: around the initial mean, pre-tanh noise of 0, 0.03,
-    0.1 and 0.2 makes 0.4 %, 2 %, 6 % and 16 % of robots fall within 12 s"""
+    """initial pre-tanh std of the actor. Small, because ω is a phase-rate command: white noise on it is
+    integrated into the phases θ and breaks the tripod"""
     obs_norm_clip: float = 10.0
     """bound of the normalised observation [-]"""
     stagger_start: bool = True

@@ -6,25 +6,17 @@ What it commands every decision (1.67 Hz), per robot of a ``HighTaskEnv``:
 - the direction of z that makes the robot move towards its current target (the intermediate one until reached or
   passed, then the final one; ``HighTaskEnv.current_target_m``, privileged: it reads the env, not o).
 
-The skills of the mid level map z to a direction of motion that is LEARNED (LSD finds some rotation and warp of
-the plane, Fig. 3b), so z cannot point at the target directly. ``calibrate`` measures the map: K unit directions
-of z (the default morphology, flat ground, from the home pose at yaw 0), each run for a few seconds, give a table
-z angle β_k -> direction of motion ψ_k (world = start frame) and speed. ``Calibration.z_angle_for`` inverts it:
-among the table's neighbouring pairs (β_k, β_k+1) whose motion directions bracket the wanted direction (arcs under
-``MAX_ARC_RAD``, no fall at either end), the one with the largest interpolated speed, linearly interpolated; with
-none, the fastest entry within 45°, else the nearest. On top, a closed loop: after each decision the measured
-direction of motion (displacement over the last decision) is compared with the wanted one and an integral
-correction (gain ``ScriptedConfig.gain``, bounded by ``max_correction_rad``) is added to the wanted direction
-before inverting the table. The gain is small on purpose: every change of z is a change of skill, and with the
-trial mid policy direction changes cost falls (docs/high.md: open loop 0 falls, gain 0.5 up to 25 %).
+The mid level's map from z to the direction of motion is LEARNED (Fig. 3b), so z cannot point at the target
+directly. ``calibrate`` measures the map: K unit directions of z (default morphology, flat ground, home pose at
+yaw 0), each run for a few seconds, give a table z angle β_k -> direction of motion ψ_k and speed.
+``Calibration.z_angle_for`` inverts it: among the neighbouring pairs (β_k, β_k+1) whose motion directions bracket
+the wanted direction (arcs under ``MAX_ARC_RAD``, no fall at either end), the fastest, linearly interpolated; with
+none, the fastest entry within 45°, else the nearest. On top, an integral correction of the measured direction of
+motion (gain ``ScriptedConfig.gain``, bounded by ``max_correction_rad``); the gain is small because every change
+of z is a change of skill. Frame of the table: "world" (default), or "body" (relative to the torso's mean yaw).
+docs/high.md, "The scripted controller", has the measurements behind these choices.
 
-Frame of the table: "world" (default): the direction of motion in the world, as the robots start at yaw 0 on
-the courses too. "body": relative to the torso's mean yaw, and the controller subtracts the robot's current yaw;
-measured worse with the trial mid policy (its skills are neither world- nor body-fixed: a start at yaw 90° turned
-its motion directions by 50–80°, and the body frame fed the yaw drift back into z: 50–100 % falls on level 1).
-
-The calibration takes about a second; ``calibration_for`` caches it per checkpoint file (path, size, mtime) and
-settings in the process.
+``calibration_for`` caches the calibration per checkpoint file (path, size, mtime) and settings in the process.
 """
 
 from __future__ import annotations

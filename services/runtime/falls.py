@@ -3,8 +3,7 @@
 The paper does not define a fall. A robot has fallen when its torso tilts more than 60° from
 upright, or when the torso lies on its belly, i.e. its centre stays below 2 cm for ``LYING_S``.
 The hold time matters: Table 1 allows a body height h of 2 cm, and with the legs out of phase the
-torso centre dips below 2 cm for one mid step and walks on (measured on 256 Table 1 morphologies
-with random constant commands: 27 % dipped, every dip lasted one 0.06 s step, none stayed down).
+torso centre dips below 2 cm for one mid step and walks on (docs/mid_training.md, "Falls end the episode").
 """
 
 from __future__ import annotations

@@ -179,19 +179,26 @@ class DepthRenderer(ABC):
         z = np.where(np.isfinite(z), z, self.cfg.max_range_m)
         return np.clip(z, self.cfg.min_range_m, self.cfg.max_range_m).astype(np.float32)
 
-    def render_qpos(self, qpos: np.ndarray) -> np.ndarray:
-        """Depth image (H, W) of the robot at ``qpos`` (nq,)."""
+    def render_qpos(self, qpos: np.ndarray, mocap_pos_m: np.ndarray | None = None) -> np.ndarray:
+        """Depth image (H, W) of the robot at ``qpos`` (nq,); ``mocap_pos_m`` (nmocap, 3) world [m] places the
+        mocap bodies (the target markers, ``services.sim.markers``), None leaves them where they are."""
         self.data.qpos[:] = qpos
+        if mocap_pos_m is not None:
+            self.data.mocap_pos[:] = mocap_pos_m
         return self.render(self.data)
 
-    def render_batch(self, qpos: np.ndarray) -> np.ndarray:
-        """Depth images (N, H, W) of N robots at ``qpos`` (N, nq), one after the other in one scratch MjData."""
+    def render_batch(self, qpos: np.ndarray, mocap_pos_m: np.ndarray | None = None) -> np.ndarray:
+        """Depth images (N, H, W) of N robots at ``qpos`` (N, nq), one after the other in one scratch MjData;
+        ``mocap_pos_m`` (N, nmocap, 3): each robot's own mocap poses (``render_qpos``)."""
         qpos = np.asarray(qpos, dtype=np.float64)
         if qpos.ndim != 2 or qpos.shape[1] != self.model.nq:
             raise ValueError(f"qpos must be (N, {self.model.nq}), got {qpos.shape}")
+        if mocap_pos_m is not None and np.shape(mocap_pos_m) != (qpos.shape[0], self.model.nmocap, 3):
+            want = (qpos.shape[0], self.model.nmocap, 3)
+            raise ValueError(f"mocap_pos_m must be {want}, got {np.shape(mocap_pos_m)}")
         out = np.empty((qpos.shape[0], self.cfg.height_px, self.cfg.width_px), dtype=np.float32)
         for k in range(qpos.shape[0]):
-            out[k] = self.render_qpos(qpos[k])
+            out[k] = self.render_qpos(qpos[k], None if mocap_pos_m is None else mocap_pos_m[k])
         return out
 
     def close(self) -> None:  # noqa: B027 (not abstract: a renderer without resources keeps this no-op)
@@ -257,20 +264,24 @@ class RaycastDepth(DepthRenderer):
         z = np.where(self._dist_m >= 0.0, self._dist_m * self._cos, np.inf)  # -1 = no hit
         return z.reshape(self.cfg.height_px, self.cfg.width_px)
 
-    def render_batch(self, qpos: np.ndarray) -> np.ndarray:
+    def render_batch(self, qpos: np.ndarray, mocap_pos_m: np.ndarray | None = None) -> np.ndarray:
         """As ``DepthRenderer.render_batch``, split over ``nthread`` threads (mj_multiRay releases the GIL)."""
         qpos = np.asarray(qpos, dtype=np.float64)
         if self.nthread == 1 or qpos.ndim != 2 or qpos.shape[0] < 2:
-            return super().render_batch(qpos)
+            return super().render_batch(qpos, mocap_pos_m)
         if self._pool is None:
             self._workers = [RaycastDepth(self.model, self.cfg) for _ in range(self.nthread - 1)]
             self._pool = ThreadPoolExecutor(self.nthread - 1, thread_name_prefix="raycast")
         chunks = np.array_split(np.arange(qpos.shape[0]), self.nthread)
+
+        def mocap(c: np.ndarray) -> np.ndarray | None:
+            return None if mocap_pos_m is None else np.asarray(mocap_pos_m)[c]
+
         futures = [
-            self._pool.submit(DepthRenderer.render_batch, w, qpos[c])
+            self._pool.submit(DepthRenderer.render_batch, w, qpos[c], mocap(c))
             for w, c in zip(self._workers, chunks[1:], strict=True)
         ]
-        first = DepthRenderer.render_batch(self, qpos[chunks[0]])
+        first = DepthRenderer.render_batch(self, qpos[chunks[0]], mocap(chunks[0]))
         return np.concatenate([first, *(f.result() for f in futures)])
 
     def close(self) -> None:

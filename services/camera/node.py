@@ -40,8 +40,8 @@ from services.camera.depth import (
 )
 from services.robot.initial import reset_to_home
 from services.robot.model import SCENES, model_index
+from services.sim.markers import place_markers_home
 from services.sim.tasks import scene_from_env
-from services.sim.terrain import build_spec
 
 log = logging.getLogger("cns.camera")
 
@@ -90,8 +90,9 @@ class DepthCamera:
     def __init__(self, cfg: CameraServiceConfig) -> None:
         self.cfg = cfg
         world = scene_from_env()  # the course the sim plays (cns up --task/--terrain), else flat ground
-        spec = None if world is None else build_spec(world.terrain)
-        self.model = camera_model(cfg.scene, cfg.camera, spec=spec)
+        self.model = camera_model(cfg.scene, cfg.camera, spec=None if world is None else world.spec())
+        if world is not None:
+            place_markers_home(self.model, world.targets_m)  # the posts at the episode's targets, as in the sim
         self.index = model_index(self.model)
         self.data = mujoco.MjData(self.model)
         reset_to_home(self.model, self.data)  # legs at the neutral stance

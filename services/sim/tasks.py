@@ -29,6 +29,7 @@ import numpy as np
 from services.sim import terrain as T
 from services.sim.environments import environment
 from services.sim.heightmap import user_terrain
+from services.sim.markers import add_target_markers, place_markers_home
 from services.sim.targets import TARGETS, TargetRange, draw_targets
 
 OBSTACLE_X0_M = T.ENV_OBSTACLE_X0_M
@@ -220,9 +221,17 @@ class TaskScene:
     targets_m: np.ndarray
     """(2, 2) world xy [m] of the intermediate and the final target"""
 
+    def spec(self) -> mujoco.MjSpec:
+        """The scene's spec: the course (``terrain.build_spec``) and the two target markers (``markers``), parked."""
+        spec = T.build_spec(self.terrain)
+        add_target_markers(spec)
+        return spec
+
     def model(self) -> mujoco.MjModel:
-        """The compiled scene with the hexapod at the start (``home`` keyframe)."""
-        return T.build_model(self.terrain)
+        """The compiled scene with the hexapod at the start (``home`` keyframe) and the markers at the targets."""
+        model = self.spec().compile()
+        place_markers_home(model, self.targets_m)
+        return model
 
     @property
     def start_xy_m(self) -> np.ndarray:

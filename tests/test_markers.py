@@ -1,0 +1,155 @@
+"""The target markers (services/sim/markers.py): the head camera sees them, nothing else does.
+
+Seen: from the start pose of a gap course the final target's post is nearer in the depth image than the course
+behind it, in process (``RobotCameras``) and in the camera service's model. Not felt: ``mj_step`` of a scene with
+the markers gives the same states, sensors and contacts as without; the height and ceiling scans read the same.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from services.camera.depth import CameraConfig, DepthNoise, NoiseConfig, RaycastDepth, camera_model
+from services.camera.robots import RobotCameras
+from services.cpg.cpg import Cpg
+from services.robot.initial import reset_to_home
+from services.robot.model import leg_geometry
+from services.sim.contacts import obstacle_geoms
+from services.sim.markers import MARKERS, SurfaceProbe, has_target_markers, marker_mocap_ids
+from services.sim.scanner import HeightScanner
+from services.sim.tasks import TASKS, build_environment, build_task, curriculum_arena
+from services.sim.terrain import build_model, build_spec
+
+pytestmark = pytest.mark.maths
+
+
+def _pixel(renderer: RaycastDepth, data: mujoco.MjData, point_m: np.ndarray) -> tuple[int, int, float]:
+    """(row, column) of the pixel a world point projects into, and its z-depth [m] (data posed)."""
+    pnt, rot = renderer.camera_pose_world(data)
+    c = rot.T @ (np.asarray(point_m) - pnt)
+    cfg = renderer.cfg
+    return (
+        int(np.floor(c[1] / c[2] * cfg.focal_px + 0.5 * cfg.height_px)),
+        int(np.floor(c[0] / c[2] * cfg.focal_px + 0.5 * cfg.width_px)),
+        float(c[2]),
+    )
+
+
+def _final_post_point(model: mujoco.MjModel, targets_m: np.ndarray) -> np.ndarray:
+    """A point on the final post's axis, 0.15 m above the surface [m]."""
+    pos = SurfaceProbe(model).marker_positions(targets_m)[1]
+    return pos - np.array([0.0, 0.0, 0.5 * MARKERS[1].height_m - 0.15])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_start_pose_sees_the_final_post_in_process(seed: int) -> None:
+    scene = build_task("gap", 5, seed)
+    with RobotCameras.for_terrain(scene.terrain) as cams:
+        data = mujoco.MjData(cams.model)
+        reset_to_home(cams.model, data)
+        depth = cams.render(data.qpos[None], scene.targets_m[None])[0]
+        bare = RaycastDepth(camera_model(spec=build_spec(scene.terrain))).render_qpos(data.qpos)
+        cams.renderer.render(data)  # pose data for the projection
+        point = _final_post_point(cams.model, scene.targets_m)
+        i, j, z_m = _pixel(cams.renderer, data, point)  # type: ignore[arg-type]
+    assert 0 <= i < depth.shape[0] and 0 <= j < depth.shape[1]
+    assert depth[i, j] < bare[i, j] - 0.3  # the post stands in front of the course behind it
+    assert z_m - 1.5 * MARKERS[1].radius_m < depth[i, j] < z_m  # its front face, about a radius before the axis
+    assert np.array_equal(depth[bare - depth < 1e-6], bare[bare - depth < 1e-6])  # the rest is the bare course
+
+
+def test_camera_service_model_has_the_posts_at_the_targets(monkeypatch: pytest.MonkeyPatch) -> None:
+    from services.camera.node import CameraServiceConfig, DepthCamera
+
+    monkeypatch.setenv("CNS_TASK", "gap")
+    monkeypatch.setenv("CNS_TASK_LEVEL", "5")
+    monkeypatch.setenv("CNS_TASK_SEED", "1")
+    scene = build_task("gap", 5, 1)
+    camera = DepthCamera(CameraServiceConfig())
+    try:
+        assert has_target_markers(camera.model)
+        np.testing.assert_allclose(camera.data.mocap_pos[marker_mocap_ids(camera.model), :2], scene.targets_m)
+        depth = camera.render()  # at the home pose, as the service renders before the first body state
+        i, j, _ = _pixel(camera.renderer, camera.data, _final_post_point(camera.model, scene.targets_m))  # type: ignore[arg-type]
+        bare = RaycastDepth(camera_model(spec=build_spec(scene.terrain))).render_qpos(camera.data.qpos)
+        assert depth[i, j] < bare[i, j] - 0.3
+    finally:
+        camera.close()
+
+
+def test_sim_scene_carries_the_posts_at_its_targets() -> None:
+    for scene in (build_task("stairs", 3, 4), build_environment("rough", 2)):
+        model = scene.model()
+        data = mujoco.MjData(model)
+        reset_to_home(model, data)
+        pos = data.mocap_pos[marker_mocap_ids(model)]
+        np.testing.assert_allclose(pos[:, :2], scene.targets_m)
+        ground = SurfaceProbe(model).surface_z_m(scene.targets_m)
+        np.testing.assert_allclose(pos[:, 2] - ground, [0.5 * m.height_m for m in MARKERS])
+
+
+@pytest.mark.parametrize("task", [t.value for t in TASKS])
+def test_markers_do_not_touch_the_dynamics(task: str) -> None:
+    """400 ticks of the CPG walking into the obstacle: states, sensors and contacts equal with and without."""
+    scene = build_task(task, 5, 0)
+    with_markers, bare = scene.model(), build_model(scene.terrain)
+    datas = [mujoco.MjData(m) for m in (with_markers, bare)]
+    for m, d in zip((with_markers, bare), datas, strict=True):
+        reset_to_home(m, d)
+        d.qpos[0] = 0.75  # the head at the obstacle
+    cpg = Cpg(1, leg_geometry(bare))
+    for _ in range(400):
+        u = cpg.step()[0]
+        for m, d in zip((with_markers, bare), datas, strict=True):
+            d.ctrl[:] = u
+            mujoco.mj_step(m, d)
+        a, b = datas
+        assert a.ncon == b.ncon
+    a, b = datas
+    assert np.array_equal(a.qpos, b.qpos) and np.array_equal(a.qvel, b.qvel)
+    assert np.array_equal(a.sensordata, b.sensordata)
+    assert a.qpos[0] > 0.8  # it walked
+    n = bare.ngeom
+    assert np.array_equal(obstacle_geoms(with_markers)[:n], obstacle_geoms(bare))
+    assert not obstacle_geoms(with_markers)[n:].any()
+    assert np.all(with_markers.geom_contype[n:] == 0) and np.all(with_markers.geom_conaffinity[n:] == 0)
+
+
+def test_scans_do_not_see_the_markers() -> None:
+    scene = build_task("alley", 4, 0)
+    model = scene.model()  # posts at the targets
+    bare = build_model(scene.terrain)
+    xyz = np.array([[*scene.targets_m[k], 0.06] for k in range(2)]) - np.array([0.1, 0.0, 0.0])
+    yaw = np.array([0.0, 0.3])
+    s, b = HeightScanner(model), HeightScanner(bare)
+    assert np.array_equal(s.heights(xyz, yaw), b.heights(xyz, yaw))
+    assert np.array_equal(s.ceiling(xyz, yaw), b.ceiling(xyz, yaw))
+    assert np.allclose(s.data.mocap_pos[marker_mocap_ids(model), :2], scene.targets_m)  # the posts were there
+
+
+def test_robot_cameras_each_robot_sees_its_own_targets_and_only_those_asked() -> None:
+    arena = curriculum_arena(("gap",))
+    rng = np.random.default_rng(0)
+    lane = np.array([4, 4, 4, 2])
+    targets = arena.draw_targets(rng, lane)
+    targets[1] = targets[0] + np.array([0.0, 0.5])  # three robots in one lane: the second's targets 0.5 m left,
+    targets[2] = targets[0]  # the third's the same as the first's
+    with RobotCameras.for_terrain(arena.terrain) as cams:
+        data = mujoco.MjData(cams.model)
+        reset_to_home(cams.model, data)
+        q = np.tile(data.qpos, (4, 1))
+        q[:, :2] = arena.start_xy_m(lane)
+        all_four = cams.render(q, targets)
+        asked = np.array([True, False, True, True])
+        some = cams.render(q, targets, asked)
+        assert np.isnan(some[1]).all() and not np.isnan(some[asked]).any()
+        np.testing.assert_array_equal(some[asked], all_four[asked])
+        assert not np.array_equal(all_four[0], all_four[1])  # same pose, own posts
+        np.testing.assert_array_equal(all_four[0], all_four[2])  # same pose and targets
+        with RobotCameras(cams.model, nthread=2) as threaded:
+            np.testing.assert_array_equal(threaded.render(q, targets), all_four)
+        noise = NoiseConfig(gaussian_std_m=0.01, dropout_fraction=0.02, blur_kernel_px=3, seed=5)
+        with RobotCameras(cams.model, noise=noise) as noisy:
+            np.testing.assert_array_equal(noisy.render(q, targets), DepthNoise(noise, CameraConfig())(all_four))

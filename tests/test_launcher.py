@@ -25,6 +25,8 @@ import pytest
 import yaml
 
 from schemas.body_state_pb2 import BodyState
+from services.bus.config import BusConfig
+from services.bus.node import Node
 from services.launcher.client import LauncherClient, ServiceStatus
 from services.launcher.config import LaunchFileError, default_launch_text, parse_launch, plan
 from services.launcher.summary import BodyTrack
@@ -474,7 +476,7 @@ def test_duration_json_summary(tmp_path: Path) -> None:
         text = out.read_text()
         assert text.count("\n") == 1
         summary = json.loads(text)
-        assert set(summary) == {"distance_m", "forward_m", "fell", "services", "recording"}
+        assert set(summary) == {"distance_m", "forward_m", "fell", "services", "recording", "startup_s", "healthy_s"}
         assert summary["distance_m"] > 0.1 and summary["forward_m"] == pytest.approx(summary["distance_m"], abs=1e-3)
         assert summary["fell"] is False
         reasons = {n: row.pop("reason", "") for n, row in summary["services"].items()}
@@ -488,6 +490,44 @@ def test_duration_json_summary(tmp_path: Path) -> None:
         assert reasons["extra"].startswith("optional: module services.no_such_service")
         assert summary["recording"] and Path(summary["recording"]).exists()
         assert "skipping extra: optional: module services.no_such_service is not importable" in err.decode()
+    finally:
+        assert s.close() == []
+
+
+@pytest.mark.stack
+def test_start_gate_holds_tick_0_until_every_service_is_healthy(tmp_path: Path) -> None:
+    """The sim (``--start-gate``) publishes tick 0 and does not step until the slow service is healthy and the
+    launcher opens the gate; then the tick advances. ``startup_s`` (launch to gate) is in the JSON."""
+    s = Stack(
+        tmp_path,
+        {
+            "sim": {"module": "services.sim", "args": ["--start-gate"], "healthy_timeout_s": 60},
+            "slow": example("--start-delay", "3"),  # joins the bus 3 s after its start
+        },
+    )
+    seen: list[tuple[float, int]] = []  # (monotonic time [s], sim tick) of each body_state
+    try:
+        with Node("probe", BusConfig(hub=s.hub, connect=(s.control,))) as probe:
+            body = probe.input("body_state")
+            launched_s = time.monotonic()
+            p = s.up("--duration", "12", "--json")
+
+            def moved() -> bool:
+                if (m := body.poll()) is not None:
+                    seen.append((time.monotonic(), int(m.header.sim_tick)))
+                return any(tick > 0 for _, tick in seen)
+
+            wait_for(moved, 40.0, "the sim's tick to advance", step_s=0.005)
+        p.wait(timeout=60)
+        assert p.returncode == 0, s.output()
+        summary = json.loads([line for line in s.output().splitlines() if line.startswith("{")][-1])
+        startup_s, healthy_s = summary["startup_s"], summary["healthy_s"]
+        assert set(healthy_s) == {"sim", "slow"} and startup_s >= max(healthy_s.values())
+        assert healthy_s["slow"] >= 3.0
+        moved_s = next(t for t, tick in seen if tick > 0) - launched_s
+        assert moved_s >= startup_s  # the launcher started after launched_s and opened the gate at startup_s
+        held = [tick for t, tick in seen if t - launched_s < startup_s]
+        assert held and set(held) == {0}  # the sim was there, at tick 0, while the gate was closed
     finally:
         assert s.close() == []
 

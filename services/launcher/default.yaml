@@ -6,6 +6,10 @@
 # checkpoints/high/T/policy.pt (no task: no high), the camera runs only together with high. The recorder writes runs/<run>.mcap (off with `cns up --no-record`); it is
 # optional, so a checkout without services.recorder still starts. Headless: no viewer; the camera
 # renders offscreen with MUJOCO_GL (egl unless set).
+#
+# Start together: every process is spawned at once (the `started` edges order the spawns, the stop
+# order and the skipping, never the health), and the sim holds tick 0 (--start-gate) until every
+# service of this host is healthy: the launcher opens the start gate then (docs/launcher.md).
 robot: ${CNS_ROBOT:-phage}
 hub: ${CNS_ZENOH_HUB:-tcp/127.0.0.1:7447}
 control: ${CNS_LAUNCHER_CONTROL:-tcp/127.0.0.1:7446}
@@ -23,6 +27,7 @@ services:
 
   sim:
     module: services.sim
+    args: ["--start-gate"]
     restart: on-failure
     backoff_s: 1
     max_restarts: 5
@@ -30,7 +35,7 @@ services:
 
   cpg:
     module: services.cpg
-    depends_on: {sim: healthy}
+    depends_on: {sim: started}
     restart: on-failure
     backoff_s: 0.5
     max_restarts: 10
@@ -38,7 +43,7 @@ services:
   mid:
     module: services.mid
     args: ["--checkpoint", "{root}/checkpoints/mid/policy.pt"]
-    depends_on: {cpg: healthy}
+    depends_on: {cpg: started}
     enabled_if: {checkpoint_exists: checkpoints/mid/policy.pt}
     restart: on-failure
     backoff_s: 0.5
@@ -48,7 +53,7 @@ services:
   high:
     module: services.high
     args: ["--checkpoint", "{root}/checkpoints/high/${CNS_TASK:-no-task}/policy.pt"]
-    depends_on: {mid: healthy}
+    depends_on: {mid: started}
     enabled_if: {env_set: CNS_TASK, checkpoint_exists: "checkpoints/high/${CNS_TASK:-no-task}/policy.pt"}
     restart: on-failure
     backoff_s: 0.5
@@ -57,7 +62,7 @@ services:
 
   camera:
     module: services.camera
-    depends_on: {sim: healthy, high: started}  # skipped whenever high is
+    depends_on: {sim: started, high: started}  # skipped whenever high is
     restart: on-failure
     backoff_s: 0.5
     max_restarts: 10

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +64,10 @@ class Summary:
     services: dict[str, ServiceSummary]
     body: dict[str, object]
     recording: str | None
+    startup_s: float | None = None
+    """seconds from launch to the start gate's opening; None: it never opened"""
+    healthy_s: dict[str, float] = field(default_factory=dict)
+    """seconds from launch to each service's first healthy (those that were)"""
 
     @property
     def failed(self) -> tuple[str, ...]:
@@ -77,7 +81,13 @@ class Summary:
             if s.reason:
                 row["reason"] = s.reason
             services[n] = row
-        return {**self.body, "services": services, "recording": self.recording}
+        return {
+            **self.body,
+            "services": services,
+            "recording": self.recording,
+            "startup_s": self.startup_s,
+            "healthy_s": self.healthy_s,
+        }
 
     def format(self) -> str:
         """A table for people."""
@@ -94,6 +104,9 @@ class Summary:
         if "success" in b:
             when = f" after {b['time_to_goal_s']} s" if b["success"] else ""
             rows.append(f"task: final target {'reached' + when if b['success'] else 'not reached'}")
+        took = ", ".join(f"{n} {v} s" for n, v in self.healthy_s.items())
+        gate = "never opened" if self.startup_s is None else f"{self.startup_s} s after launch"
+        rows.append(f"start gate: {gate}" + (f" (healthy: {took})" if took else ""))
         rows.append(f"recording: {self.recording or 'none'}")
         rows.append(f"logs: {self.run_dir}")
         return "\n".join(rows)

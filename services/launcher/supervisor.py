@@ -16,6 +16,10 @@
   child inherits the session). It answers ``cns ps | kill | restart | down`` through ``control``.
 - It listens on the host's ``control`` endpoint; every child connects to it as well as to the hub, so
   the launcher sees its services, and ``cns ps`` reaches it, also while the hub (the sim) is down.
+- Start gate (``services.bus.gate``): the launcher's heartbeat says ``WAITING`` until every service of
+  its host is healthy (or failed, or past its ``healthy_timeout_s``), then ``RUNNING``; a sim started
+  with ``--start-gate`` holds tick 0 until then. ``startup_s`` (launch to gate) and each service's
+  ``healthy_s`` (launch to its first healthy) go into the summary.
 - The sim's ``body_state`` feeds one ``runtime.episode.Episode`` (``summary.BodyTrack``): the summary's
   distance, falls and, on a task course, success, measured as ``cns walk`` and ``cns eval`` measure them.
 """
@@ -46,6 +50,7 @@ from schemas.launcher_pb2 import ProcessState
 from schemas.topics import key as topic_key
 from schemas.topics import liveliness_key
 from services.bus.config import DEFAULT_LISTEN, BusConfig
+from services.bus.gate import CLOSED_STATE, OPEN_STATE
 from services.bus.node import Node, PeerWatch
 from services.bus.validate import check
 from services.launcher.config import (
@@ -132,6 +137,8 @@ class Service:
     last_beat_s: float = -math.inf
     healthy_once: bool = False
     """healthy since the latest spawn"""
+    first_healthy_s: float | None = None
+    """monotonic time it was healthy for the first time in this run [s]"""
     reason: str = ""
     reader: threading.Thread | None = None
 
@@ -172,6 +179,10 @@ class Supervisor:
         self._recorders = [s for s in self.services.values() if s.spec.enabled_if.record]
         self.body = BodyTrack(targets_m=_task_targets())
         self.sim_tick = 0
+        self.launch_s = _process_start_s()
+        """monotonic time this launcher's process started [s]: the zero of ``startup_s`` and ``healthy_s``"""
+        self.gate_open_s: float | None = None
+        """monotonic time the start gate opened [s]; None while closed"""
         self._tokens: dict[str, bool] = {}
         self._beats: dict[str, float] = {}
         self._signals = 0
@@ -246,6 +257,7 @@ class Supervisor:
                 f"is another launcher running for host {self.host}?"
             ) from None
         node.host = self.host
+        node.set_state(CLOSED_STATE)
         self._node = node
         session = node.session
         self._control = ControlServer(session, self.launch.robot, self.host)
@@ -482,6 +494,8 @@ class Supervisor:
                     if s.state != HEALTHY:
                         self.say(f"{s.name} healthy" + ("" if not s.healthy_once else " again"))
                     s.state, s.healthy_once = HEALTHY, True
+                    if s.first_healthy_s is None:
+                        s.first_healthy_s = now
                 elif s.healthy_once:
                     if s.state != UNRESPONSIVE:
                         self.say(f"{s.name} unresponsive (no heartbeat for {UNRESPONSIVE_AFTER_S:g} s)")
@@ -496,6 +510,32 @@ class Supervisor:
                 elif why is not None:
                     s.state, s.reason = FAILED, f"not started: {why}"
                     self.say(f"{s.name} {s.reason}")
+
+    def _open_gate(self, now: float) -> None:
+        """Open the start gate once every service is healthy, has given up, or is past its healthy timeout."""
+        if self.gate_open_s is not None or self._node is None:
+            return
+        late = []
+        for s in self.services.values():
+            if s.first_healthy_s is not None or s.state in (FAILED, EXITED):
+                continue
+            if now - self.launch_s <= s.spec.healthy_timeout_s:
+                return
+            late.append(s.name)
+        self.gate_open_s = now
+        self._node.set_state(OPEN_STATE)
+        self._node.heartbeat(self.sim_tick, force=True)  # the sim steps on this beat
+        took = ", ".join(f"{n} {v:.1f} s" for n, v in self.healthy_s().items())
+        without = f"; without {', '.join(late)} (not healthy in time)" if late else ""
+        self.say(f"start gate open {now - self.launch_s:.1f} s after launch ({took or 'no service'}){without}")
+
+    def healthy_s(self) -> dict[str, float]:
+        """Seconds from launch to each service's first healthy, of those that were."""
+        return {
+            n: round(s.first_healthy_s - self.launch_s, 2)
+            for n in self.order
+            if (s := self.services[n]).first_healthy_s is not None
+        }
 
     def _on_signal(self, signum: int, frame: FrameType | None) -> None:
         self._signals += 1
@@ -528,6 +568,7 @@ class Supervisor:
             while True:
                 self._pump()
                 self._step()
+                self._open_gate(time.monotonic())
                 for q in self._control.requests():
                     self._control.serve(q, self)
                 if self._down_requested:
@@ -570,6 +611,8 @@ class Supervisor:
             services=services,
             body=self.body.metrics(),
             recording=str(recording) if recorded else None,
+            startup_s=None if self.gate_open_s is None else round(self.gate_open_s - self.launch_s, 2),
+            healthy_s=self.healthy_s(),
         )
 
 
@@ -579,6 +622,17 @@ def _task_targets() -> np.ndarray | None:
         return None
     scene = tasks.scene_from_env()
     return None if scene is None else np.asarray(scene.targets_m, dtype=float)
+
+
+def _process_start_s() -> float:
+    """Monotonic time this process started [s] (Linux: from /proc; elsewhere: now)."""
+    now = time.monotonic()
+    try:
+        ticks = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])
+        age_s = time.clock_gettime(time.CLOCK_BOOTTIME) - ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return now
+    return now - max(0.0, age_s)
 
 
 def _in_group(pid: int, leader: int) -> bool:

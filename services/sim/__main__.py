@@ -25,6 +25,9 @@ def parse(argv: Sequence[str] | None = None) -> SimConfig:
     p.add_argument("--task", choices=["stairs", "gap", "alley", "slope"], help="task course instead of flat ground")
     p.add_argument("--level", type=int, choices=range(1, 6), default=1, metavar="1..5", help="task level")
     p.add_argument("--task-seed", type=int, default=0, help="seed of the task's targets")
+    p.add_argument(
+        "--start-gate", action="store_true", help="hold tick 0 until the launcher opens the start gate (cns up)"
+    )
     a = p.parse_args(argv)
     a.broken_leg += [x for x in os.environ.get("CNS_BROKEN_LEGS", "").split(",") if x]  # cns up --broken-leg
     try:
@@ -41,6 +44,7 @@ def parse(argv: Sequence[str] | None = None) -> SimConfig:
         max_ticks=a.max_ticks,
         broken_legs=tuple(a.broken_leg),
         world=world,
+        start_gate=a.start_gate,
     )
 
 

@@ -12,12 +12,16 @@ Clocks
   runtime (``VecRuntime``) for the same seed: same model, same initial noise
   (``cpg.draw_initial``: the joint draw comes first in the seed's stream), same per-step physics, same sensor timing.
 
+Start gate (``--start-gate``, as ``cns up`` starts it): tick 0 is held, no physics step, until the
+launcher opens the gate (services/bus/gate.py), so the episode clock starts when every level is healthy.
+
 The sim is the Zenoh hub by default (it listens on CNS_ZENOH_HUB); see services/bus/config.py.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -30,6 +34,7 @@ from schemas.heartbeat_pb2 import ServiceState
 from schemas.privileged_terrain_pb2 import PrivilegedTerrain
 from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
+from services.bus.gate import StartGate
 from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Node
 from services.bus.validate import Rule, Rules
@@ -44,6 +49,10 @@ from services.sim.targets import target_headings
 from services.sim.tasks import TaskScene
 
 ClockName = Literal["realtime", "lockstep"]
+GATE_POLL_S = 0.005
+"""how often a sim held at the start gate looks whether it opened [s]"""
+GATE_REPUBLISH_S = 0.1
+"""how often a sim held at the start gate publishes tick 0 again [s]"""
 
 
 @dataclass(frozen=True)
@@ -66,6 +75,8 @@ class SimConfig:
     """a course of services.sim.tasks (task, environment or user map) instead of ``scene``"""
     joint_noise_rad: float = JOINT_NOISE_RAD
     """uniform noise on the initial joint angles [rad], as the in-process runtime draws it"""
+    start_gate: bool = False
+    """hold tick 0 until the launcher of this host opens the start gate (services.bus.gate; ``cns up``)"""
     bus: BusConfig = field(default_factory=lambda: BusConfig.from_env(is_hub=True))
     """where the service sits on the bus; the sim is the hub (it listens on CNS_ZENOH_HUB)"""
 
@@ -150,6 +161,24 @@ class Body:
         )
 
 
+def _hold_until_gate(node: Node, publish: Callable[[], None], stop: Stop) -> None:
+    """The body stands still until the start gate opens: tick 0 again every ``GATE_REPUBLISH_S`` (levels
+    that join meanwhile see it and answer it), heartbeats (the sim is healthy), no physics step."""
+    gate = StartGate(node.session, node.robot, node.host)
+    node.set_state(ServiceState.SERVICE_STATE_WAITING)
+    last_publish_s = time.monotonic()
+    try:
+        while not stop.requested and not gate.open():
+            node.heartbeat(0)
+            if time.monotonic() - last_publish_s > GATE_REPUBLISH_S:
+                publish()
+                last_publish_s = time.monotonic()
+            time.sleep(GATE_POLL_S)
+    finally:
+        gate.close()
+    node.set_state(ServiceState.SERVICE_STATE_RUNNING)
+
+
 def main(cfg: SimConfig, stop: Stop | None = None) -> int:
     """Run the sim until SIGINT/SIGTERM, ``stop`` or ``cfg.max_ticks``; exit code 0."""
     body = Body(cfg)
@@ -172,6 +201,8 @@ def main(cfg: SimConfig, stop: Stop | None = None) -> int:
 
         node.set_state(ServiceState.SERVICE_STATE_RUNNING)
         publish()
+        if cfg.start_gate:
+            _hold_until_gate(node, publish, stop)
         cpg_seen = False
         next_s = time.monotonic()
         last_publish_s = time.monotonic()

@@ -25,13 +25,13 @@ _sym_db = _symbol_database.Default()
 from schemas import header_pb2 as schemas_dot_header__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1dschemas/lateral_command.proto\x12\x06\x63ns.v1\x1a\x14schemas/header.proto\"u\n\x0eLateralCommand\x12\x1e\n\x06header\x18\x01 \x01(\x0b\x32\x0e.cns.v1.Header\x12\x11\n\tdelta_m_p\x18\x02 \x03(\x01\x12\x0e\n\x06z_norm\x18\x03 \x01(\x01\x12\x14\n\x07omega_m\x18\x04 \x01(\x01H\x00\x88\x01\x01\x42\n\n\x08_omega_mb\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1dschemas/lateral_command.proto\x12\x06\x63ns.v1\x1a\x14schemas/header.proto\"\x83\x01\n\x0eLateralCommand\x12\x1e\n\x06header\x18\x01 \x01(\x0b\x32\x0e.cns.v1.Header\x12\x11\n\tdelta_m_p\x18\x02 \x03(\x01\x12\x0e\n\x06z_norm\x18\x03 \x01(\x01\x12\x14\n\x07omega_m\x18\x04 \x01(\x01H\x00\x88\x01\x01\x12\x0c\n\x04rest\x18\x05 \x01(\x08\x42\n\n\x08_omega_mb\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'schemas.lateral_command_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_LATERALCOMMAND']._serialized_start=63
-  _globals['_LATERALCOMMAND']._serialized_end=180
+  _globals['_LATERALCOMMAND']._serialized_start=64
+  _globals['_LATERALCOMMAND']._serialized_end=195
 # @@protoc_insertion_point(module_scope)

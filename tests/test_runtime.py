@@ -110,3 +110,30 @@ def test_inactive_robots_are_frozen_and_active_ones_unchanged() -> None:
         assert np.array_equal(sd[active], full._block_sensor[active])
         part.step_mid(a, active=np.zeros(4, bool))  # nobody active: nothing moves, no error
         assert np.array_equal(part.state[~active], frozen[~active])
+
+
+def test_rest_stands_still_and_the_block_matches_tick_by_tick() -> None:
+    """The lateral rest command (``Cpg.set_rest``): after the blend the neutral tripod gait stands at the home stance,
+    robot 1 (resting) still while robot 0 walks on; a 12-tick block gives the targets of 12 single ticks."""
+    with VecRuntime(RuntimeConfig(n_robots=2, seed=0)) as rt:
+        for _ in range(50):  # 3 s of the neutral gait
+            rt.step_mid(None)
+        rt.set_lateral(rest=np.array([False, True]))
+        single = rt.cpg.__class__(2, rt.cpg.geometry)  # the same cpg state stepped one tick at a time
+        single.state, single.rest, single.rest_ticks = rt.cpg.state.copy(), rt.cpg.rest.copy(), rt.cpg.rest_ticks.copy()
+        single.ticks_since_start = rt.cpg.ticks_since_start.copy()
+        single.mu, single.omega, single.omega_m = rt.cpg.mu.copy(), rt.cpg.omega.copy(), rt.cpg.omega_m.copy()
+        _, _, block = rt.step_mid(None)
+        np.testing.assert_allclose(np.stack([single.step() for _ in range(12)], axis=1), block, atol=1e-12)
+        for _ in range(30):  # 1.8 s: past the 1 s blend
+            rt.step_mid(None)
+        xy = rt.torso_xyz()[:, :2].copy()
+        for _ in range(50):  # 3 s more
+            rt.step_mid(None)
+        moved = np.linalg.norm(rt.torso_xyz()[:, :2] - xy, axis=1)
+        assert moved[1] < 1e-3 < 0.05 < moved[0], moved
+        assert not rt.fallen().any()
+        rt.set_lateral(rest=False)  # and back to walking
+        for _ in range(50):
+            rt.step_mid(None)
+        assert np.linalg.norm(rt.torso_xyz()[1, :2] - xy[1]) > 0.05

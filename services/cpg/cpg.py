@@ -17,6 +17,10 @@ reset the foot targets blend from the home stance to eq. (4) with a smoothstep w
 the first ticks jump to a new morphology's height and width and to the full stride in ~30 ms
 (a = 150), and that kick tipped 17 % of Table 1 morphologies within 0.3 s at the neutral command
 (docs/cpg.md, "Soft start").
+
+Rest (an addition, the paper has no stop; docs/high.md, "Rest at the goal"): the lateral ``set_rest(True)``
+blends the foot targets to the home stance over ``REST_BLEND_S`` with the same smoothstep, and the robot stands;
+``set_rest(False)`` blends back to eq. (4). The oscillator runs on underneath, so the gait resumes in phase.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from services.robot.initial import JOINT_NOISE_RAD, draw_joint_noise
 N_ACTION = 2 * N_LEGS  # a = [μ_1..6, ω_1..6]
 SOFT_START_S = 1.0  # [s] blend time from the home stance to eq. (4) after a reset
 PHASE_NOISE_RAD = 0.05  # [rad] default half-width of the uniform noise on the initial oscillator phases
+REST_BLEND_S = 1.0  # [s] blend time from eq. (4) to the home stance on a rest command (and back)
 
 
 def draw_initial(
@@ -79,6 +84,11 @@ class Cpg:
         self.omega = np.full((self.n, N_LEGS), osc.NEUTRAL_OMEGA)
         self.soft_start_ticks = max(1, round(SOFT_START_S / dt))
         self.ticks_since_start = np.zeros(self.n, dtype=np.int64)  # per robot, for the soft start
+        self.rest = np.zeros(self.n, dtype=bool)
+        """(N,) the lateral rest command, held: stand at the home stance"""
+        self.rest_ticks = np.zeros(self.n, dtype=np.int64)
+        """(N,) 0: eq. (4), ``rest_blend_ticks``: the home stance; one tick per tick towards ``rest``"""
+        self.rest_blend_ticks = max(1, round(REST_BLEND_S / dt))
         # the home stance: eq. (4) at r = 1, sin φ = 0 with the default morphology (the MJCF keyframe)
         home = foot_positions_leg_frame(np.ones(N_LEGS), np.zeros(N_LEGS), MORPH_DEFAULT, geometry.femur_reach_m)
         self._home_feet_body = leg_to_body(home)  # (6, 3) [m]
@@ -104,6 +114,10 @@ class Cpg:
         if z_norm is not None:
             self.omega_m = np.broadcast_to(osc.omega_max_from_z_norm(z_norm), (self.n,)).copy()
 
+    def set_rest(self, rest: np.ndarray | bool) -> None:
+        """Lateral rest command (N,) or one for all: True stands at the home stance, False walks (module docstring)."""
+        self.rest = np.broadcast_to(np.asarray(rest, dtype=bool), (self.n,)).copy()
+
     def set_morphology(self, morphology: np.ndarray) -> None:
         """Set m_p directly (episode resets, CLI), clamped to Table 1."""
         self.morphology = clamp_morphology(np.broadcast_to(np.asarray(morphology, float), (self.n, N_MORPH)).copy())
@@ -117,7 +131,7 @@ class Cpg:
         """Eq. (4) foot targets for the current state, torso axes relative to the mounts (N, 6, 3),
         blended from the home stance during the soft start."""
         p_leg = foot_positions_leg_frame(self.state.r, self.phase(), self.morphology, self.geometry.femur_reach_m)
-        return self._soft_start(leg_to_body(p_leg), self.ticks_since_start)
+        return self._rest_blend(self._soft_start(leg_to_body(p_leg), self.ticks_since_start), self.rest_ticks)
 
     def _soft_start(self, p_body: np.ndarray, ticks: np.ndarray) -> np.ndarray:
         """Blend foot targets (..., N, 6, 3) from the home stance; ``ticks`` (..., N) since the reset."""
@@ -126,6 +140,20 @@ class Cpg:
         w = _smoothstep(ticks / self.soft_start_ticks)
         home = self._home_feet_body
         return home + w[..., None, None] * (p_body - home)
+
+    def _rest_blend(self, p_body: np.ndarray, rest_ticks: np.ndarray) -> np.ndarray:
+        """Blend foot targets (..., N, 6, 3) towards the home stance by ``rest_ticks`` (..., N) of the blend."""
+        if rest_ticks.max() <= 0:  # walking: no work, targets unchanged
+            return p_body
+        w = 1.0 - _smoothstep(rest_ticks / self.rest_blend_ticks)
+        home = self._home_feet_body
+        return home + w[..., None, None] * (p_body - home)
+
+    def _rest_ticks_ahead(self, n_ticks: int) -> np.ndarray:
+        """``rest_ticks`` after each of the next ``n_ticks`` ticks (n_ticks, N): one a tick towards ``rest``."""
+        sign = np.where(self.rest, 1, -1)
+        k = np.arange(1, n_ticks + 1)[:, None]
+        return np.clip(self.rest_ticks[None] + sign[None] * k, 0, self.rest_blend_ticks)
 
     def joint_targets(self) -> np.ndarray:
         """Joint targets (N, 18) [rad] for the current state, in actuator order."""
@@ -136,6 +164,7 @@ class Cpg:
         """Advance one tick (eq. (3)) and return the new joint targets (N, 18)."""
         self.state = osc.step(self.state, self.mu, self.omega, self.omega_m, self.variant, self.dt)
         self.ticks_since_start += 1
+        self.rest_ticks = self._rest_ticks_ahead(1)[0]
         return self.joint_targets()
 
     def targets(self, n_ticks: int) -> tuple[np.ndarray, np.ndarray]:
@@ -150,7 +179,9 @@ class Cpg:
         p_leg = foot_positions_leg_frame(r, phi, self.morphology[None], self.geometry.femur_reach_m)
         ticks = self.ticks_since_start[None] + np.arange(1, n_ticks + 1)[:, None]
         self.ticks_since_start += n_ticks
-        q, _ = ik(self._soft_start(leg_to_body(p_leg), ticks), self.geometry)
+        rest_ticks = self._rest_ticks_ahead(n_ticks)
+        self.rest_ticks = rest_ticks[-1].copy()
+        q, _ = ik(self._rest_blend(self._soft_start(leg_to_body(p_leg), ticks), rest_ticks), self.geometry)
         return (
             q.reshape(n_ticks, self.n, N_JOINTS).transpose(1, 0, 2),
             phi.transpose(1, 0, 2),
@@ -166,6 +197,8 @@ class Cpg:
         for name in ("r", "v", "theta", "alpha"):
             getattr(self.state, name)[mask] = getattr(fresh, name)
         self.ticks_since_start[mask] = 0
+        self.rest[mask] = False
+        self.rest_ticks[mask] = 0
         self.set_neutral_action(mask)
 
     def skip_soft_start(self, mask: np.ndarray | None = None) -> None:

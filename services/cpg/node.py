@@ -11,7 +11,8 @@ Inputs and fallbacks
   is lost (no liveliness token or no heartbeat for 0.3 s) the neutral μ, ω apply, so the tripod
   gait comes from the independent phase α alone;
 - lateral ``lateral_command`` (high, every 120 ticks): δm_p applied once per message by eq. (5),
-  ‖z‖ sets ω_m; while the high level is lost the last morphology and ω_m stay.
+  ‖z‖ sets ω_m, ``rest`` stands at the home stance (``Cpg.set_rest``); while the high level is lost the last
+  morphology, ω_m and rest stay.
 
 Lockstep (the clock says so): at t = 12k the cpg waits for the mid command stamped t while mid is
 alive, at t = 120k likewise for the high level, so the bus stack computes exactly what the
@@ -123,6 +124,7 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
                 lat = _command_for(high_in, t, "high", watch, lockstep, cfg.level_timeout_s, stop)
                 if lat is not None:
                     cpg.set_lateral(np.asarray(lat.delta_m_p)[None], float(lat.z_norm))
+                    cpg.set_rest(lat.rest)
                     if lat.HasField("omega_m"):
                         cpg.omega_m[:] = lat.omega_m
             # CpgState(t): the oscillator at tick t and the m_p, ω_m in effect for the step t -> t+1;
@@ -140,7 +142,7 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
                 if cmd is not None:
                     cpg.set_action(np.concatenate([cmd.mu, cmd.omega])[None])
             if spec is not None and spec[0] == t and _same(before, _inputs(cpg)):
-                _, (cpg.state, cpg.ticks_since_start), q = spec  # computed ahead (the CPG is open loop)
+                _, (cpg.state, cpg.ticks_since_start, cpg.rest_ticks), q = spec  # computed ahead (open loop)
             else:
                 q = cpg.step()[0]
             if ramp_from is not None:
@@ -155,10 +157,10 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
                 out_state.put(state_msg, t)
             last_tick = t
             # speculate tick t+1 with the inputs held; used unless a command changes them first
-            saved, saved_ticks = cpg.state.copy(), cpg.ticks_since_start.copy()
+            saved = cpg.state.copy(), cpg.ticks_since_start.copy(), cpg.rest_ticks.copy()
             q_next = cpg.step()[0]
-            spec = (t + 1, (cpg.state, cpg.ticks_since_start), q_next)
-            cpg.state, cpg.ticks_since_start = saved, saved_ticks
+            spec = (t + 1, (cpg.state, cpg.ticks_since_start, cpg.rest_ticks), q_next)
+            cpg.state, cpg.ticks_since_start, cpg.rest_ticks = saved
             node.set_state(ServiceState.SERVICE_STATE_RUNNING if mid_alive else ServiceState.SERVICE_STATE_DEGRADED)
         node.set_state(ServiceState.SERVICE_STATE_STOPPING)
         node.heartbeat(max(last_tick, 0), force=True)
@@ -166,7 +168,7 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
 
 
 def _inputs(cpg: Cpg) -> tuple[np.ndarray, ...]:
-    return cpg.mu.copy(), cpg.omega.copy(), cpg.morphology.copy(), cpg.omega_m.copy()
+    return cpg.mu.copy(), cpg.omega.copy(), cpg.morphology.copy(), cpg.omega_m.copy(), cpg.rest.copy()
 
 
 def _same(a: tuple[np.ndarray, ...], b: tuple[np.ndarray, ...]) -> bool:

@@ -121,6 +121,8 @@ class VecRuntime:
         for name in ("r", "v", "theta", "alpha"):
             getattr(self.cpg.state, name)[mask] = getattr(osc_state, name)
         self.cpg.ticks_since_start[mask] = 0
+        self.cpg.rest[mask] = False  # walking, not at rest
+        self.cpg.rest_ticks[mask] = 0
         self.falls.reset(mask)
         self.cpg.set_neutral_action(mask)
         self.ctrl[mask] = st[:, self._qpos.start + self.index.joint_qpos]
@@ -137,8 +139,16 @@ class VecRuntime:
             self.tick = 0
 
     # -- inputs ---------------------------------------------------------------------------------
-    def set_lateral(self, delta_morph: np.ndarray | None = None, z_norm: np.ndarray | float | None = None) -> None:
+    def set_lateral(
+        self,
+        delta_morph: np.ndarray | None = None,
+        z_norm: np.ndarray | float | None = None,
+        rest: np.ndarray | bool | None = None,
+    ) -> None:
+        """The lateral pathway: δm_p by eq. (5), ‖z‖ -> ω_m, and the rest command (None: kept)."""
         self.cpg.set_lateral(delta_morph, z_norm)
+        if rest is not None:
+            self.cpg.set_rest(rest)
 
     # -- stepping -------------------------------------------------------------------------------
     def step_ticks(self, n_ticks: int, active: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -7,6 +7,8 @@ the markers gives the same states, sensors and contacts as without; the height a
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
@@ -153,3 +155,30 @@ def test_robot_cameras_each_robot_sees_its_own_targets_and_only_those_asked() ->
         noise = NoiseConfig(gaussian_std_m=0.01, dropout_fraction=0.02, blur_kernel_px=3, seed=5)
         with RobotCameras(cams.model, noise=noise) as noisy:
             np.testing.assert_array_equal(noisy.render(q, targets), DepthNoise(noise, CameraConfig())(all_four))
+
+
+def test_high_env_depth_images_at_decisions_leave_the_env_as_it_was(tmp_path: Path) -> None:
+    from services.high.env import HighEnvConfig, HighTaskEnv
+    from services.learning.checkpoint import load_policy, random_policy_checkpoint
+    from services.mid.policy_io import MID_SPEC
+
+    mid = load_policy(random_policy_checkpoint(tmp_path / "mid.pt", MID_SPEC, seed=0), MID_SPEC)
+    cfg = HighEnvConfig(n_robots=3, tasks=("gap",), seed=3)
+    action = np.zeros((3, 7))
+    with HighTaskEnv(mid, cfg, level=5) as seeing, HighTaskEnv(mid, cfg, level=5) as blind:
+        cams = seeing.cameras()
+        first = seeing.depth_images(cams)
+        assert first.shape == (3, 64, 64) and first.dtype == np.float32
+        # each robot stands at its lane's start with its own targets: the posts make the images differ
+        assert not np.array_equal(first[0], first[1])
+        bare = RaycastDepth(camera_model(spec=build_spec(seeing.arena.terrain))).render_batch(seeing.rt.qpos())
+        assert np.all((bare - first).reshape(3, -1).max(axis=1) > 0.3)  # a post in front of the course, each
+        a, b = seeing.step(action), blind.step(action)
+        later = seeing.depth_images(cams, mask=np.array([True, False, True]))
+        assert np.isnan(later[1]).all() and not np.isnan(later[[0, 2]]).any()
+        c, d = seeing.step(action), blind.step(action)
+        for x, y in ((a, b), (c, d)):
+            np.testing.assert_array_equal(x.obs, y.obs)
+            np.testing.assert_array_equal(x.reward, y.reward)
+        np.testing.assert_array_equal(seeing.rt.state, blind.rt.state)
+        cams.close()

@@ -86,6 +86,8 @@ from typing import Literal
 import mujoco
 import numpy as np
 
+from services.camera.depth import CameraConfig, NoiseConfig, RendererKind
+from services.camera.robots import DEFAULT_CAMERA, NO_NOISE, RobotCameras
 from services.constants import CPG_HZ, HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
 from services.cpg.morphology import MORPH_DEFAULT
 from services.cpg.oscillator import omega_max_from_z_norm
@@ -403,6 +405,22 @@ class HighTaskEnv:
             self.scanner, self.rt.torso_xyz(), yaw_from_quat(self.rt.torso_quat()), self.targets_m
         )
         return high_observation_vector(self.rt.proprioception(), heights, heading)
+
+    def cameras(
+        self,
+        camera: CameraConfig = DEFAULT_CAMERA,
+        noise: NoiseConfig = NO_NOISE,
+        renderer: RendererKind = "raycast",
+        nthread: int = 1,
+    ) -> RobotCameras:
+        """Head depth cameras over this env's arena with the target posts, for ``depth_images`` (a new renderer
+        model, compiled here; the env itself renders nothing)."""
+        return RobotCameras.for_terrain(self.arena.terrain, camera, noise, renderer, nthread)
+
+    def depth_images(self, cameras: RobotCameras, mask: np.ndarray | None = None) -> np.ndarray:
+        """(N, H, W) float32 head depth images [m] of the robots now: each alone in its lane at its own qpos, with
+        the posts at its own targets, through ``cameras``' noise; NaN rows for robots not in ``mask`` (N,) bool."""
+        return cameras.render(self.rt.qpos(), self.targets_m, mask)
 
     def outcome(self) -> Outcome:
         """``targets.episode_outcome`` of every robot now (not latched)."""

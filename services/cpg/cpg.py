@@ -13,10 +13,9 @@ The CPG is open loop (no sensory input), so a block of ticks can be computed ahe
 ``mujoco.rollout``.
 
 Soft start (deviation, the paper is silent on how a gait starts): for ``SOFT_START_S`` after a
-reset the foot targets blend from the home stance to eq. (4) with a smoothstep weight. Without it
-the first ticks jump to a new morphology's height and width and to the full stride in ~30 ms
-(a = 150), and that kick tipped 17 % of Table 1 morphologies within 0.3 s at the neutral command
-(docs/cpg.md, "Soft start").
+reset the foot targets blend from the home stance to eq. (4) with a smoothstep weight, because the jump
+to a new morphology's height, width and full stride within ~30 ms (a = 150) tips robots over
+(docs/cpg.md, "Soft start", has the measurement).
 
 Rest (an addition, the paper has no stop; docs/high.md, "Rest at the goal"): the lateral ``set_rest(True)``
 blends the foot targets to the home stance over ``REST_BLEND_S`` with the same smoothstep, and the robot stands;

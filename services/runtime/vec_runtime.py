@@ -57,7 +57,7 @@ class RuntimeConfig:
     joint_noise_rad: float = JOINT_NOISE_RAD
     """uniform noise on the initial joint angles [rad]"""
     nthread: int = 2
-    """rollout threads (this machine has 2 cores)"""
+    """physics threads of mujoco.rollout"""
 
 
 class VecRuntime:

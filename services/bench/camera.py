@@ -6,6 +6,10 @@ calls (as the in-process runtime and the camera service use it). Robots stand at
 spread over the floor, with seeded random yaw and a little roll and pitch, so that rays hit both the
 floor and nothing (the horizon).
 
+``decision_images_s`` times what the student's training renders (``RobotCameras``, the in-process path of
+``HighTaskEnv.depth_images``): N = 64 robots spread over the lanes of the four tasks' arena, each somewhere
+along its course with its own targets' posts, noise on (``DECISION_NOISE``), on one thread and on ``nthread``.
+
 GL runs on whatever ``MUJOCO_GL`` selects (this module sets ``egl`` if it is unset and mujoco is not
 imported yet); where GL is unavailable its entries are null and ``gl_error`` says why.
 """
@@ -16,14 +20,24 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # effective only if mujoco is not imported yet
 
+import dataclasses
 import platform
 import time
 
 import mujoco
 import numpy as np
 
-from services.camera.depth import CameraConfig, RendererKind, camera_model, make_renderer
+from services.camera.depth import CameraConfig, NoiseConfig, RendererKind, camera_model, make_renderer
+from services.camera.robots import RobotCameras
 from services.robot.model import model_index
+from services.sim.markers import SurfaceProbe
+from services.sim.tasks import curriculum_arena
+from services.sim.terrain import home_torso_height_m
+
+DECISION_ROBOTS = 64
+"""robots of the decision-time measurement"""
+DECISION_NOISE = NoiseConfig(gaussian_std_m=0.01, dropout_fraction=0.01, blur_kernel_px=3, seed=0)
+"""noise of the decision-time measurement: every stage of ``DepthNoise`` on"""
 
 
 def robot_poses(model: mujoco.MjModel, n: int, seed: int = 0) -> np.ndarray:
@@ -57,13 +71,37 @@ def _frames_s(
     return n * calls / wall
 
 
+def _decision_images_s(cfg: CameraConfig, n: int, seconds: float, nthread: int) -> float:
+    """Images/s of ``RobotCameras.render`` for n robots of the arena at seeded places along their courses."""
+    arena = curriculum_arena()
+    rng = np.random.default_rng(0)
+    lane = np.arange(n) % len(arena.lanes)
+    targets = arena.draw_targets(rng, lane)
+    with RobotCameras.for_terrain(arena.terrain, cfg, DECISION_NOISE, "raycast", nthread) as cams:
+        data = mujoco.MjData(cams.model)
+        mujoco.mj_resetDataKeyframe(cams.model, data, 0)
+        q = np.tile(data.qpos, (n, 1))
+        root = model_index(cams.model).root_qpos.start
+        start = arena.start_xy_m(lane)
+        q[:, root] = start[:, 0] + rng.uniform(0.0, 1.0, n) * (targets[:, 1, 0] - start[:, 0])
+        q[:, root + 1] = start[:, 1]
+        q[:, root + 2] = SurfaceProbe(cams.model).surface_z_m(q[:, root : root + 2]) + home_torso_height_m()
+        cams.render(q, targets)  # warm-up (thread pool)
+        calls, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds or calls == 0:
+            cams.render(q, targets)
+            calls += 1
+        wall = time.perf_counter() - t0
+    return n * calls / wall
+
+
 def bench_camera(
     seconds: float = 2.0, sizes: tuple[int, ...] = (1, 64), nthread: int = 2, cfg: CameraConfig | None = None
 ) -> dict:
     """Frames/s per renderer and robot count, e.g. ``{"raycast_frames_s": {"1": .., "64": ..}, ...}``.
 
     ``raycast`` and ``gl`` run on one thread; ``raycast_threads`` splits each batch over ``nthread``
-    threads (``RaycastDepth(nthread=...)``).
+    threads (``RaycastDepth(nthread=...)``); ``decision_images_s`` is keyed by thread count (module docstring).
     """
     cfg = CameraConfig() if cfg is None else cfg
     model = camera_model(cfg=cfg)
@@ -83,6 +121,11 @@ def bench_camera(
                 out[f"{label}_error"] = str(e)
         out[f"{label}_frames_s"] = rates
         out[f"{label}_ms_per_frame"] = {k: (round(1e3 / v, 3) if v else None) for k, v in rates.items()}
+    decision = {str(t): round(_decision_images_s(cfg, DECISION_ROBOTS, seconds, t), 1) for t in sorted({1, nthread})}
+    out["decision_images_s"] = decision
+    out["decision_ms_per_image"] = {k: round(1e3 / v, 3) for k, v in decision.items()}
+    out["decision_robots"] = DECISION_ROBOTS
+    out["decision_noise"] = dataclasses.asdict(DECISION_NOISE)
     out["nthread"] = nthread
     out["default_renderer"] = "raycast"
     out["image_px"] = [cfg.height_px, cfg.width_px]

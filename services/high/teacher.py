@@ -82,9 +82,9 @@ class HighSacConfig:
     """probability that a finished robot goes to a uniformly random level (``Curriculum.random_share``; not
     the paper's rule)"""
     collision_force: str = "net"
-    """f of eq. (17): the foot's net contact force ("net") or each contact ("contact"), ``HighEnvConfig``"""
+    """f of eq. (17): the foot's net contact force ("net") or each of its contacts ("contact")"""
     heading: str = "motion"
-    """d_c of eq. (15): direction of motion ("motion") or the torso's forward axis ("yaw"), ``HighEnvConfig``"""
+    """d_c of eq. (15): the direction of motion ("motion") or the torso's forward axis ("yaw")"""
     sac: SacConfig = field(default_factory=lambda: SacConfig(hidden=(128, 128), init_alpha=0.1))
     """SAC hyperparameters: actor and each critic 128 x 128 ReLU (256 x 256 halves the updates/s), γ 0.99
     (~ the horizon T = 100), τ 0.005, learning rates 3e-4, α auto-tuned from 0.1 to a target entropy of −7 (−1 per
@@ -92,15 +92,16 @@ class HighSacConfig:
     step_conditioned: bool = True
     """the critics see t/T, the decision step within the episode (the paper's step-conditioned critic)"""
     critic_sees_level: bool = True
-    """the critics also see d_l / 5 (an addition; see the module docstring)"""
+    """the critics also see d_l / 5 (an addition: the reward scales with d_l, which o does not show)"""
     timeout_bootstraps: bool = False
     """bootstrap after the episode's last decision (a truncation); False: time-up terminates (finite horizon,
     eq. (11)). Set True with ``step_conditioned`` False, where the critic cannot know the time left"""
     success_bootstraps: bool = True
-    """bootstrap after a success (a deviation, see the module docstring); False: success terminates"""
+    """bootstrap after a success (a deviation: a terminal success would make arriving early a loss); False:
+    success terminates"""
     success_pays_best: bool = False
     """a success is an absorbing goal paying eq. (12)'s best per-decision reward for the decisions left (a
-    deviation, see the module docstring); overrides ``success_bootstraps``"""
+    deviation: arriving sooner gains); overrides ``success_bootstraps``"""
     reward_scale: float = 1.0
     """factor on r^h of eq. (12) before SAC (r^h is ~0.5–4 per decision already)"""
     batch_size: int = 256

@@ -310,3 +310,35 @@ def test_eq17_per_contact_sees_the_alley_walls_that_the_net_foot_force_hides(ran
     assert r_s["net"][1] > r_s["contact"][1] + 0.2  # the ground's reaction hides most wall contacts
     with pytest.raises(ValueError, match="collision_force"):
         HighEnvConfig(collision_force="both")  # type: ignore[arg-type]
+
+
+SHIPPED_MID = Path(__file__).resolve().parents[1] / "checkpoints" / "mid" / "policy.pt"
+SLOPE_TEACHER = SHIPPED_MID.parents[1] / "high" / "slope" / "policy.pt"
+REST_S = 10.0  # rest watched after the success [s]
+REST_COAST_M = 1.0  # from the success point: up to 0.6 s of walking to the next decision + the blend (0.14-0.64 m)
+REST_STILL_M = 0.01  # and still after the first 2 s at rest (measured < 1e-6 m)
+
+
+@pytest.mark.skipif(not (SHIPPED_MID.exists() and SLOPE_TEACHER.exists()), reason="no shipped mid or slope teacher")
+def test_rest_after_success_the_slope_teacher_stands_at_the_goal() -> None:
+    """``rest_after_success``: the shipped slope teacher reaches the goal on level 5 (the fastest course, ~5 s), then
+    rests there for ``REST_S`` without falling; the episode's numbers are those of the success."""
+    mid, teacher = load_policy(SHIPPED_MID, MID_SPEC), load_policy(SLOPE_TEACHER, HIGH_SPEC)
+    cfg = HighEnvConfig(n_robots=4, tasks=("slope",), episode_s=30.0, rest_after_success=True)
+    with HighTaskEnv(mid, cfg, level=5) as env:
+        obs, xy_2s = env.observation(), np.full((env.n, 2), np.nan)
+        for _ in range(env.max_decisions):
+            out = env.step(teacher(obs))
+            obs = out.obs
+            late = (env.rest_ticks >= 400) & np.isnan(xy_2s[:, 0])
+            xy_2s[late] = env.torso_xy_m[late]
+            if (env.rest_ticks >= REST_S * 200).any() and (env.success == (env.rest_ticks >= REST_S * 200)).all():
+                break
+        s = env.episode_stats()
+        ok = env.rest_ticks >= REST_S * 200
+        assert ok.sum() >= 2, f"fewer than 2 of 4 robots reached the goal and rested {REST_S:g} s: {s}"
+        assert not s.fell_at_rest.any() and not out.valid[ok].any()
+        assert np.all(s.rest_drift_m[ok] < REST_COAST_M), s.rest_drift_m
+        still = np.linalg.norm(env.torso_xy_m[ok] - xy_2s[ok], axis=1)
+        assert np.all(still < REST_STILL_M), still
+        assert np.all(s.time_to_goal_s[ok] == s.time_s[ok])  # frozen at the success

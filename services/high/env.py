@@ -48,6 +48,12 @@ not how per-tick quantities become one value per 0.6 s decision, nor which targe
   until ``reset`` starts its next episode (the runtime freezes it, ``VecRuntime.step_ticks(active=)``, which
   saves its physics; nothing of it is reported).
 
+Rest at the goal (``HighEnvConfig.rest_after_success``, off by default: it costs the physics of finished robots):
+a robot that reached the final target is simulated on until the episode's time is up, from its next decision on
+with the rest command ``policy_io.REST_ACTION`` in place of the policy's (as the high service rests once the sim
+flags the goal reached; docs/high.md, "Rest at the goal"). Its episode's numbers stay those of the success (time,
+reward, collisions, ``valid``); ``EpisodeStats.fell_at_rest`` and ``rest_drift_m`` say what the rest did.
+
 Collisions (Fig. 4c's "collisions"): after every mid step, contacts (penetration ≥ 0) between an obstacle (stairs,
 ramps, walls, roofs: ``contacts.obstacle_geoms``; not the ground slabs nor the pit floor, so a knee brushing flat
 ground is not one) and the robot's non-foot geoms (torso, head, femurs, tibias; the coxae do not collide) are found
@@ -94,6 +100,7 @@ from services.cpg.oscillator import omega_max_from_z_norm
 from services.high import rewards as R
 from services.high.policy_io import (
     HIGH_ACT_DIM,
+    REST_ACTION,
     decode_action,
     high_obs_dim,
     high_observation_vector,
@@ -108,7 +115,16 @@ from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 from services.sim import tasks as K
 from services.sim.contacts import obstacle_geoms
 from services.sim.scanner import HeightScanConfig, HeightScanner
-from services.sim.targets import EPISODE_S, SUCCESS_RADIUS_M, TARGETS, Outcome, TargetRange, episode_outcome, progress
+from services.sim.targets import (
+    EPISODE_S,
+    SUCCESS_RADIUS_M,
+    TARGETS,
+    Outcome,
+    TargetRange,
+    episode_outcome,
+    fallen,
+    progress,
+)
 from services.sim.terrain import build_model
 
 MID_STEPS_PER_DECISION = HIGH_PERIOD_TICKS // MID_PERIOD_TICKS  # 10
@@ -152,6 +168,8 @@ class HighEnvConfig:
     """find non-foot contacts after every mid step (about 15 µs per robot and mid step)"""
     mid_batch_invariant: bool = False
     """evaluate the mid policy row by row (bitwise equal to the bus service; slower)"""
+    rest_after_success: bool = False
+    """simulate robots that reached the final target on, at rest, until the episode's time is up (module docstring)"""
 
     def __post_init__(self) -> None:
         if self.n_robots < 1:
@@ -226,6 +244,10 @@ class EpisodeStats:
     """of which contacts of the torso or head (the rest: femurs, tibias)"""
     progress: np.ndarray
     """``targets.progress`` towards the final target (at the episode's end for a finished one)"""
+    fell_at_rest: np.ndarray
+    """fell after the success, while resting (``rest_after_success``; False without it)"""
+    rest_drift_m: np.ndarray
+    """horizontal distance [m] of the torso now from where it was at the success; NaN without a success"""
 
 
 class HighTaskEnv:
@@ -283,6 +305,12 @@ class HighTaskEnv:
         self.success = np.zeros(n, dtype=bool)
         self.fell = np.zeros(n, dtype=bool)
         self.time_to_goal_s = np.full(n, np.nan)
+        self.goal_xy_m = np.full((n, 2), np.nan)
+        """(N, 2) world xy [m] of the torso at the success; NaN without"""
+        self.rest_ticks = np.zeros(n, dtype=np.int64)
+        """ticks simulated at rest after the success (``rest_after_success``)"""
+        self.fell_at_rest = np.zeros(n, dtype=bool)
+        self._episode_ticks_max = round(cfg.episode_s * CPG_HZ)
         self.collisions = np.zeros(n, dtype=np.int64)
         self.torso_collisions = np.zeros(n, dtype=np.int64)
         self._progress_at_end = np.zeros(n)
@@ -360,6 +388,9 @@ class HighTaskEnv:
         self.episode_ticks[idx] = 0
         self.done[idx] = self.success[idx] = self.fell[idx] = False
         self.time_to_goal_s[idx] = np.nan
+        self.goal_xy_m[idx] = np.nan
+        self.rest_ticks[idx] = 0
+        self.fell_at_rest[idx] = False
         self.collisions[idx] = self.torso_collisions[idx] = 0
         self._progress_at_end[idx] = 0.0
         self._touching[idx] = self._torso_touching[idx] = False
@@ -440,7 +471,16 @@ class HighTaskEnv:
             self.collisions.copy(),
             self.torso_collisions.copy(),
             self.progress(),
+            self.fell_at_rest.copy(),
+            np.linalg.norm(self.rt.torso_xyz()[:, :2] - self.goal_xy_m, axis=1),
         )
+
+    @property
+    def resting(self) -> np.ndarray:
+        """(N,) reached the final target and simulated on at rest (``rest_after_success``): not fallen, time left."""
+        if not self.cfg.rest_after_success:
+            return np.zeros(self.n, dtype=bool)
+        return self.success & ~self.fell_at_rest & (self.episode_ticks + self.rest_ticks < self._episode_ticks_max)
 
     def progress(self) -> np.ndarray:
         """(N,) ``targets.progress`` towards the final target: now, or at the end of a finished episode."""
@@ -487,13 +527,16 @@ class HighTaskEnv:
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (self.n, HIGH_ACT_DIM):
             raise ValueError(f"action must have shape ({self.n}, {HIGH_ACT_DIM}), got {a.shape}")
+        resting = self.resting
+        if resting.any():  # the rest command replaces the policy's for robots already at the goal
+            a = np.where(resting[:, None], REST_ACTION, a)
         delta, z, z_norm = decode_action(a)
         valid = ~self.done
         step_index = self.decision_step.copy()
         xy0 = self.rt.torso_xyz()[:, :2].copy()
         g = self.current_target_m
         d_world = _unit(g - xy0)  # eq. (13), to the current target, at the start of the decision
-        self.rt.set_lateral(delta, z_norm)  # eq. (5) once, and ω_m = u(‖z‖) Ω
+        self.rt.set_lateral(delta, z_norm, rest=resting if resting.any() else None)  # eq. (5) once, ω_m = u(‖z‖) Ω
         self.z = z
         xy_end = xy0.copy()
         ticks = np.zeros(self.n, dtype=np.int64)
@@ -504,10 +547,14 @@ class HighTaskEnv:
         truncated = np.zeros(self.n, dtype=bool)
         for _ in range(MID_STEPS_PER_DECISION):
             alive = ~self.done
-            if not alive.any():
+            resting = self.resting
+            if not (alive | resting).any():
                 break
-            states, sensors, _ = self.rt.step_mid(self.mid(policy_observation(self.rt, self.z)), active=alive)
+            states, sensors, _ = self.rt.step_mid(
+                self.mid(policy_observation(self.rt, self.z)), active=alive | resting if resting.any() else alive
+            )
             self.episode_ticks[alive] += MID_PERIOD_TICKS
+            self.rest_ticks[resting] += MID_PERIOD_TICKS
             ticks[alive] += MID_PERIOD_TICKS
             vz = self.rt.qvel(states)[..., self._vz]  # (N, 12) world vertical speed [m/s]
             vz2_sum[alive] += (vz**2).sum(axis=1)[alive]
@@ -529,6 +576,9 @@ class HighTaskEnv:
             self.success |= ended & out.success
             self.fell |= ended & out.fell
             self.time_to_goal_s[ended & out.success] = self.time_s[ended & out.success]
+            self.goal_xy_m[ended & out.success] = self.rt.torso_xyz()[ended & out.success, :2]
+            if resting.any():
+                self.fell_at_rest |= resting & fallen(self.rt.torso_xyz(), self.rt.torso_quat())
             self._progress_at_end[ended] = out.progress[ended]
             self.done |= ended
         self.decision_step[valid] += 1

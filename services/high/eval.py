@@ -26,6 +26,12 @@ JSON (``tasks.json`` in ``out_dir``, also printed with ``--json``)::
 - ``policy_note`` / ``mid_note``: the checkpoint's meta notes ("random init, not trained" for the plumbing
   policies of ``python -m services.tools.checkpoint random``), "" for scripted.
 
+With ``--rest`` (off the protocol's path: it simulates the finished robots on) a robot that reached the goal rests
+there until the episode's end (``HighEnvConfig.rest_after_success``), the numbers above unchanged, and each level
+also reports ``fell_after_success`` (fraction of the successful robots that fell while resting; null: none
+succeeded) and ``rest_drift_m`` (their mean horizontal distance at the end from where they reached the goal [m]);
+the JSON then has ``"rest": true``.
+
 ``tasks.png``: Fig. 4c's layout, one panel per task, success per level (bars, mean ± std over runs).
 """
 
@@ -83,6 +89,8 @@ class EvalTasksConfig:
     """physics threads"""
     progress: bool = True
     """tqdm progress bar (only where stderr is a terminal)"""
+    rest: bool = False
+    """robots that reached the goal rest there until the episode's end; reports falls and drift at rest"""
     env_overrides: dict[str, Any] = field(default_factory=dict)
     """extra ``HighEnvConfig`` fields (tests, experiments)"""
 
@@ -130,6 +138,8 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     loaded = {path: load_policy(path, HIGH_SPEC) for path in sorted(set(teachers.values()))}
     high = {t: loaded[path] for t, path in teachers.items()}
     env_cfg_kw = dict(cfg.env_overrides)
+    if cfg.rest:
+        env_cfg_kw["rest_after_success"] = True
     from services.sim.scanner import HeightScanConfig
 
     scan = env_cfg_kw.get("scan", HeightScanConfig())
@@ -170,7 +180,7 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
                         action[rows] = high[t](obs[rows])
                 out = env.step(action)
                 obs = out.obs
-                if out.done.all():
+                if out.done.all() and not env.resting.any():
                     break
             bar.close()
             per_run.append(env.episode_stats())
@@ -192,6 +202,11 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
                 "fall_rate": rate(fell),
                 "collisions_per_min": round(coll / minutes, 3) if minutes > 0 else 0.0,
             }
+            if cfg.rest:
+                rested = np.concatenate([s.fell_at_rest[m][s.success[m]] for s in per_run])
+                drift = np.concatenate([s.rest_drift_m[m][s.success[m]] for s in per_run])
+                levels_out[str(k)]["fell_after_success"] = rate(rested) if rested.size else None
+                levels_out[str(k)]["rest_drift_m"] = round(float(drift.mean()), 4) if drift.size else None
         tasks_out[t] = {"levels": levels_out}
     result: dict[str, Any] = {
         "tasks": tasks_out,
@@ -208,6 +223,8 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     }
     if calibration is not None:
         result["scripted_z_norm"] = scripted.z_norm
+    if cfg.rest:
+        result["rest"] = True
     result["png"] = str(plot_tasks(result, out_dir / "tasks.png"))
     result["json"] = str(out_dir / "tasks.json")
     (out_dir / "tasks.json").write_text(json.dumps(result, indent=2) + "\n")
@@ -300,6 +317,7 @@ FLAGS: tuple[Flag, ...] = (
     Flag("scripted_z_norm", "--z-norm"),
     Flag("out_dir", "--out"),
     Flag("nthread", "--physics-threads"),
+    Flag("rest"),
 )
 """the flags of ``cns eval tasks``, from ``EvalTasksConfig``"""
 

@@ -41,10 +41,11 @@ class MarkerShape:
 
 
 MARKERS: tuple[MarkerShape, MarkerShape] = (
-    MarkerShape("target_intermediate", 0.03, 0.40, (0.95, 0.75, 0.10, 1.0)),
-    MarkerShape("target_final", 0.06, 0.60, (0.90, 0.15, 0.15, 1.0)),
+    MarkerShape("target_intermediate", 0.03, 0.40, (1.0, 0.55, 0.0, 1.0)),
+    MarkerShape("target_final", 0.06, 0.60, (0.1, 0.85, 0.2, 1.0)),
 )
-"""(intermediate, final): 6 cm wide and 0.40 m high, 12 cm wide and 0.60 m high (about 2 and 4 px at 2 m)"""
+"""(intermediate, final): 6 cm wide, 0.40 m high, orange; 12 cm wide, 0.60 m high, green (the colours of
+``cns terrain preview``); at 2 m about 2 and 4 px wide in the 64 x 64 depth image"""
 PARKED_Z_M = FLOOR_Z_M - 10.0
 """centre height of a marker not placed yet [m]: under the infinite pit floor, no ray reaches it"""
 

@@ -7,13 +7,17 @@ the markers gives the same states, sensors and contacts as without; the height a
 
 from __future__ import annotations
 
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: headless GL for the GL test
+
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 
-from services.camera.depth import CameraConfig, DepthNoise, NoiseConfig, RaycastDepth, camera_model
+from services.camera.depth import CameraConfig, DepthNoise, GLDepth, NoiseConfig, RaycastDepth, camera_model
 from services.camera.robots import RobotCameras
 from services.cpg.cpg import Cpg
 from services.robot.initial import reset_to_home
@@ -60,6 +64,24 @@ def test_start_pose_sees_the_final_post_in_process(seed: int) -> None:
     assert depth[i, j] < bare[i, j] - 0.3  # the post stands in front of the course behind it
     assert z_m - 1.5 * MARKERS[1].radius_m < depth[i, j] < z_m  # its front face, about a radius before the axis
     assert np.array_equal(depth[bare - depth < 1e-6], bare[bare - depth < 1e-6])  # the rest is the bare course
+
+
+def test_gl_sees_the_posts_where_the_ray_caster_does() -> None:
+    scene = build_task("gap", 5, 0)
+    cams = RobotCameras.for_terrain(scene.terrain)
+    try:
+        gl = GLDepth(cams.model)
+    except RuntimeError as e:
+        pytest.skip(f"OpenGL unavailable here: {e}")
+    data = mujoco.MjData(cams.model)
+    reset_to_home(cams.model, data)
+    data.mocap_pos[marker_mocap_ids(cams.model)] = SurfaceProbe(cams.model).marker_positions(scene.targets_m)
+    ray = cams.renderer.render(data)
+    i, j, _ = _pixel(cams.renderer, data, _final_post_point(cams.model, scene.targets_m))  # type: ignore[arg-type]
+    with gl:
+        depth = gl.render(data)
+    assert abs(float(depth[i, j]) - float(ray[i, j])) < 0.02
+    cams.close()
 
 
 def test_camera_service_model_has_the_posts_at_the_targets(monkeypatch: pytest.MonkeyPatch) -> None:

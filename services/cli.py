@@ -220,6 +220,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_terrain_commands(sub)
 
     from services.high.train import add_commands as add_train_high
+    from services.high.train_student import add_commands as add_train_student
     from services.mid.eval import add_commands as add_eval_skills
     from services.mid.train import add_commands as add_train_mid
 
@@ -230,6 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     trs.required = True
     add_train_mid(trs)
     add_train_high(trs)
+    add_train_student(trs)
     ev = sub.add_parser("eval", help="evaluate trained policies (skills: Fig. 3b; tasks: Fig. 4c)")
     evs = ev.add_subparsers(dest="eval", metavar="WHAT")
     evs.required = True

@@ -23,19 +23,34 @@ tanh output, so the action sees the predictions the teacher would have seen as o
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 from torch import nn
 
+from services.camera.depth import NoiseConfig
+from services.high.policy_io import HIGH_ACT_DIM
+from services.learning import runs
+from services.learning.checkpoint import (
+    CheckpointError,
+    PolicySpec,
+    layout_mismatch,
+    read_checkpoint,
+    write_checkpoint,
+)
 from services.learning.networks import mlp
+from services.runtime.observations import PROPRIO_LAYOUT
 
 HEADING_TOLERANCE = 0.6
 """eq. (19): the student's own heading d̂ replaces the true d in its action input where ‖d − d̂‖ < 0.6"""
 N_TARGETS = 2
 """targets whose headings are predicted (intermediate, final)"""
+STUDENT_NOISE = NoiseConfig(gaussian_std_m=0.01, dropout_fraction=0.01, blur_kernel_px=3)
+"""the camera noise the student is trained and evaluated with (``DepthNoise``: blur 3 px, 1 cm, 1 % dropouts)"""
 
 
 @dataclass(frozen=True)
@@ -138,9 +153,7 @@ class StudentNet(nn.Module):
         d = d / torch.linalg.vector_norm(d, dim=-1, keepdim=True).clamp_min(1e-6)
         return f, s_n, d
 
-    def forward(
-        self, depth_m: torch.Tensor, s: torch.Tensor, d_true: torch.Tensor | None = None
-    ) -> StudentOut:
+    def forward(self, depth_m: torch.Tensor, s: torch.Tensor, d_true: torch.Tensor | None = None) -> StudentOut:
         """ĥ, d̂ and â^h; with ``d_true`` (N, 2, 2) the action reads eq. (19)'s mix (training, DAgger rollouts),
         without it the student's own d̂ (deployment: no privileged heading)."""
         f, s_n, d_hat = self.features(depth_m, s)
@@ -170,7 +183,11 @@ def student_loss(
     ld = ((out.headings - d_true) ** 2).sum((-1, -2)).mean()
     lh = ((out.heights_m - heights_m) ** 2).mean()
     loss = w.action * la + w.heading * ld + w.heights * lh
-    return loss, {"loss_action": float(la), "loss_heading": float(ld), "loss_heights": float(lh)}
+    return loss, {
+        "loss_action": la.detach().item(),
+        "loss_heading": ld.detach().item(),
+        "loss_heights": lh.detach().item(),
+    }
 
 
 def heading_error_rate(out: StudentOut, d_true: torch.Tensor, tol: float = HEADING_TOLERANCE) -> float:
@@ -191,3 +208,50 @@ def student_action(
 def parameter_count(modules: Sequence[nn.Module]) -> int:
     """Number of parameters of the modules together."""
     return sum(p.numel() for m in modules for p in m.parameters())
+
+
+# -- checkpoint ---------------------------------------------------------------------------------------------------
+def student_spec(image_hw: tuple[int, int]) -> PolicySpec:
+    """The student's ``PolicySpec``: level "student", inputs [depth (H·W), s (34)], action a^h (7)."""
+    layout = (("depth", image_hw[0] * image_hw[1]), *((f.name, f.size) for f in PROPRIO_LAYOUT))
+    return PolicySpec("student", layout, HIGH_ACT_DIM)
+
+
+def save_student(
+    path: str | Path,
+    net: StudentNet,
+    *,
+    command: str | None = None,
+    seed: int | None = None,
+    notes: str = "",
+    extra_meta: Mapping[str, Any] | None = None,
+) -> Path:
+    """Write the student in the versioned checkpoint format (network type "StudentNet" with its sizes)."""
+    spec = student_spec(net.cfg.image_hw)
+    layout = [(n, int(s)) for n, s in spec.obs_layout if s is not None]
+    network = {"type": StudentNet.__name__, **runs.config_to_dict(net.cfg)}
+    return write_checkpoint(
+        path, spec, layout, network, net.state_dict(), command=command, seed=seed, notes=notes, extra_meta=extra_meta
+    )
+
+
+def load_student(path: str | Path) -> tuple[StudentNet, dict[str, Any]]:
+    """The student network (eval mode) and the meta of a checkpoint; CheckpointError (one line) if it cannot serve."""
+    path = Path(path)
+    ckpt = read_checkpoint(path)
+    if ckpt["level"] != "student":
+        raise CheckpointError(path, f"is a {ckpt['level']!r} policy, expected a 'student' policy")
+    net_cfg = ckpt["network"]
+    if not isinstance(net_cfg, dict) or net_cfg.get("type") != StudentNet.__name__:
+        raise CheckpointError(path, f"network type {net_cfg.get('type') if isinstance(net_cfg, dict) else net_cfg!r}")
+    try:
+        cfg = runs.build_config(StudentNetConfig, {k: v for k, v in net_cfg.items() if k != "type"}, {})
+        why = layout_mismatch(ckpt["obs_layout"], student_spec(cfg.image_hw).obs_layout)
+        if why is not None:
+            raise CheckpointError(path, why)
+        net = StudentNet(cfg)
+        net.load_state_dict(ckpt["state_dict"], strict=True)
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise CheckpointError(path, f"network does not load: {first}") from e
+    return net.eval(), dict(ckpt["meta"])

@@ -8,11 +8,11 @@ runs code.
     {
       "format": "cns-policy",          # FORMAT
       "version": 1,                    # FORMAT_VERSION; any other version is refused
-      "level": "mid" | "high",
+      "level": "mid" | "high" | "student",
       "obs_layout": [[name, size], ...],   # must equal the layout of the current code
       "obs_dim": int, "act_dim": int,
       "network": {"type": "TanhGaussianActor", "hidden": [256, 256], "activation": "relu",
-                  "log_std_min": -5.0, "log_std_max": 2.0},
+                  "log_std_min": -5.0, "log_std_max": 2.0},   # or "StudentNet" and its sizes (high/student.py)
       "obs_norm": None | {"mean": tensor (obs_dim,), "std": tensor (obs_dim,), "clip": float | None},
       "state_dict": {...},             # TanhGaussianActor weights
       "meta": {"command": str, "seed": int | None, "created": ISO 8601 UTC, "notes": str, ...},
@@ -51,7 +51,7 @@ FORMAT = "cns-policy"
 #: network type, a different normalisation, an action whose meaning changes without a layout change);
 #: a checkpoint of another version is refused with a message, never reinterpreted.
 FORMAT_VERSION = 1
-Level = Literal["mid", "high"]
+Level = Literal["mid", "high", "student"]
 LEVELS: tuple[str, ...] = get_args(Level)
 #: One row of an observation layout: field name and size (None in the code's layout = any size >= 1,
 #: fixed by the checkpoint; the high level's terrain grid).
@@ -220,15 +220,14 @@ def save_policy(
     to this process's command line.
     """
     path = Path(path)
-    level = spec.level
-    layout = [[str(n), int(s)] for n, s in obs_layout]
-    why = layout_mismatch(layout, spec.obs_layout)
+    why = layout_mismatch([[str(n), int(s)] for n, s in obs_layout], spec.obs_layout)
     if why is not None:
         raise ValueError(f"{path}: {why}")
-    obs_dim, act_dim = sum(s for _, s in layout), spec.act_dim
-    if (actor.obs_dim, actor.act_dim) != (obs_dim, act_dim):
+    obs_dim = sum(int(s) for _, s in obs_layout)
+    if (actor.obs_dim, actor.act_dim) != (obs_dim, spec.act_dim):
         raise ValueError(
-            f"{path}: actor is {actor.obs_dim} -> {actor.act_dim}, the {level} level needs {obs_dim} -> {act_dim}"
+            f"{path}: actor is {actor.obs_dim} -> {actor.act_dim}, the {spec.level} level needs "
+            f"{obs_dim} -> {spec.act_dim}"
         )
     norm = None
     if obs_norm is not None:
@@ -237,6 +236,40 @@ def save_policy(
         if not bool(torch.all(std > 0)):
             raise ValueError(f"{path}: obs_norm.std must be > 0")
         norm = {"mean": mean, "std": std, "clip": None if obs_norm.clip is None else float(obs_norm.clip)}
+    return write_checkpoint(
+        path,
+        spec,
+        obs_layout,
+        actor.network_config(),
+        actor.state_dict(),
+        obs_norm=norm,
+        command=command,
+        seed=seed,
+        notes=notes,
+        extra_meta=extra_meta,
+    )
+
+
+def write_checkpoint(
+    path: str | Path,
+    spec: PolicySpec,
+    obs_layout: Sequence[tuple[str, int]],
+    network: Mapping[str, Any],
+    state_dict: Mapping[str, torch.Tensor],
+    *,
+    obs_norm: Mapping[str, Any] | None = None,
+    command: str | None = None,
+    seed: int | None = None,
+    notes: str = "",
+    extra_meta: Mapping[str, Any] | None = None,
+) -> Path:
+    """Write any network of a level as a checkpoint of this format (``network``: its ``type`` and sizes, plain
+    types; ``state_dict``: its tensors), atomically. ``obs_layout`` must fit ``spec.obs_layout``."""
+    path = Path(path)
+    layout = [[str(n), int(s)] for n, s in obs_layout]
+    why = layout_mismatch(layout, spec.obs_layout)
+    if why is not None:
+        raise ValueError(f"{path}: {why}")
     meta = {
         "command": invocation() if command is None else command,
         "seed": None if seed is None else int(seed),
@@ -247,13 +280,13 @@ def save_policy(
     ckpt = {
         "format": FORMAT,
         "version": FORMAT_VERSION,
-        "level": level,
+        "level": spec.level,
         "obs_layout": layout,
-        "obs_dim": obs_dim,
-        "act_dim": act_dim,
-        "network": actor.network_config(),
-        "obs_norm": norm,
-        "state_dict": {k: v.detach().cpu().clone() for k, v in actor.state_dict().items()},
+        "obs_dim": sum(s for _, s in layout),
+        "act_dim": spec.act_dim,
+        "network": dict(network),
+        "obs_norm": None if obs_norm is None else dict(obs_norm),
+        "state_dict": {k: v.detach().cpu().clone() for k, v in state_dict.items()},
         "meta": meta,
     }
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -325,23 +325,37 @@ class RunDir:
         save_replay: bool,
         extra_state: Mapping[str, object] | None = None,
     ) -> Path:
-        """The policy (``checkpoint.save_policy``; its meta starts with the commands, start and wall time of the
-        run; a copy in ``checkpoints/<snapshot>``), the train state (with ``extra_state``), the replay buffer when
-        ``save_replay``, and the curves. Returns the policy's path."""
+        """The actor policy (``checkpoint.save_policy``) and the rest of ``save_with``."""
         from services.learning.checkpoint import save_policy
 
-        meta = {"commands": self.commands, "started": self.started, "wall_s": round(self.wall_s(), 1), **policy.meta}
-        path = save_policy(
-            self.path / "policy.pt",
-            policy.actor,
-            policy.spec,
-            policy.layout,
-            obs_norm=policy.obs_norm,
-            command=self.commands[-1],
-            seed=policy.seed,
-            notes=policy.notes,
-            extra_meta=meta,
-        )
+        def write(path: Path, command: str, meta: Mapping[str, Any]) -> Path:
+            return save_policy(
+                path,
+                policy.actor,
+                policy.spec,
+                policy.layout,
+                obs_norm=policy.obs_norm,
+                command=command,
+                seed=policy.seed,
+                notes=policy.notes,
+                extra_meta={**meta, **policy.meta},
+            )
+
+        return self.save_with(trainer, write, snapshot, save_replay, extra_state)
+
+    def save_with(
+        self,
+        trainer: Resumable,
+        write_policy: Callable[[Path, str, Mapping[str, Any]], Path],
+        snapshot: str,
+        save_replay: bool,
+        extra_state: Mapping[str, object] | None = None,
+    ) -> Path:
+        """The policy (``write_policy(path, command, meta)``, meta: the commands, start and wall time of the run; a
+        copy in ``checkpoints/<snapshot>``), the train state (with ``extra_state``), the replay buffer when
+        ``save_replay``, and the curves. Returns the policy's path."""
+        meta = {"commands": self.commands, "started": self.started, "wall_s": round(self.wall_s(), 1)}
+        path = write_policy(self.path / "policy.pt", self.commands[-1], meta)
         snap = self.path / "checkpoints" / snapshot
         snap.parent.mkdir(exist_ok=True)
         snap.write_bytes(path.read_bytes())

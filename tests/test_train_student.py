@@ -1,0 +1,52 @@
+"""``cns train student`` (DAgger, eq. (19)–(20)) end to end on a tiny budget: it collects camera images labelled by
+the shipped teachers, learns, writes a student checkpoint that loads, and resumes. A plumbing test: the few
+updates here train nothing."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from services.high.student import load_student, student_action
+
+pytestmark = pytest.mark.maths
+
+TINY = [
+    "--robots", "8", "--total-decisions", "160", "--teacher-decisions", "80", "--learning-starts", "40",
+    "--updates-per-step", "1", "--batch-size", "16", "--log-every", "80", "--buffer", "500", "--no-progress",
+]  # fmt: skip
+
+
+def _train(tmp_path: Path, *extra: str) -> dict:
+    cmd = [sys.executable, "-m", "services.cli", "train", "student", "--name", "t", "--runs-dir", str(tmp_path)]
+    out = subprocess.run([*cmd, *TINY, *extra, "--json"], capture_output=True, text=True, timeout=240)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_train_save_load_resume(tmp_path: Path) -> None:
+    first = _train(tmp_path)
+    assert first["decisions"] >= 160 and first["updates"] > 0
+    run = tmp_path / "t"
+    rows = list(csv.DictReader((run / "log.csv").open()))
+    assert len(rows) == 2 and float(rows[-1]["beta"]) == 0.0 and np.isfinite(float(rows[-1]["loss"]))
+    net, meta = load_student(run / "policy.pt")
+    assert meta["decisions"] == first["decisions"] and set(meta["teachers"]) == {"stairs", "gap", "alley", "slope"}
+    a, d = student_action(net, np.full((2, 64, 64), 1.0, np.float32), np.zeros((2, 34), np.float32))
+    assert a.shape == (2, 7) and np.all(np.abs(a) <= 1.0) and d.shape == (2, 2)
+    resumed = _train(tmp_path, "--resume", "--total-decisions", "240")
+    assert resumed["decisions"] >= 240 and resumed["updates"] > first["updates"]
+    assert len(list(csv.DictReader((run / "log.csv").open()))) == 3
+
+
+def test_a_teacher_checkpoint_is_not_a_student(tmp_path: Path) -> None:
+    from services.learning.checkpoint import CheckpointError
+
+    with pytest.raises(CheckpointError, match="expected a 'student' policy"):
+        load_student("checkpoints/high/gap/policy.pt")

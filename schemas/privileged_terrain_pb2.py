@@ -25,7 +25,7 @@ _sym_db = _symbol_database.Default()
 from schemas import header_pb2 as schemas_dot_header__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n schemas/privileged_terrain.proto\x12\x06\x63ns.v1\x1a\x14schemas/header.proto\"\xaf\x01\n\x11PrivilegedTerrain\x12\x1e\n\x06header\x18\x01 \x01(\x0b\x32\x0e.cns.v1.Header\x12\n\n\x02nx\x18\x02 \x01(\r\x12\n\n\x02ny\x18\x03 \x01(\r\x12\x11\n\tspacing_m\x18\x04 \x01(\x01\x12\x12\n\ncenter_x_m\x18\x05 \x01(\x01\x12\x12\n\ncenter_y_m\x18\x06 \x01(\x01\x12\x0f\n\x07heights\x18\x07 \x03(\x01\x12\x16\n\x0etarget_heading\x18\x08 \x03(\x01\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n schemas/privileged_terrain.proto\x12\x06\x63ns.v1\x1a\x14schemas/header.proto\"\xc6\x01\n\x11PrivilegedTerrain\x12\x1e\n\x06header\x18\x01 \x01(\x0b\x32\x0e.cns.v1.Header\x12\n\n\x02nx\x18\x02 \x01(\r\x12\n\n\x02ny\x18\x03 \x01(\r\x12\x11\n\tspacing_m\x18\x04 \x01(\x01\x12\x12\n\ncenter_x_m\x18\x05 \x01(\x01\x12\x12\n\ncenter_y_m\x18\x06 \x01(\x01\x12\x0f\n\x07heights\x18\x07 \x03(\x01\x12\x16\n\x0etarget_heading\x18\x08 \x03(\x01\x12\x15\n\rfinal_reached\x18\t \x01(\x08\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -33,5 +33,5 @@ _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'schemas.privileged_terrain_
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
   _globals['_PRIVILEGEDTERRAIN']._serialized_start=67
-  _globals['_PRIVILEGEDTERRAIN']._serialized_end=242
+  _globals['_PRIVILEGEDTERRAIN']._serialized_end=265
 # @@protoc_insertion_point(module_scope)

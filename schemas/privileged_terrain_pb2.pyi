@@ -8,7 +8,7 @@ from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
 DESCRIPTOR: _descriptor.FileDescriptor
 
 class PrivilegedTerrain(_message.Message):
-    __slots__ = ("header", "nx", "ny", "spacing_m", "center_x_m", "center_y_m", "heights", "target_heading")
+    __slots__ = ("header", "nx", "ny", "spacing_m", "center_x_m", "center_y_m", "heights", "target_heading", "final_reached")
     HEADER_FIELD_NUMBER: _ClassVar[int]
     NX_FIELD_NUMBER: _ClassVar[int]
     NY_FIELD_NUMBER: _ClassVar[int]
@@ -17,6 +17,7 @@ class PrivilegedTerrain(_message.Message):
     CENTER_Y_M_FIELD_NUMBER: _ClassVar[int]
     HEIGHTS_FIELD_NUMBER: _ClassVar[int]
     TARGET_HEADING_FIELD_NUMBER: _ClassVar[int]
+    FINAL_REACHED_FIELD_NUMBER: _ClassVar[int]
     header: _header_pb2.Header
     nx: int
     ny: int
@@ -25,4 +26,5 @@ class PrivilegedTerrain(_message.Message):
     center_y_m: float
     heights: _containers.RepeatedScalarFieldContainer[float]
     target_heading: _containers.RepeatedScalarFieldContainer[float]
-    def __init__(self, header: _Optional[_Union[_header_pb2.Header, _Mapping]] = ..., nx: _Optional[int] = ..., ny: _Optional[int] = ..., spacing_m: _Optional[float] = ..., center_x_m: _Optional[float] = ..., center_y_m: _Optional[float] = ..., heights: _Optional[_Iterable[float]] = ..., target_heading: _Optional[_Iterable[float]] = ...) -> None: ...
+    final_reached: bool
+    def __init__(self, header: _Optional[_Union[_header_pb2.Header, _Mapping]] = ..., nx: _Optional[int] = ..., ny: _Optional[int] = ..., spacing_m: _Optional[float] = ..., center_x_m: _Optional[float] = ..., center_y_m: _Optional[float] = ..., heights: _Optional[_Iterable[float]] = ..., target_heading: _Optional[_Iterable[float]] = ..., final_reached: _Optional[bool] = ...) -> None: ...

@@ -59,3 +59,48 @@ def test_the_alley_teacher_steers_on_the_bus_and_killing_it_leaves_the_robot_wal
         f"killed at {t_kill:.1f} s inside the alley, then {walked:.2f} m on the last skill, "
         f"torso z {last.position[2]:.3f} m"
     )
+
+
+GAP_TEACHER = ROOT / "checkpoints" / "high" / "gap" / "policy.pt"
+REST_TICKS = 1600  # 8 s watched after the success
+REST_COAST_M = 0.3  # from the success point: up to 0.6 s walking to the next decision + the blend (~0.05 m)
+REST_STILL_M = 0.01  # and still after the first 2 s at rest (in process < 1e-6 m)
+
+
+@pytest.mark.skipif(not (MID.exists() and GAP_TEACHER.exists()), reason="no shipped mid policy or gap teacher")
+def test_the_gap_teacher_comes_to_rest_at_the_goal_on_the_bus() -> None:
+    """The sim flags the final target reached (PrivilegedTerrain.final_reached), the high service rests (both
+    pathways) and the cpg stands: after the success the torso stays near the goal and does not fall."""
+    scene = tasks.build_task("gap", 1, 0)
+    with Stack() as st:
+        body, lateral = st.probe.input("body_state"), st.probe.input("lateral_command")
+        task = ("--task", "gap", "--level", "1", "--task-seed", "0")
+        sim = st.start("sim", "--clock", "lockstep", "--max-ticks", "8000", *task)
+        st.wait_alive("sim", 60.0)
+        st.start("mid", "--checkpoint", str(MID))
+        st.start("high", "--checkpoint", str(GAP_TEACHER))
+        st.start("cpg", "--expect", "mid", "--expect", "high")
+        goal = at_2s = last = None
+        rests = []
+        end = time.monotonic() + 120
+        while sim.poll() is None and time.monotonic() < end:
+            if (lat := lateral.poll()) is not None:
+                rests.append(lat.rest)
+            m = body.wait(0.2)
+            if m is None:
+                continue
+            last = m
+            if goal is None and np.linalg.norm(np.asarray(m.position[:2]) - scene.targets_m[1]) <= 0.2:
+                goal = m
+            if goal is not None and at_2s is None and m.header.sim_tick >= goal.header.sim_tick + 400:
+                at_2s = m
+            if goal is not None and m.header.sim_tick >= goal.header.sim_tick + REST_TICKS:
+                break
+        assert goal is not None, f"the gap teacher did not reach the final target: last {last}"
+    assert last is not None and at_2s is not None and last.header.sim_tick >= goal.header.sim_tick + REST_TICKS
+    assert rests and rests[-1] and not rests[0], "the high service did not send the rest"
+    assert not fallen(np.asarray(last.position)[None], np.asarray(last.orientation)[None])[0], "it fell at rest"
+    coast = float(np.linalg.norm(np.asarray(last.position[:2]) - np.asarray(goal.position[:2])))
+    still = float(np.linalg.norm(np.asarray(last.position[:2]) - np.asarray(at_2s.position[:2])))
+    assert coast < REST_COAST_M and still < REST_STILL_M, (coast, still)
+    print(f"goal at {goal.header.sim_tick * 0.005:.2f} s, {coast:.3f} m from it at rest, {still:.1e} m in the last 6 s")

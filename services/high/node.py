@@ -12,6 +12,11 @@ below), computes a^h = η(o) (deterministic) and publishes, stamped with the tic
 
 with z = a^h[5:7] scaled back onto the unit disk when ‖z‖ > 1 (the actor's tanh gives a square).
 
+Rest at the goal (docs/high.md, "Rest at the goal"): once a PrivilegedTerrain says ``final_reached`` (the sim
+latches it), every decision is the rest command instead of the policy's: ``LateralCommand(δm_p = 0, z_norm = 0,
+rest = true)`` (the cpg stands at the home stance) and ``Skill(z = 0)`` (``policy_io.REST_ACTION``), down both
+pathways; the service stays at rest until it restarts.
+
 High observation, layout v1: ``services.high.policy_io`` (``HIGH_OBS_LAYOUT``, one builder shared with the
 in-process task environment ``services.high.env``): s (34, clipped as the mid level's) + PrivilegedTerrain.heights
 (n = nx * ny, x-major) + PrivilegedTerrain.target_heading (2). n is fixed by the checkpoint; a PrivilegedTerrain
@@ -50,6 +55,7 @@ from services.cpg.rules import CPG_STATE_RULES
 from services.high.policy_io import (
     HIGH_SPEC,
     N_TARGETS,
+    REST_ACTION,
     decode_action,
     high_observation_vector,
     split_action,
@@ -74,20 +80,25 @@ def high_observation(
 
 
 def command_messages(
-    delta_m_p: Sequence[float] | np.ndarray, z: Sequence[float] | np.ndarray
+    delta_m_p: Sequence[float] | np.ndarray, z: Sequence[float] | np.ndarray, rest: bool = False
 ) -> tuple[LateralCommand, Skill]:
-    """(LateralCommand(δm_p clipped to [-1, 1], ‖z‖), Skill(z on the unit disk)) of one decision."""
+    """(LateralCommand(δm_p clipped to [-1, 1], ‖z‖, rest), Skill(z on the unit disk)) of one decision."""
     d, zz, z_norm = decode_action(
         np.concatenate([np.asarray(delta_m_p, dtype=float).reshape(N_MORPH), np.asarray(z, dtype=float).reshape(2)])
     )
-    return LateralCommand(delta_m_p=d.tolist(), z_norm=float(z_norm)), Skill(z=zz.tolist())
+    return LateralCommand(delta_m_p=d.tolist(), z_norm=float(z_norm), rest=rest), Skill(z=zz.tolist())
 
 
 def publish_command(
-    lateral_out: Output, skill_out: Output, delta_m_p: Sequence[float] | np.ndarray, z: np.ndarray, tick: int
+    lateral_out: Output,
+    skill_out: Output,
+    delta_m_p: Sequence[float] | np.ndarray,
+    z: np.ndarray,
+    tick: int,
+    rest: bool = False,
 ) -> None:
-    """Both pathways of one decision, stamped with ``tick``: lateral first, then the skill."""
-    lateral, skill = command_messages(delta_m_p, z)
+    """Both pathways of one decision, stamped with ``tick``: lateral first, then the skill; ``rest``: stand."""
+    lateral, skill = command_messages(delta_m_p, z, rest)
     lateral_out.put(lateral, tick)
     skill_out.put(skill, tick)
 
@@ -137,7 +148,7 @@ def main(cfg: HighConfig, stop: Stop | None = None) -> int:
         gate = DecisionGate(HIGH_PERIOD_TICKS, catch_up=cfg.catch_up)
         pending: tuple[Proprioception, float] | None = None
         last_z: np.ndarray | None = None
-        holding, terrain_error, tick = False, "", 0
+        holding, resting, terrain_error, tick = False, False, "", 0
         while not stop_event.is_set():
             cpg_in.poll()
             terrain_in.poll()
@@ -155,15 +166,17 @@ def main(cfg: HighConfig, stop: Stop | None = None) -> int:
                     decided = False
                     if fresh and terrain is not None:
                         try:
-                            delta, z = split_action(policy(high_observation(prop, cpg_in.latest, terrain, n_heights)))
-                            publish_command(lateral_out, skill_out, delta, z, t)
+                            o = high_observation(prop, cpg_in.latest, terrain, n_heights)
+                            resting |= terrain.final_reached  # at the goal: rest from now on
+                            delta, z = split_action(REST_ACTION if resting else policy(o))
+                            publish_command(lateral_out, skill_out, delta, z, t, rest=resting)
                             last_z, decided, terrain_error = clip_to_unit_disk(z), True, ""
                         except ValueError as e:
                             terrain_error = f"tick {t}: {e}"
                             log.error("holding: %s", terrain_error)
                     holding = not decided
                     if holding and last_z is not None:  # hold: same z, shape kept (δm_p = 0)
-                        publish_command(lateral_out, skill_out, np.zeros(N_MORPH), last_z, t)
+                        publish_command(lateral_out, skill_out, np.zeros(N_MORPH), last_z, t, rest=resting)
             waiting = prop_in.age_s() > cfg.sim_timeout_s
             node.set_state(loop_state(terrain_error, waiting, degraded=holding), terrain_error)
             node.heartbeat(tick)

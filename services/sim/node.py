@@ -45,7 +45,7 @@ from services.robot.initial import JOINT_NOISE_RAD, draw_joint_noise, reset_to_h
 from services.robot.model import FULL_PHYSICS, leg_geometry, load_model, model_index, sensor_layout
 from services.sim.damage import LegDamage
 from services.sim.scanner import HeightScanner
-from services.sim.targets import target_headings
+from services.sim.targets import reached_final, target_headings
 from services.sim.tasks import TaskScene
 
 ClockName = Literal["realtime", "lockstep"]
@@ -104,6 +104,8 @@ class Body:
         self.data.ctrl[self.index.actuator] = self.data.qpos[self.index.joint_qpos]  # hold the reset pose
         mujoco.mj_forward(self.model, self.data)
         self.tick = 0
+        self.final_reached = False
+        """the torso has come within the success radius of the course's final target (latched)"""
         self.damage = LegDamage(1)
         for leg in cfg.broken_legs:
             self.damage.set(leg)
@@ -114,6 +116,9 @@ class Body:
     def step(self) -> None:
         mujoco.mj_step(self.model, self.data)
         self.tick += 1
+        if self.scene is not None and not self.final_reached:
+            xy = self.data.qpos[self.index.root_qpos][None, :2]
+            self.final_reached = bool(reached_final(xy, self.scene.targets_m[None])[0])
 
     def state(self) -> np.ndarray:
         out = np.empty(mujoco.mj_stateSize(self.model, FULL_PHYSICS))
@@ -149,6 +154,7 @@ class Body:
             center_y_m=0.0,
             heights=scan.T.reshape(-1).tolist(),  # x-major, as the message lays it out
             target_heading=np.arctan2(d[:, 1], d[:, 0]).tolist(),  # eq. (13) as angles in the yaw frame
+            final_reached=self.final_reached,  # the high level rests
         )
 
     def body_state(self) -> BodyState:

@@ -28,8 +28,6 @@ from services.sim.scanner import HeightScanner
 from services.sim.tasks import TASKS, build_environment, build_task, curriculum_arena
 from services.sim.terrain import build_model, build_spec
 
-pytestmark = pytest.mark.maths
-
 
 def _pixel(renderer: RaycastDepth, data: mujoco.MjData, point_m: np.ndarray) -> tuple[int, int, float]:
     """(row, column) of the pixel a world point projects into, and its z-depth [m] (data posed)."""
@@ -49,6 +47,7 @@ def _final_post_point(model: mujoco.MjModel, targets_m: np.ndarray) -> np.ndarra
     return pos - np.array([0.0, 0.0, 0.5 * MARKERS[1].height_m - 0.15])
 
 
+@pytest.mark.maths
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_start_pose_sees_the_final_post_in_process(seed: int) -> None:
     scene = build_task("gap", 5, seed)
@@ -66,6 +65,7 @@ def test_start_pose_sees_the_final_post_in_process(seed: int) -> None:
     assert np.array_equal(depth[bare - depth < 1e-6], bare[bare - depth < 1e-6])  # the rest is the bare course
 
 
+@pytest.mark.maths
 def test_gl_sees_the_posts_where_the_ray_caster_does() -> None:
     scene = build_task("gap", 5, 0)
     cams = RobotCameras.for_terrain(scene.terrain)
@@ -84,6 +84,7 @@ def test_gl_sees_the_posts_where_the_ray_caster_does() -> None:
     cams.close()
 
 
+@pytest.mark.maths
 def test_camera_service_model_has_the_posts_at_the_targets(monkeypatch: pytest.MonkeyPatch) -> None:
     from services.camera.node import CameraServiceConfig, DepthCamera
 
@@ -103,6 +104,7 @@ def test_camera_service_model_has_the_posts_at_the_targets(monkeypatch: pytest.M
         camera.close()
 
 
+@pytest.mark.maths
 def test_sim_scene_carries_the_posts_at_its_targets() -> None:
     for scene in (build_task("stairs", 3, 4), build_environment("rough", 2)):
         model = scene.model()
@@ -114,6 +116,7 @@ def test_sim_scene_carries_the_posts_at_its_targets() -> None:
         np.testing.assert_allclose(pos[:, 2] - ground, [0.5 * m.height_m for m in MARKERS])
 
 
+@pytest.mark.maths
 @pytest.mark.parametrize("task", [t.value for t in TASKS])
 def test_markers_do_not_touch_the_dynamics(task: str) -> None:
     """400 ticks of the CPG walking into the obstacle: states, sensors and contacts equal with and without."""
@@ -141,6 +144,7 @@ def test_markers_do_not_touch_the_dynamics(task: str) -> None:
     assert np.all(with_markers.geom_contype[n:] == 0) and np.all(with_markers.geom_conaffinity[n:] == 0)
 
 
+@pytest.mark.maths
 def test_scans_do_not_see_the_markers() -> None:
     scene = build_task("alley", 4, 0)
     model = scene.model()  # posts at the targets
@@ -153,6 +157,7 @@ def test_scans_do_not_see_the_markers() -> None:
     assert np.allclose(s.data.mocap_pos[marker_mocap_ids(model), :2], scene.targets_m)  # the posts were there
 
 
+@pytest.mark.maths
 def test_robot_cameras_each_robot_sees_its_own_targets_and_only_those_asked() -> None:
     arena = curriculum_arena(("gap",))
     rng = np.random.default_rng(0)
@@ -179,6 +184,7 @@ def test_robot_cameras_each_robot_sees_its_own_targets_and_only_those_asked() ->
             np.testing.assert_array_equal(noisy.render(q, targets), DepthNoise(noise, CameraConfig())(all_four))
 
 
+@pytest.mark.maths
 def test_high_env_depth_images_at_decisions_leave_the_env_as_it_was(tmp_path: Path) -> None:
     from services.high.env import HighEnvConfig, HighTaskEnv
     from services.learning.checkpoint import load_policy, random_policy_checkpoint
@@ -204,3 +210,29 @@ def test_high_env_depth_images_at_decisions_leave_the_env_as_it_was(tmp_path: Pa
             np.testing.assert_array_equal(x.reward, y.reward)
         np.testing.assert_array_equal(seeing.rt.state, blind.rt.state)
         cams.close()
+
+
+@pytest.mark.stack
+def test_on_the_bus_the_camera_sees_the_post_of_the_sims_course() -> None:
+    """sim and camera as processes, both on gap 5 (``CNS_TASK*``, as ``cns up --task`` sets them): the published
+    depth image at the sim's pose shows the final post where a bare course reads the background."""
+    from services.camera.node import decode_depth
+    from tests.stack import Stack, wait_for
+
+    world = {"CNS_TASK": "gap", "CNS_TASK_LEVEL": "5", "CNS_TASK_SEED": "0"}
+    scene = build_task("gap", 5, 0)
+    with Stack() as st:
+        depth_in, body_in = st.probe.input("depth"), st.probe.input("body_state")
+        st.start("sim", env=world)
+        st.start("camera", env=world)
+        img = wait_for(lambda: depth_in.poll(), 60, "a depth image")
+        body = wait_for(lambda: body_in.poll() or body_in.latest, 10, "a body state")
+    depth = decode_depth(img)
+    model = camera_model(spec=build_spec(scene.terrain))
+    data = mujoco.MjData(model)
+    reset_to_home(model, data)
+    data.qpos[:3], data.qpos[3:7] = body.position, body.orientation  # the robot stands at its start
+    ray = RaycastDepth(model)
+    bare = ray.render(data)
+    i, j, _ = _pixel(ray, data, _final_post_point(scene.model(), scene.targets_m))
+    assert depth[i, j] < bare[i, j] - 0.3

@@ -44,6 +44,9 @@ class BusConfig:
     """this process's own listen endpoints"""
     connect: tuple[str, ...] = field(default_factory=tuple)
     """extra endpoints to connect to (other machines)"""
+    open_wait_ms: int | None = None
+    """how long opening the session waits for its connect endpoints [ms] (Zenoh's ``scouting/delay``);
+    None: Zenoh's default (500 ms). The links still form when the endpoints come up later."""
 
     @classmethod
     def from_env(cls, is_hub: bool = False) -> BusConfig:
@@ -72,4 +75,6 @@ class BusConfig:
         c.insert_json5("connect/endpoints", json.dumps(list(connect)))
         c.insert_json5("scouting/multicast/enabled", "false")
         c.insert_json5("scouting/gossip/enabled", "true")
+        if self.open_wait_ms is not None:
+            c.insert_json5("scouting/delay", json.dumps(self.open_wait_ms))
         return c

@@ -213,7 +213,10 @@ class Supervisor:
             self._log.flush()
 
     def bus_config(self) -> BusConfig:
-        """The launcher's own place on the bus: listens on its control endpoint, connects to the hub."""
+        """The launcher's own place on the bus: listens on its control endpoint, connects to the hub.
+
+        Its session opens without waiting for the hub (the sim it is about to start); the sim connects
+        to the control endpoint, so the link forms as soon as the sim is up."""
         h = self.launch.host_spec(self.host)
         env_connect = tuple(e.strip() for e in os.environ.get("CNS_ZENOH_CONNECT", "").split(",") if e.strip())
         return BusConfig(
@@ -221,6 +224,7 @@ class Supervisor:
             hub=self.launch.hub,
             listen=(self.launch.control_of(self.host), *h.listen),
             connect=(*h.connect, *env_connect),
+            open_wait_ms=0,
         )
 
     def child_env(self, s: Service) -> dict[str, str]:

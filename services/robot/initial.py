@@ -6,10 +6,14 @@ noise is the first draw of the seed's stream, so the bus stack reproduces the in
 
 from __future__ import annotations
 
-import mujoco
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from services.constants import N_JOINTS
+
+if TYPE_CHECKING:  # the cpg, mid and high processes draw the noise without loading MuJoCo
+    import mujoco
 
 HOME_KEY = "home"
 """name of the start keyframe in hexapod.xml"""
@@ -19,6 +23,8 @@ JOINT_NOISE_RAD = 0.02
 
 def reset_to_home(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     """Put ``data`` at the ``home`` keyframe of ``model``."""
+    import mujoco
+
     mujoco.mj_resetDataKeyframe(model, data, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, HOME_KEY))
 
 

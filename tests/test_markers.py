@@ -17,7 +17,15 @@ import mujoco
 import numpy as np
 import pytest
 
-from services.camera.depth import CameraConfig, DepthNoise, GLDepth, NoiseConfig, RaycastDepth, camera_model
+from services.camera.depth import (
+    CameraConfig,
+    DepthNoise,
+    DepthRenderer,
+    GLDepth,
+    NoiseConfig,
+    RaycastDepth,
+    camera_model,
+)
 from services.camera.robots import RobotCameras
 from services.cpg.cpg import Cpg
 from services.robot.initial import reset_to_home
@@ -29,8 +37,9 @@ from services.sim.tasks import TASKS, build_environment, build_task, curriculum_
 from services.sim.terrain import build_model, build_spec
 
 
-def _pixel(renderer: RaycastDepth, data: mujoco.MjData, point_m: np.ndarray) -> tuple[int, int, float]:
+def _pixel(renderer: DepthRenderer, data: mujoco.MjData, point_m: np.ndarray) -> tuple[int, int, float]:
     """(row, column) of the pixel a world point projects into, and its z-depth [m] (data posed)."""
+    assert isinstance(renderer, RaycastDepth)
     pnt, rot = renderer.camera_pose_world(data)
     c = rot.T @ (np.asarray(point_m) - pnt)
     cfg = renderer.cfg
@@ -58,7 +67,7 @@ def test_start_pose_sees_the_final_post_in_process(seed: int) -> None:
         bare = RaycastDepth(camera_model(spec=build_spec(scene.terrain))).render_qpos(data.qpos)
         cams.renderer.render(data)  # pose data for the projection
         point = _final_post_point(cams.model, scene.targets_m)
-        i, j, z_m = _pixel(cams.renderer, data, point)  # type: ignore[arg-type]
+        i, j, z_m = _pixel(cams.renderer, data, point)
     assert 0 <= i < depth.shape[0] and 0 <= j < depth.shape[1]
     assert depth[i, j] < bare[i, j] - 0.3  # the post stands in front of the course behind it
     assert z_m - 1.5 * MARKERS[1].radius_m < depth[i, j] < z_m  # its front face, about a radius before the axis
@@ -77,7 +86,7 @@ def test_gl_sees_the_posts_where_the_ray_caster_does() -> None:
     reset_to_home(cams.model, data)
     data.mocap_pos[marker_mocap_ids(cams.model)] = SurfaceProbe(cams.model).marker_positions(scene.targets_m)
     ray = cams.renderer.render(data)
-    i, j, _ = _pixel(cams.renderer, data, _final_post_point(cams.model, scene.targets_m))  # type: ignore[arg-type]
+    i, j, _ = _pixel(cams.renderer, data, _final_post_point(cams.model, scene.targets_m))
     with gl:
         depth = gl.render(data)
     assert abs(float(depth[i, j]) - float(ray[i, j])) < 0.02
@@ -97,7 +106,7 @@ def test_camera_service_model_has_the_posts_at_the_targets(monkeypatch: pytest.M
         assert has_target_markers(camera.model)
         np.testing.assert_allclose(camera.data.mocap_pos[marker_mocap_ids(camera.model), :2], scene.targets_m)
         depth = camera.render()  # at the home pose, as the service renders before the first body state
-        i, j, _ = _pixel(camera.renderer, camera.data, _final_post_point(camera.model, scene.targets_m))  # type: ignore[arg-type]
+        i, j, _ = _pixel(camera.renderer, camera.data, _final_post_point(camera.model, scene.targets_m))
         bare = RaycastDepth(camera_model(spec=build_spec(scene.terrain))).render_qpos(camera.data.qpos)
         assert depth[i, j] < bare[i, j] - 0.3
     finally:
@@ -227,6 +236,7 @@ def test_on_the_bus_the_camera_sees_the_post_of_the_sims_course() -> None:
         st.start("camera", env=world)
         img = wait_for(lambda: depth_in.poll(), 60, "a depth image")
         body = wait_for(lambda: body_in.poll() or body_in.latest, 10, "a body state")
+    assert img is not None and body is not None
     depth = decode_depth(img)
     model = camera_model(spec=build_spec(scene.terrain))
     data = mujoco.MjData(model)

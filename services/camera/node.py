@@ -7,6 +7,10 @@ Inputs (latest value, validated by the bus layer): ``body_state`` (torso pose, r
 ``depth`` (``DepthImage``, 32FC1, little-endian float32 rows, step = width * 4, frame "head_depth"),
 stamped with the sim tick of the body state it was rendered from.
 
+World: the course the sim plays (``tasks.scene_from_env``: the same ``CNS_TASK*`` / ``CNS_TERRAIN*`` variables,
+so the same seeded targets), with the marker posts at its targets (``services.sim.markers``); flat ground
+without posts otherwise.
+
 States: WAITING while there is no fresh body state (before the sim's first message, or when the sim is
 lost: nothing is published); RUNNING while rendering; DEGRADED while rendering without fresh joint
 angles (legs drawn at the ``home`` keyframe). A heartbeat goes out every loop (10 Hz); SIGINT and

@@ -6,9 +6,9 @@ initial heading, ``lateral_m`` to its left, ``heading_change_deg`` the unwrapped
 - on a task course, what ``targets.episode_outcome`` says (tipped over or in a pit); the episode ends at
   success, a fall or time-out, so a fall after the success does not count (docs/terrain.md);
 - off a course, ``falls.FallDetector`` (tilted over 60°, or lying on its belly for 0.5 s);
-- with ``ends=False`` (``cns up``: the sim plays on after the goal) every sample counts, by
-  ``falls.FallDetector`` and on a course also by ``targets.fallen``: walking on past the target and off
-  the course reports a success and a fall.
+- with ``ends=False`` (``cns up``: the sim plays on after the goal, where a high level rests the robot,
+  docs/high.md "Rest at the goal") every sample counts, by ``falls.FallDetector`` and on a course also by
+  ``targets.fallen``: walking on past the target and off the course (the CPG alone) reports a success and a fall.
 
 Success (on a course only): within ``targets.SUCCESS_RADIUS_M`` of the final target before the episode's
 time (``targets.EPISODE_S``); ``time_to_goal_s`` is when, counted from the episode's first sample. With

@@ -37,7 +37,7 @@ from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Input, Node, PeerWatch
 from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
 from services.cpg.cpg import Cpg, draw_initial
-from services.cpg.oscillator import CpgVariant
+from services.cpg.oscillator import CpgVariant, OscillatorState
 from services.cpg.rules import LATERAL_COMMAND_RULES
 from services.robot.model import default_leg_geometry
 
@@ -90,7 +90,8 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
         ramp_from: np.ndarray | None = None
         ramp_ticks = max(1, round(cfg.ramp_s * 200))
         ramp_k = 0
-        spec: tuple[int, object, np.ndarray] | None = None  # (tick, state after it, targets) computed ahead
+        # (tick, (oscillator, soft-start ticks, rest ticks) after it, targets) computed ahead
+        spec: tuple[int, tuple[OscillatorState, np.ndarray, np.ndarray], np.ndarray] | None = None
         node.set_state(ServiceState.SERVICE_STATE_WAITING)
         while not stop.requested:
             node.heartbeat(max(last_tick, 0))

@@ -8,7 +8,8 @@ floor and nothing (the horizon).
 
 ``decision_images_s`` times what the student's training renders (``RobotCameras``, the in-process path of
 ``HighTaskEnv.depth_images``): N = 64 robots spread over the lanes of the four tasks' arena, each somewhere
-along its course with its own targets' posts, noise on (``DECISION_NOISE``), on one thread and on ``nthread``.
+along its course with its own targets' posts, the student's noise on (``DECISION_NOISE``), on one thread and
+on ``nthread``.
 
 GL runs on whatever ``MUJOCO_GL`` selects (this module sets ``egl`` if it is unset and mujoco is not
 imported yet); where GL is unavailable its entries are null and ``gl_error`` says why.
@@ -27,8 +28,9 @@ import time
 import mujoco
 import numpy as np
 
-from services.camera.depth import CameraConfig, NoiseConfig, RendererKind, camera_model, make_renderer
+from services.camera.depth import CameraConfig, RendererKind, camera_model, make_renderer
 from services.camera.robots import RobotCameras
+from services.high.student import STUDENT_NOISE
 from services.robot.model import model_index
 from services.sim.markers import SurfaceProbe
 from services.sim.tasks import curriculum_arena
@@ -36,8 +38,8 @@ from services.sim.terrain import home_torso_height_m
 
 DECISION_ROBOTS = 64
 """robots of the decision-time measurement"""
-DECISION_NOISE = NoiseConfig(gaussian_std_m=0.01, dropout_fraction=0.01, blur_kernel_px=3, seed=0)
-"""noise of the decision-time measurement: every stage of ``DepthNoise`` on"""
+DECISION_NOISE = STUDENT_NOISE
+"""noise of the decision-time measurement: the student's (every stage of ``DepthNoise`` on)"""
 
 
 def robot_poses(model: mujoco.MjModel, n: int, seed: int = 0) -> np.ndarray:

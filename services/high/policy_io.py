@@ -26,6 +26,8 @@ square)]. ‖z‖ goes down the lateral pathway as well and sets ω_m = u(‖z�
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from services.cpg.morphology import N_MORPH
@@ -33,8 +35,10 @@ from services.learning.checkpoint import PolicySpec
 from services.mid.policy_io import clip_proprio
 from services.mid.skills import Z_DIM
 from services.runtime.observations import PROPRIO_DIM, PROPRIO_LAYOUT
-from services.sim.scanner import HeightScanner
 from services.sim.targets import target_headings
+
+if TYPE_CHECKING:  # the high process itself never scans (the sim does): no MuJoCo at its start
+    from services.sim.scanner import HeightScanner
 
 N_TARGETS = 2
 """target points whose headings the teacher sees (intermediate, final)"""

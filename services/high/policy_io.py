@@ -94,7 +94,7 @@ def split_action(action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 REST_ACTION = np.zeros(HIGH_ACT_DIM, dtype=np.float32)
 """a^h sent with the rest flag of the lateral pathway at the goal (``LateralCommand.rest``: the cpg stands at its
-home stance): δm_p = 0 (shape kept), z = 0 (no displacement, eq. 10), ‖z‖ = 0 (docs/high.md, "Rest at the goal")"""
+home stance): δm_p = 0 (shape kept), z = 0 (no displacement, eq. (10)), ‖z‖ = 0 (docs/high.md, "Rest at the goal")"""
 
 
 def decode_action(action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

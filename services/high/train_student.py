@@ -501,7 +501,7 @@ def run_train_student(args: argparse.Namespace) -> int:
     return 0
 
 
-HELP = "distil the depth-image student from the four teachers (DAgger, eq. (19)-(20))"
+HELP = "distil the depth-image student from the four teachers (DAgger, eq. (19)–(20))"
 DESCRIPTION = """DAgger over the shipped teachers (checkpoints/high/<task>/policy.pt) on the most difficult level
 of all four tasks at once: the student reads the noisy head-camera depth image and the proprioception, predicts
 the height samples and the target headings, and the action (services/high/student.py). Writes

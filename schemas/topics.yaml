@@ -57,7 +57,7 @@ topics:
     publisher: sim
     subscribers: [high]
     latest: true
-    doc: height samples in the yaw frame and headings to the two targets (teacher), on high-level ticks
+    doc: height samples in the yaw frame, headings to the two targets and the final target reached (teacher), on high-level ticks
 
   - name: joint_targets
     key: cpg/joint_targets
@@ -107,7 +107,7 @@ topics:
     publisher: high
     subscribers: [cpg]
     latest: true
-    doc: lateral pathway δm_p (applied once per message, eq. (5)) and ‖z‖ / ω_m
+    doc: lateral pathway δm_p (applied once per message, eq. (5)), ‖z‖ / ω_m and the rest at the goal
 
   - name: depth
     key: camera/depth

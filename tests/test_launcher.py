@@ -524,9 +524,10 @@ def test_start_gate_holds_tick_0_until_every_service_is_healthy(tmp_path: Path) 
         startup_s, healthy_s = summary["startup_s"], summary["healthy_s"]
         assert set(healthy_s) == {"sim", "slow"} and startup_s >= max(healthy_s.values())
         assert healthy_s["slow"] >= 3.0
+        slack_s = 0.05  # the launcher's start time comes from /proc in 10 ms steps; startup_s is rounded
         moved_s = next(t for t, tick in seen if tick > 0) - launched_s
-        assert moved_s >= startup_s  # the launcher started after launched_s and opened the gate at startup_s
-        held = [tick for t, tick in seen if t - launched_s < startup_s]
+        assert moved_s >= startup_s - slack_s  # the launcher started after launched_s, opened the gate at startup_s
+        held = [tick for t, tick in seen if t - launched_s < startup_s - slack_s]
         assert held and set(held) == {0}  # the sim was there, at tick 0, while the gate was closed
     finally:
         assert s.close() == []

@@ -4,6 +4,7 @@ a few gradient steps fit a fixed batch (the loss can go down)."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -72,17 +73,35 @@ def test_loss_is_the_sum_of_its_terms_and_can_be_fitted() -> None:
     w = LossWeights(action=1.0, heading=0.5, heights=2.0)
     loss, terms = student_loss(net(depth, s, d), a, d, h, w)
     expected = terms["loss_action"] + 0.5 * terms["loss_heading"] + 2.0 * terms["loss_heights"]
-    assert float(loss) == pytest.approx(expected, rel=1e-5)
+    assert loss.item() == pytest.approx(expected, rel=1e-5)
     opt = torch.optim.Adam(net.parameters(), lr=3e-3)
-    first = float(loss)
+    first = loss.item()
     for _ in range(60):
         loss, _ = student_loss(net(depth, s, d), a, d, h, w)
         opt.zero_grad()
         loss.backward()
         opt.step()
-    assert float(loss) < 0.5 * first
+    assert loss.item() < 0.5 * first
 
 
 def test_bad_image_size_is_refused() -> None:
     with pytest.raises(ValueError, match="divisible"):
         StudentNetConfig(image_hw=(60, 64))
+
+
+def test_eval_tasks_runs_a_student_with_the_camera_in_the_loop(tmp_path) -> None:
+    """`cns eval tasks --policy <student.pt>`: images rendered per decision, the JSON names the student (a random
+    network: plumbing, not a result)."""
+    from services.high.eval import EvalTasksConfig, eval_tasks
+    from services.high.student import load_student, save_student
+
+    torch.manual_seed(3)
+    path = save_student(tmp_path / "student.pt", StudentNet(), notes="random init, not trained")
+    assert load_student(path)[1]["notes"] == "random init, not trained"
+    cfg = EvalTasksConfig(
+        policy=str(path), tasks=("gap",), levels=(5,), robots=2, runs=1, seconds=3.0, out_dir=str(tmp_path / "ev")
+    )
+    result = eval_tasks(replace(cfg, progress=False))
+    assert result["policy_kind"] == "student" and result["student"] == str(path) and result["teachers"] == {}
+    assert result["camera_noise"]["gaussian_std_m"] > 0
+    assert 0.0 <= result["tasks"]["gap"]["levels"]["5"]["success_mean"] <= 1.0

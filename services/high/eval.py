@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from services.flags import ConfigCommand, Flag, apply_flags, one_line_errors
+from services.learning import runs
 from services.runtime.episode import mean_time_to_goal_s, rate
 from services.sim.tasks import N_LEVELS, Task
 
@@ -57,6 +58,8 @@ from services.sim.tasks import N_LEVELS, Task
 DEFAULT_MID_CHECKPOINT = "checkpoints/mid/policy.pt"  # where the launcher's default stack finds the mid policy
 DEFAULT_TEACHERS = "checkpoints/high"  # <task>/policy.pt: the shipped teachers, as the launcher finds them
 SCRIPTED = "scripted"
+STUDENT = "student"
+DEFAULT_STUDENT = "checkpoints/student/policy.pt"  # what --policy student runs
 TASK_NAMES: tuple[str, ...] = tuple(t.value for t in Task)
 LEVEL_NUMBERS: tuple[int, ...] = tuple(range(1, N_LEVELS + 1))
 
@@ -66,7 +69,8 @@ class EvalTasksConfig:
     """The Fig. 4c test of a high-level policy."""
 
     policy: str = DEFAULT_TEACHERS
-    """``scripted``, a high-level checkpoint (docs/checkpoints.md) or a folder of ``<task>/policy.pt``"""
+    """``scripted``, ``student`` (checkpoints/student/policy.pt, camera in the loop), a teacher or student checkpoint
+    (docs/checkpoints.md) or a folder of ``<task>/policy.pt`` teachers"""
     mid_checkpoint: str = DEFAULT_MID_CHECKPOINT
     """the frozen mid policy underneath"""
     robots: int = 100
@@ -133,7 +137,12 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     from services.mid.policy_io import MID_SPEC
 
     torch.set_num_threads(1)  # small batches: more threads only spin against the physics threads
-    teachers = {} if cfg.policy == SCRIPTED else teacher_paths(cfg.policy, cfg.tasks)
+    from services.high.student import STUDENT_NOISE, load_student, student_action
+    from services.runtime.observations import PROPRIO_DIM
+
+    student_path = student_checkpoint(cfg.policy)
+    student = None if student_path is None else load_student(student_path)
+    teachers = {} if cfg.policy == SCRIPTED or student is not None else teacher_paths(cfg.policy, cfg.tasks)
     mid = load_policy(cfg.mid_checkpoint, MID_SPEC)
     loaded = {path: load_policy(path, HIGH_SPEC) for path in sorted(set(teachers.values()))}
     high = {t: loaded[path] for t, path in teachers.items()}
@@ -154,7 +163,7 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     task_of = np.repeat([cfg.tasks.index(t) for t, _ in cells], cfg.robots)
     level_of = np.repeat([k for _, k in cells], cfg.robots)
     scripted = ScriptedConfig(z_norm=cfg.scripted_z_norm)
-    calibration = calibration_for(mid, z_norm=scripted.z_norm) if not high else None
+    calibration = calibration_for(mid, z_norm=scripted.z_norm) if not high and student is None else None
     rows_of = {t: task_of == cfg.tasks.index(t) for t in cfg.tasks}
     per_run = []
     t0 = time.perf_counter()
@@ -164,6 +173,7 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
         )
         with HighTaskEnv(mid, env_cfg, task_of=task_of, level=level_of) as env:
             controller = None if calibration is None else ScriptedController(calibration, n, scripted)
+            cameras = None if student is None else env.cameras(noise=replace(STUDENT_NOISE, seed=cfg.seed + r))
             obs = env.observation()
             bar = tqdm(
                 range(env.max_decisions),
@@ -174,6 +184,12 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
             for _ in bar:
                 if controller is not None:
                     action = controller(env)
+                elif student is not None and cameras is not None:  # the camera in the loop, no privileged input
+                    action = np.zeros((n, HIGH_ACT_DIM), np.float64)
+                    rows = np.flatnonzero(~env.done)
+                    if rows.size:
+                        depth = env.depth_images(cameras, ~env.done)[rows]
+                        action[rows] = student_action(student[0], depth, obs[rows, :PROPRIO_DIM])[0]
                 else:
                     action = np.empty((n, HIGH_ACT_DIM), np.float32)
                     for t, rows in rows_of.items():
@@ -183,6 +199,8 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
                 if out.done.all() and not env.resting.any():
                     break
             bar.close()
+            if cameras is not None:
+                cameras.close()
             per_run.append(env.episode_stats())
     wall_s = time.perf_counter() - t0
     tasks_out: dict[str, Any] = {}
@@ -211,7 +229,10 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     result: dict[str, Any] = {
         "tasks": tasks_out,
         "policy": cfg.policy,
-        "policy_note": _teachers_note([_note(p.meta) for p in loaded.values()]),
+        "policy_kind": SCRIPTED if calibration is not None else STUDENT if student is not None else "teachers",
+        "policy_note": _note(student[1])
+        if student is not None
+        else _teachers_note([_note(p.meta) for p in loaded.values()]),
         "teachers": {t: str(path) for t, path in teachers.items()},
         "mid_checkpoint": str(cfg.mid_checkpoint),
         "mid_note": _note(mid.meta),
@@ -223,6 +244,9 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     }
     if calibration is not None:
         result["scripted_z_norm"] = scripted.z_norm
+    if student_path is not None:
+        result["student"] = str(student_path)
+        result["camera_noise"] = runs.config_to_dict(STUDENT_NOISE)
     if cfg.rest:
         result["rest"] = True
     result["png"] = str(plot_tasks(result, out_dir / "tasks.png"))
@@ -248,10 +272,26 @@ def teacher_paths(policy: str, tasks: Sequence[str]) -> dict[str, str]:
     raise FileNotFoundError(f"{policy}: no such checkpoint or folder of <task>/policy.pt teachers")
 
 
+def student_checkpoint(policy: str) -> Path | None:
+    """The student checkpoint ``policy`` names (``student``: the shipped one), None for scripted or teachers.
+    FileNotFoundError (one line) for ``student`` without a shipped student."""
+    if policy == STUDENT:
+        if not Path(DEFAULT_STUDENT).is_file():
+            raise FileNotFoundError(f"--policy student: no {DEFAULT_STUDENT}; train one with `cns train student`")
+        return Path(DEFAULT_STUDENT)
+    p = Path(policy)
+    if p.is_file():
+        from services.learning.checkpoint import read_checkpoint
+
+        if read_checkpoint(p)["level"] == "student":
+            return p
+    return None
+
+
 def _default_out(policy: str) -> Path:
     """runs/eval_tasks/<scripted, the folder of teachers, or the checkpoint's folder>: never into checkpoints/."""
-    if policy == SCRIPTED:
-        return Path("runs") / "eval_tasks" / SCRIPTED
+    if policy in (SCRIPTED, STUDENT):
+        return Path("runs") / "eval_tasks" / policy
     folder = Path(policy) if Path(policy).is_dir() else Path(policy).resolve().parent
     return Path("runs") / "eval_tasks" / folder.name
 

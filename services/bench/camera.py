@@ -28,9 +28,8 @@ import time
 import mujoco
 import numpy as np
 
-from services.camera.depth import CameraConfig, RendererKind, camera_model, make_renderer
+from services.camera.depth import STUDENT_NOISE, CameraConfig, RendererKind, camera_model, make_renderer
 from services.camera.robots import RobotCameras
-from services.high.student import STUDENT_NOISE
 from services.robot.model import model_index
 from services.sim.markers import SurfaceProbe
 from services.sim.tasks import curriculum_arena

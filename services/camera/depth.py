@@ -426,6 +426,12 @@ class NoiseConfig:
         return self.gaussian_std_m > 0.0 or self.dropout_fraction > 0.0 or self.blur_kernel_px > 1
 
 
+STUDENT_NOISE = NoiseConfig(gaussian_std_m=0.01, dropout_fraction=0.01, blur_kernel_px=3)
+"""the noise the depth-image student is trained, evaluated and run with (blur 3 px, 1 cm, 1 % dropouts)"""
+NOISE_PRESETS: dict[str, NoiseConfig] = {"off": NoiseConfig(), "student": STUDENT_NOISE}
+"""named noise settings (``python -m services.camera --noise NAME``): one source for every consumer"""
+
+
 class DepthNoise:
     """Blur, then additive Gaussian noise (clipped to the range), then dropouts; seeded, stateful.
 

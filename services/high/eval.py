@@ -137,7 +137,8 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     from services.mid.policy_io import MID_SPEC
 
     torch.set_num_threads(1)  # small batches: more threads only spin against the physics threads
-    from services.high.student import STUDENT_NOISE, load_student, student_action
+    from services.camera.depth import STUDENT_NOISE
+    from services.high.student import load_student, student_action
     from services.runtime.observations import PROPRIO_DIM
 
     student_path = student_checkpoint(cfg.policy)

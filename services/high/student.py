@@ -32,7 +32,6 @@ import numpy as np
 import torch
 from torch import nn
 
-from services.camera.depth import NoiseConfig
 from services.high.policy_io import HIGH_ACT_DIM
 from services.learning import runs
 from services.learning.checkpoint import (
@@ -49,8 +48,6 @@ HEADING_TOLERANCE = 0.6
 """eq. (19): the student's own heading d̂ replaces the true d in its action input where ‖d − d̂‖ < 0.6"""
 N_TARGETS = 2
 """targets whose headings are predicted (intermediate, final)"""
-STUDENT_NOISE = NoiseConfig(gaussian_std_m=0.01, dropout_fraction=0.01, blur_kernel_px=3)
-"""the camera noise the student is trained and evaluated with (``DepthNoise``: blur 3 px, 1 cm, 1 % dropouts)"""
 
 
 @dataclass(frozen=True)

@@ -203,11 +203,12 @@ class StudentTrainer:
     def __init__(self, cfg: TrainStudentConfig) -> None:
         import torch
 
+        from services.camera.depth import STUDENT_NOISE
         from services.camera.robots import RobotCameras
         from services.high.env import HighEnvConfig, HighTaskEnv
         from services.high.eval import teacher_paths
         from services.high.policy_io import HIGH_SPEC
-        from services.high.student import STUDENT_NOISE, LossWeights, StudentNet, StudentNetConfig
+        from services.high.student import LossWeights, StudentNet, StudentNetConfig
         from services.learning.checkpoint import load_policy
         from services.mid.policy_io import MID_SPEC
         from services.sim.tasks import TASKS

@@ -10,6 +10,7 @@ import math
 import signal
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import mujoco
@@ -304,6 +305,16 @@ def test_noise_is_off_by_default_and_seeded_when_on(flat_model: mujoco.MjModel) 
 
     blurred = DepthNoise(NoiseConfig(blur_kernel_px=5), CFG)(clean)
     assert not np.array_equal(blurred, clean) and np.abs(blurred - clean).mean() < 0.1
+
+
+@pytest.mark.maths
+def test_the_service_takes_the_students_noise_preset() -> None:
+    """``--noise student`` is ``STUDENT_NOISE`` (one source with the student's training); single flags override it."""
+    from services.camera.__main__ import parse
+    from services.camera.depth import STUDENT_NOISE
+
+    assert parse([]).noise == NoiseConfig() and parse(["--noise", "student"]).noise == STUDENT_NOISE
+    assert parse(["--noise", "student", "--seed", "7"]).noise == replace(STUDENT_NOISE, seed=7)
 
 
 # -- the service -----------------------------------------------------------------------------------

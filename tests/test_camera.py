@@ -33,7 +33,7 @@ from services.camera.depth import (
     make_renderer,
     render_batch,
 )
-from services.camera.node import ENCODING, decode_depth
+from services.camera.image import ENCODING, decode_depth
 from services.robot.model import model_index, scene_path
 from tests.stack import free_port, hold_for, wait_for
 

@@ -225,7 +225,7 @@ def test_high_env_depth_images_at_decisions_leave_the_env_as_it_was(tmp_path: Pa
 def test_on_the_bus_the_camera_sees_the_post_of_the_sims_course() -> None:
     """sim and camera as processes, both on gap 5 (``CNS_TASK*``, as ``cns up --task`` sets them): the published
     depth image at the sim's pose shows the final post where a bare course reads the background."""
-    from services.camera.node import decode_depth
+    from services.camera.image import decode_depth
     from tests.stack import Stack, wait_for
 
     world = {"CNS_TASK": "gap", "CNS_TASK_LEVEL": "5", "CNS_TASK_SEED": "0"}

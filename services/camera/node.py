@@ -42,6 +42,7 @@ from services.camera.depth import (
     camera_model,
     make_renderer,
 )
+from services.camera.image import ENCODING
 from services.robot.initial import reset_to_home
 from services.robot.model import SCENES, model_index
 from services.sim.markers import place_markers_home
@@ -50,7 +51,6 @@ from services.sim.tasks import scene_from_env
 log = logging.getLogger("cns.camera")
 
 SERVICE = "camera"
-ENCODING = "32FC1"
 _LOOP_SLEEP_MAX_S = 0.02  # longest sleep of the loop: inputs are polled and signals seen at >= 50 Hz
 
 
@@ -133,13 +133,6 @@ class DepthCamera:
 
     def close(self) -> None:
         self.renderer.close()
-
-
-def decode_depth(msg: DepthImage) -> np.ndarray:
-    """The (H, W) float32 image [m] of a 32FC1 DepthImage."""
-    if msg.encoding != ENCODING or msg.step != msg.width * 4:
-        raise ValueError(f"expected {ENCODING} with step = width * 4, got {msg.encoding!r}, step {msg.step}")
-    return np.frombuffer(msg.data, dtype="<f4").reshape(msg.height, msg.width).astype(np.float32)
 
 
 def main(cfg: CameraServiceConfig, stop: Stop | None = None) -> int:

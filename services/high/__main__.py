@@ -1,5 +1,5 @@
-"""``python -m services.high --checkpoint PATH`` (teacher policy) or ``--commander [--z ZX ZY]
-[--delta-m L H GP GC WY] [--keyboard]`` (no network).
+"""``python -m services.high --checkpoint PATH`` (teacher policy), ``--student PATH`` (depth-image student, with
+the camera) or ``--commander [--z ZX ZY] [--delta-m L H GP GC WY] [--keyboard]`` (no network).
 
 Exit codes: 0 after SIGINT/SIGTERM (or q in keyboard teleop), 2 for bad arguments or a
 missing/incompatible checkpoint (one line on stderr).
@@ -14,16 +14,22 @@ from pathlib import Path
 
 from services.bus.lifecycle import Stop, add_log_level, configure_logging
 from services.cpg.morphology import MORPH_NAMES, N_MORPH
-from services.high import commander, node
+from services.high import commander, node, student_node
+
+HighModeConfig = node.HighConfig | student_node.StudentNodeConfig | commander.CommanderConfig
+"""the settings of one of the three modes"""
 
 
-def parse(argv: Sequence[str] | None = None) -> node.HighConfig | commander.CommanderConfig:
+def parse(argv: Sequence[str] | None = None) -> HighModeConfig:
     """The settings of the mode chosen on the command line (logging is configured here too)."""
     parser = argparse.ArgumentParser(
-        prog="python -m services.high", description="high level: teacher policy or commander"
+        prog="python -m services.high", description="high level: teacher policy, student or commander"
     )
     mode = parser.add_mutually_exclusive_group(required=True)
     mode.add_argument("--checkpoint", type=Path, help="teacher policy checkpoint of level high")
+    mode.add_argument(
+        "--student", type=Path, help="depth-image student checkpoint (reads the camera; run it with --noise student)"
+    )
     mode.add_argument("--commander", action="store_true", help="no network: send --z and --delta-m (or keyboard)")
     parser.add_argument(
         "--z", type=float, nargs=2, metavar=("ZX", "ZY"), default=None, help="commander: skill z in the unit disk"
@@ -40,9 +46,11 @@ def parse(argv: Sequence[str] | None = None) -> node.HighConfig | commander.Comm
     add_log_level(parser)
     args = parser.parse_args(argv)
     configure_logging(args.log_level)
-    if args.checkpoint is not None:
+    if args.checkpoint is not None or args.student is not None:
         if args.z is not None or args.delta_m is not None or args.keyboard:
             parser.error("--z, --delta-m and --keyboard belong to --commander")
+        if args.student is not None:
+            return student_node.StudentNodeConfig(student=args.student)
         return node.HighConfig(checkpoint=args.checkpoint)
     if args.keyboard and not sys.stdin.isatty():
         parser.error("--keyboard needs a terminal on stdin")
@@ -56,10 +64,12 @@ def parse(argv: Sequence[str] | None = None) -> node.HighConfig | commander.Comm
         parser.error(str(e))
 
 
-def main(cfg: node.HighConfig | commander.CommanderConfig, stop: Stop | None = None) -> int:
-    """The high level has two modes, each with its own ``main``: the config's type picks one."""
+def main(cfg: HighModeConfig, stop: Stop | None = None) -> int:
+    """The high level has three modes, each with its own ``main``: the config's type picks one."""
     if isinstance(cfg, commander.CommanderConfig):
         return commander.main(cfg, stop)
+    if isinstance(cfg, student_node.StudentNodeConfig):
+        return student_node.main(cfg, stop)
     return node.main(cfg, stop)
 
 

@@ -103,6 +103,21 @@ def publish_command(
     skill_out.put(skill, tick)
 
 
+def publish_decision(lateral_out: Output, skill_out: Output, action: np.ndarray, tick: int, rest: bool) -> np.ndarray:
+    """Publish a^h (7,) of ``tick``, or the rest command (``REST_ACTION``, rest flag) when ``rest``; the z sent (on
+    the unit disk), which a hold repeats. The teacher and the student decide through this one function."""
+    delta, z = split_action(REST_ACTION if rest else action)
+    publish_command(lateral_out, skill_out, delta, z, tick, rest=rest)
+    return clip_to_unit_disk(z)
+
+
+def publish_hold(lateral_out: Output, skill_out: Output, last_z: np.ndarray | None, tick: int, rest: bool) -> None:
+    """The hold of the module docstring: the last z and ‖z‖ again with δm_p = 0 (shape kept); nothing before the
+    first decision (``last_z`` None)."""
+    if last_z is not None:
+        publish_command(lateral_out, skill_out, np.zeros(N_MORPH), last_z, tick, rest=rest)
+
+
 @dataclass(frozen=True)
 class HighConfig:
     """Settings of the high service in policy mode; built by ``services.high.__main__``."""
@@ -168,15 +183,15 @@ def main(cfg: HighConfig, stop: Stop | None = None) -> int:
                         try:
                             o = high_observation(prop, cpg_in.latest, terrain, n_heights)
                             resting |= terrain.final_reached  # at the goal: rest from now on
-                            delta, z = split_action(REST_ACTION if resting else policy(o))
-                            publish_command(lateral_out, skill_out, delta, z, t, rest=resting)
-                            last_z, decided, terrain_error = clip_to_unit_disk(z), True, ""
+                            action = REST_ACTION if resting else policy(o)
+                            last_z = publish_decision(lateral_out, skill_out, action, t, resting)
+                            decided, terrain_error = True, ""
                         except ValueError as e:
                             terrain_error = f"tick {t}: {e}"
                             log.error("holding: %s", terrain_error)
                     holding = not decided
-                    if holding and last_z is not None:  # hold: same z, shape kept (δm_p = 0)
-                        publish_command(lateral_out, skill_out, np.zeros(N_MORPH), last_z, t, rest=resting)
+                    if holding:  # hold: same z, shape kept (δm_p = 0)
+                        publish_hold(lateral_out, skill_out, last_z, t, resting)
             waiting = prop_in.age_s() > cfg.sim_timeout_s
             node.set_state(loop_state(terrain_error, waiting, degraded=holding), terrain_error)
             node.heartbeat(tick)

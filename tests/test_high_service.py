@@ -13,6 +13,7 @@ import pytest
 import torch
 
 from schemas.heartbeat_pb2 import ServiceState
+from schemas.skill_pb2 import Skill
 from services.cpg.morphology import N_MORPH
 from services.high.student import StudentNet, save_student
 from services.sim import tasks
@@ -116,9 +117,11 @@ def steady_student_checkpoint(path: Path, z: tuple[float, float]) -> Path:
     """A student network whose action is constant: δm_p = 0, the skill ``z`` (plumbing only, not a trained student:
     a random-init one may send a ‖z‖ too small to walk, and this test is about the camera, not the policy)."""
     net = StudentNet()
+    out = net.actor[-1]
+    assert isinstance(out, torch.nn.Linear)
     with torch.no_grad():
-        net.actor[-1].weight.zero_()
-        net.actor[-1].bias.copy_(torch.atanh(torch.tensor([0.0] * N_MORPH + list(z))))
+        out.weight.zero_()
+        out.bias.copy_(torch.atanh(torch.tensor([0.0] * N_MORPH + list(z))))
     return save_student(path, net, notes="constant output, not trained")
 
 
@@ -145,7 +148,8 @@ def test_killing_the_camera_leaves_the_student_walking_on_its_last_decision(tmp_
         st.start("high", "--student", str(student))
         st.start("cpg", "--expect", "mid", "--expect", "high")
         at_kill = last = None
-        skills_before, skills_after = [], []
+        skills_before: list[Skill] = []
+        skills_after: list[Skill] = []
         end = time.monotonic() + 240
         while sim.poll() is None and time.monotonic() < end:
             depth.poll()

@@ -1,7 +1,8 @@
 """The high-level service (cortex / basal ganglia) in policy mode: the teacher η(a^h | s, s^e), 1.67 Hz.
 
-Methods §3.4, eq. (11)–(18); design brief §1, §4, §7. The other mode, ``commander``, replaces the
-network by commands from the command line or the keyboard.
+Methods §3.4, eq. (11)–(18); design brief §1, §4, §7. The other modes: ``commander`` replaces the network by
+commands from the command line or the keyboard, ``student_node`` runs the depth-image student (it decides through
+``publish_decision`` and holds through ``publish_hold`` as this one does).
 
 On each tick with ``sim_tick % 120 == 0`` the service pairs that tick's Proprioception with the
 PrivilegedTerrain of the same tick (the sim publishes it on these ticks only), builds o (v1 layout

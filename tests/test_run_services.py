@@ -27,6 +27,7 @@ CASES = [
     ("mid", "mid", ["--checkpoint", str(MID)], signal.SIGINT),
     ("high-teacher", "high", ["--checkpoint", str(TEACHER)], signal.SIGTERM),
     ("high-commander", "high", ["--commander", "--z", "0.5", "0"], signal.SIGINT),
+    ("high-student", "high", ["--student", "{tmp}/student.pt"], signal.SIGTERM),  # random-init, written below
     ("camera", "camera", [], signal.SIGTERM),
     ("recorder", "recorder", ["{tmp}/run.mcap", "--topics", "heartbeat"], signal.SIGINT),
 ]
@@ -51,6 +52,10 @@ def test_cns_run_comes_up_and_stops_cleanly(service: str, args: list[str], sig: 
     for path in (MID, TEACHER):
         if str(path) in args and not path.exists():
             pytest.skip(f"no shipped checkpoint {path.relative_to(ROOT)}")
+    if "--student" in args:
+        from services.high.student import StudentNet, save_student
+
+        save_student(tmp_path / "student.pt", StudentNet())
     argv = [a.replace("{tmp}", str(tmp_path)) for a in args]
     with Stack() as st:
         # the sim is the hub: a service alone listens on it; with a sim too, it connects to the sim

@@ -162,7 +162,7 @@ def _lockstep_rtf(hub: str, ticks: int) -> float:
                 if tick_first is None and last >= 10:
                     t_first, tick_first = time.perf_counter(), last
             t_last = time.perf_counter()
-        if tick_first is None or last <= tick_first:
+        if tick_first is None or t_first is None or last <= tick_first:
             raise RuntimeError("the lockstep stack did not run")
         return (last - tick_first) * CPG_DT_S / (t_last - t_first)
     finally:

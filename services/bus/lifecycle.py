@@ -65,7 +65,7 @@ def stop_on_signals(stop: Stop | None = None, signals: Sequence[signal.Signals] 
             signal.signal(s, h)
 
 
-def loop_state(error: str = "", waiting: bool = False, degraded: bool = False) -> int:
+def loop_state(error: str = "", waiting: bool = False, degraded: bool = False) -> ServiceState:
     """A level's heartbeat state after one loop: ERROR (``error`` says why) before WAITING (no sim) before
     DEGRADED (a fallback in use) before RUNNING."""
     if error:

@@ -305,7 +305,7 @@ class Node:
         self._inputs: list[Input] = []
         self._outputs: list[Output] = [self._heartbeat]
         self._watch: PeerWatch | None = None
-        self.state: int = ServiceState.SERVICE_STATE_STARTING
+        self.state: ServiceState = ServiceState.SERVICE_STATE_STARTING
         self.last_error = ""
         #: extra per-topic (received, dropped) counts for the heartbeat, for services whose inputs are
         #: not ``Input``s (the recorder's FIFOs)
@@ -339,7 +339,7 @@ class Node:
         return self._watch
 
     # -- status -------------------------------------------------------------------------------------
-    def set_state(self, state: int, error: str = "") -> None:
+    def set_state(self, state: ServiceState, error: str = "") -> None:
         self.state = state
         if error:
             self.last_error = error

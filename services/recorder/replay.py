@@ -144,7 +144,7 @@ def replay(cfg: ReplayConfig, stop: Stop | None = None, on_ready: Callable[[], N
             while (
                 time.monotonic() < deadline_s
                 and not stop
-                and not all(p.matching_status.matching for p in pubs.values())
+                and not all(p.matching_status.matching for p in pubs.values())  # type: ignore[attr-defined]
             ):
                 time.sleep(_SLICE_S)
             node.set_state(ServiceState.SERVICE_STATE_RUNNING)

@@ -32,6 +32,6 @@ class FallDetector:
         return self.fallen
 
     def reset(self, mask: np.ndarray | None = None) -> None:
-        mask = slice(None) if mask is None else np.asarray(mask, dtype=bool)
-        self.low_since_s[mask] = np.nan
-        self.fallen[mask] = False
+        idx: slice | np.ndarray = slice(None) if mask is None else np.asarray(mask, dtype=bool)
+        self.low_since_s[idx] = np.nan
+        self.fallen[idx] = False

@@ -369,12 +369,12 @@ class TeacherTrainer(SacTrainer[HighSacConfig]):
         self.normalise.load_state_dict(state)
         self.decisions = int(state["decisions"])  # type: ignore[call-overload]
         self.episodes = int(state["episodes"])  # type: ignore[call-overload]
-        self.curriculum.levels = state["levels"].numpy().astype(np.int64).copy()  # type: ignore[union-attr]
-        self.rng.bit_generator.state = state["rng"]
-        self.env.rng.bit_generator.state = state["env_rng"]
-        self.env.rt.rng.bit_generator.state = state["runtime_rng"]
+        self.curriculum.levels = state["levels"].numpy().astype(np.int64).copy()  # type: ignore[attr-defined]
+        self.rng.bit_generator.state = state["rng"]  # type: ignore[assignment]
+        self.env.rng.bit_generator.state = state["env_rng"]  # type: ignore[assignment]
+        self.env.rt.rng.bit_generator.state = state["runtime_rng"]  # type: ignore[assignment]
         if "curriculum_rng" in state:  # absent in runs saved before random_share existed
-            self.curriculum.rng.bit_generator.state = state["curriculum_rng"]
+            self.curriculum.rng.bit_generator.state = state["curriculum_rng"]  # type: ignore[assignment]
         torch.random.set_rng_state(state["torch_rng"])  # type: ignore[arg-type]
         self._return[:] = 0.0
         self._obs = self.env.reset(levels=self.curriculum.levels)  # new episodes on the restored levels

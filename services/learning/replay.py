@@ -82,7 +82,7 @@ class ReplayBuffer:
 
     def load_state_dict(self, state: Mapping[str, object]) -> None:
         """Refill from ``state_dict()``; the fields and their shapes must match this buffer's."""
-        shapes = {k: tuple(v) for k, v in state["shapes"].items()}  # type: ignore[union-attr]
+        shapes = {k: tuple(v) for k, v in state["shapes"].items()}  # type: ignore[attr-defined]
         if shapes != self.shapes:
             raise ValueError(f"replay fields {shapes} differ from this buffer's {self.shapes}")
         data: Mapping[str, torch.Tensor] = state["data"]  # type: ignore[assignment]

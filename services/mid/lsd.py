@@ -432,9 +432,9 @@ class LsdTrainer(SacTrainer[LsdConfig]):
         self.normalise.load_state_dict(state)
         self.env_steps = int(state["env_steps"])  # type: ignore[call-overload]
         self.episodes = int(state["episodes"])  # type: ignore[call-overload]
-        self.rng.bit_generator.state = state["rng"]
-        self.env.rng.bit_generator.state = state["env_rng"]
-        self.env.rt.rng.bit_generator.state = state["runtime_rng"]
+        self.rng.bit_generator.state = state["rng"]  # type: ignore[assignment]
+        self.env.rng.bit_generator.state = state["env_rng"]  # type: ignore[assignment]
+        self.env.rt.rng.bit_generator.state = state["runtime_rng"]  # type: ignore[assignment]
         torch.random.set_rng_state(state["torch_rng"])  # type: ignore[arg-type]
         # new episodes for every robot, drawn from the restored streams
         every = np.ones(self.cfg.n_robots, dtype=bool)

@@ -266,7 +266,7 @@ def write_checkpoint(
     """Write any network of a level as a checkpoint of this format (``network``: its ``type`` and sizes, plain
     types; ``state_dict``: its tensors), atomically. ``obs_layout`` must fit ``spec.obs_layout``."""
     path = Path(path)
-    layout = [[str(n), int(s)] for n, s in obs_layout]
+    layout: list[list[Any]] = [[str(n), int(s)] for n, s in obs_layout]  # [name, size] rows, as stored
     why = layout_mismatch(layout, spec.obs_layout)
     if why is not None:
         raise ValueError(f"{path}: {why}")
@@ -409,11 +409,11 @@ def random_policy_checkpoint(
         if n_heights is None or n_heights < 1:
             raise ValueError(f"a {spec.level} checkpoint needs n_heights >= 1 (nx * ny of the terrain grid)")
         layout = [(n, n_heights if s is None else s) for n, s in layout]
+    concrete = [(n, int(s)) for n, s in layout if s is not None]
     gen_state = torch.random.get_rng_state()
     try:
         torch.manual_seed(seed)
-        actor = TanhGaussianActor(sum(int(s) for _, s in layout), spec.act_dim, hidden=hidden)
+        actor = TanhGaussianActor(sum(s for _, s in concrete), spec.act_dim, hidden=hidden)
     finally:
         torch.random.set_rng_state(gen_state)
-    concrete = [(n, int(s)) for n, s in layout if s is not None]
     return save_policy(path, actor, spec, concrete, seed=seed, notes=RANDOM_INIT_NOTE)

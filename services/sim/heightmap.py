@@ -40,7 +40,7 @@ def _read_height_map(path: Path) -> np.ndarray:
             raise ValueError(f"height map {path}: image has {img.shape[2]} channels, expected a grayscale PNG")
         if img.dtype not in (np.uint8, np.uint16):
             raise ValueError(f"height map {path}: {img.dtype} pixels, expected 8 or 16 bit grayscale")
-        a = img.astype(np.float64) / float(np.iinfo(img.dtype).max)
+        a = img.astype(np.float64) / float(np.iinfo(img.dtype).max)  # type: ignore[type-var]  # uint8/16: checked
     if a.ndim != 2:
         raise ValueError(f"height map {path}: array of shape {a.shape}, expected 2-D (rows, cols)")
     if min(a.shape) < 2 or max(a.shape) > USER_MAX_SIDE_PX:

@@ -232,7 +232,7 @@ def render_sheet(seed: int = 0, tile: tuple[int, int] = (480, 300), environments
     fig.suptitle("cns tasks x levels (rows: stairs, gap, alley, slope; last row: unknown environments)", fontsize=9)
     fig.tight_layout()
     fig.canvas.draw()
-    img = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
+    img = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()  # type: ignore[attr-defined]  # the Agg canvas
     plt.close(fig)
     return img
 

@@ -51,7 +51,7 @@ def render_video(
             mujoco.mj_forward(model, data)
             cam.lookat[:] = [data.qpos[0], data.qpos[1], 0.05]
             renderer.update_scene(data, cam)
-            writer.append_data(renderer.render())
+            writer.append_data(renderer.render())  # type: ignore[attr-defined]  # imageio types the base class
     return out
 
 

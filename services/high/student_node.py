@@ -1,7 +1,9 @@
 """The high-level service running the depth-image student (Methods, second stage; eq. (19)–(20)), 1.67 Hz.
 
 ``python -m services.high --student PATH``. On each tick with ``sim_tick % 120 == 0`` the service waits (up to
-``StudentNodeConfig.depth_wait_s``) for a ``depth`` image rendered at that tick or later, builds s exactly as the
+``StudentNodeConfig.depth_wait_s``; in lockstep up to ``lockstep_depth_wait_s`` while the camera is alive: the sim
+stands at the tick meanwhile, so the image is the one of the tick) for a ``depth`` image rendered at that tick or
+later, builds s exactly as the
 teacher does (``proprio_vector`` of the tick's Proprioception and the latest CpgState, clipped: ``clip_proprio``, the
 first 34 values of the teacher's observation), computes â^h = ``student_action(net, depth[None], s[None])`` (the
 student's own headings d̂, no privileged input) and publishes it like the teacher (``node.publish_decision``:
@@ -14,7 +16,8 @@ terrain of its tick (within the same ``depth_wait_s``), so the rest starts on th
 that publishes none is not waited for.
 
 Degradation (brief §4; docs/bus.md, row "camera"): when no image of the tick arrived within ``depth_wait_s`` the
-newest image is used if it is at most ``depth_stale_s`` old; otherwise (the camera is lost or hung) the service
+newest image is used if it is at most ``depth_stale_s`` old (realtime; in lockstep only the image of the tick);
+otherwise (the camera is lost or hung) the service
 holds its last decision as the teacher holds without terrain (``node.publish_hold``: the last z and ‖z‖ again,
 δm_p = 0), state DEGRADED, and the robot walks on. Before its first decision there is nothing to hold.
 """
@@ -45,9 +48,13 @@ from services.high.node import publish_decision, publish_hold
 from services.high.policy_io import REST_ACTION
 from services.high.student import StudentNet, load_student, student_action
 from services.learning.checkpoint import CheckpointError
+from services.mid.node import is_lockstep
 from services.mid.policy_io import DecisionGate, clip_proprio, proprio_vector
 
 log = logging.getLogger("cns.high")
+
+CAMERA = "camera"
+"""the camera service's name on the bus (liveliness token, heartbeat key)"""
 
 
 @dataclass(frozen=True)
@@ -60,6 +67,8 @@ class StudentNodeConfig:
     """longest wait [s] after a decision tick's proprioception for an image of that tick or later (10 Hz camera)"""
     depth_stale_s: float = 0.5
     """an image older than this [s] at the decision is not used: the camera is lost, hold the last decision"""
+    lockstep_depth_wait_s: float = 5.0
+    """in lockstep: longest wait [s] for the image of the decision tick while the camera is alive"""
     poll_period_s: float = 0.002
     """sleep between two polls of the inputs [s]"""
     sim_timeout_s: float = 0.5
@@ -74,7 +83,7 @@ class StudentNodeConfig:
     """where the service sits on the bus"""
 
     def __post_init__(self) -> None:
-        for name in ("depth_wait_s", "depth_stale_s", "poll_period_s", "sim_timeout_s"):
+        for name in ("depth_wait_s", "depth_stale_s", "lockstep_depth_wait_s", "poll_period_s", "sim_timeout_s"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.torch_threads < 1:
@@ -111,31 +120,40 @@ def main(cfg: StudentNodeConfig, stop: Stop | None = None) -> int:
         cpg_in = node.input("cpg_state", rules=CPG_STATE_RULES)
         depth_in = node.input("depth")
         terrain_in = node.input("privileged_terrain")  # final_reached only
+        clock_in = node.input("clock")
+        peers = node.watch()  # the camera's liveliness: in lockstep, stop waiting for a lost camera
         lateral_out = node.output("lateral_command")
         skill_out = node.output("skill")
         gate = DecisionGate(HIGH_PERIOD_TICKS, catch_up=cfg.catch_up)
-        pending: tuple[Proprioception, float] | None = None
+        pending: tuple[Proprioception, float, bool] | None = None  # (tick's message, deadline, lockstep)
         last_z: np.ndarray | None = None
         holding, resting, error, tick = False, False, "", 0
         while not stop_event.is_set():
             cpg_in.poll()
             depth_in.poll()
             terrain_in.poll()
+            clock_in.poll()
+            peers.poll()  # every loop: its heartbeat channel is a bounded FIFO
             if (prop := prop_in.poll()) is not None:
                 tick = prop.header.sim_tick
                 if gate.due(tick):
-                    pending = (prop, time.monotonic() + cfg.depth_wait_s)
+                    lockstep = is_lockstep(clock_in, cfg.sim_timeout_s)
+                    wait_s = cfg.lockstep_depth_wait_s if lockstep else cfg.depth_wait_s
+                    pending = (prop, time.monotonic() + wait_s, lockstep)
             if pending is not None:
-                prop, deadline = pending
+                prop, deadline, lockstep = pending
                 t = prop.header.sim_tick
                 image: DepthImage | None = depth_in.latest
                 terrain: PrivilegedTerrain | None = terrain_in.latest
                 image_ready = image is not None and image.header.sim_tick >= t
                 terrain_ready = terrain is None or same_period(terrain.header.sim_tick, t)
+                if lockstep and not image_ready and not peers.alive(CAMERA):
+                    deadline = 0.0  # the camera is lost: no image of this tick will come
                 if (image_ready and terrain_ready) or time.monotonic() > deadline:
                     pending = None
                     resting |= terrain is not None and terrain.final_reached  # at the goal: rest from now on
-                    usable = image is not None and (image_ready or depth_in.age_s() <= cfg.depth_stale_s)
+                    recent = not lockstep and depth_in.age_s() <= cfg.depth_stale_s
+                    usable = image is not None and (image_ready or recent)
                     decided = False
                     if resting or usable:
                         try:

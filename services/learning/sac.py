@@ -135,8 +135,9 @@ class SacBatch:
 def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
     """Polyak averaging θ' <- (1 − τ) θ' + τ θ, in place."""
     with torch.no_grad():
-        tp = list(target.parameters())
-        torch._foreach_lerp_(tp, list(source.parameters()), tau)
+        tp: list[torch.Tensor] = list(target.parameters())
+        sp: list[torch.Tensor] = list(source.parameters())
+        torch._foreach_lerp_(tp, sp, tau)
 
 
 def _clip(params: Sequence[nn.Parameter], max_norm: float | None) -> None:
@@ -153,8 +154,12 @@ class Sac:
         self.critic_obs_dim = self.obs_dim if critic_obs_dim is None else int(critic_obs_dim)
         self.actor = TanhGaussianActor(self.obs_dim, self.act_dim, cfg.hidden, cfg.activation)
         critic_cls = FusedTwinQCritic if cfg.fused_critic else TwinQCritic
-        self.critic: nn.Module = critic_cls(self.critic_obs_dim, self.act_dim, cfg.hidden, cfg.activation)
-        self.critic_target: nn.Module = critic_cls(self.critic_obs_dim, self.act_dim, cfg.hidden, cfg.activation)
+        self.critic: FusedTwinQCritic | TwinQCritic = critic_cls(
+            self.critic_obs_dim, self.act_dim, cfg.hidden, cfg.activation
+        )
+        self.critic_target: FusedTwinQCritic | TwinQCritic = critic_cls(
+            self.critic_obs_dim, self.act_dim, cfg.hidden, cfg.activation
+        )
         self.critic_target.load_state_dict(self.critic.state_dict())
         self.critic_target.requires_grad_(False)
         self.log_alpha = torch.tensor(math.log(cfg.init_alpha), requires_grad=cfg.autotune_alpha)

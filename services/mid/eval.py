@@ -132,7 +132,7 @@ def eval_skills(cfg: EvalSkillsConfig) -> dict[str, Any]:
     wall_s = time.perf_counter() - t0
     disp = xy[:, -1] - xy[:, 0]
     dist = np.linalg.norm(disp, axis=1)
-    per_skill = []
+    per_skill: list[dict[str, Any]] = []
     for k in range(N_SKILLS):
         m = skill_of[:n_main] == k
         mean_xy = disp[:n_main][m].mean(axis=0)

@@ -49,7 +49,7 @@ ignores, returning its first observation with reward 0, terminated and truncated
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium
 import mujoco
@@ -181,7 +181,7 @@ def _single_spaces() -> tuple[spaces.Box, spaces.Box]:
 class HexapodSkillEnv(gymnasium.Env):
     """One hexapod following a command z with the mid-level action [μ, ω]; see the module docstring."""
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": MID_HZ}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": MID_HZ}  # noqa: RUF012  as gymnasium.Env
 
     def __init__(
         self,
@@ -236,7 +236,7 @@ class HexapodSkillEnv(gymnasium.Env):
 class HexapodSkillVectorEnv(VectorEnv):
     """N hexapods in one VecRuntime, batched spaces, NEXT_STEP autoreset; see the module docstring."""
 
-    metadata: ClassVar[dict[str, Any]] = {
+    metadata: dict[str, Any] = {  # noqa: RUF012  declared as in gymnasium's VectorEnv
         "render_modes": ["rgb_array"],
         "render_fps": MID_HZ,
         "autoreset_mode": AutoresetMode.NEXT_STEP,
@@ -301,7 +301,7 @@ class HexapodSkillVectorEnv(VectorEnv):
             if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
                 raise ValueError(f'options["reset_mask"] must be a bool array ({self.num_envs},) with a True value')
         z = None if options.get("z") is None else _check_z(options["z"], self.num_envs)[mask]
-        self._batch.reset(mask, self.np_random, z, reseed=seed is not None or mask.all())
+        self._batch.reset(mask, self.np_random, z, reseed=seed is not None or bool(mask.all()))
         self._autoreset[mask] = False
         return self._batch.observation(), self._info(np.zeros(self.num_envs, dtype=bool))
 

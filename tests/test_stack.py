@@ -10,7 +10,7 @@ import pytest
 
 from services.runtime.observations import up_z
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
-from tests.stack import Stack, steady_mid_checkpoint, wait_for, wait_sim_s
+from tests.stack import ROOT, Stack, steady_mid_checkpoint, wait_for, wait_sim_s
 
 pytestmark = pytest.mark.stack
 
@@ -214,3 +214,73 @@ def test_sim_publishes_privileged_terrain_on_a_task() -> None:
         h = np.asarray(m.heights)
         assert np.ptp(h) < 0.01 and np.all((-0.15 < h) & (h < -0.03))  # flat ground at the start, below the torso
         assert len(m.target_heading) == 2 and np.all(np.abs(m.target_heading) < 0.5)  # both targets ahead
+
+
+def _teacher_inprocess(task: str, level: int, task_seed: int, seed: int, ticks: int, teacher) -> np.ndarray:
+    """The in-process rollout of the bus's robot: one ``VecRuntime`` on the sim's course (``TaskScene.model``) with
+    the sim's initial state, the teacher deciding every 120 ticks from ``policy_io``'s builders, the mid policy every
+    12 ticks (both row by row, as the services call them), and the rest once the final target is reached."""
+    from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
+    from services.high.policy_io import REST_ACTION, decode_action, high_observation_vector, privileged_terrain_arrays
+    from services.learning.checkpoint import load_policy
+    from services.mid.lsd import policy_observation
+    from services.mid.policy_io import MID_SPEC
+    from services.robot.frames import yaw_from_quat
+    from services.sim.scanner import HeightScanner
+    from services.sim.targets import reached_final
+    from services.sim.tasks import build_task
+
+    scene = build_task(task, level, task_seed)
+    model = scene.model()
+    mid = load_policy(ROOT / "checkpoints/mid/policy.pt", MID_SPEC)
+    scanner = HeightScanner(model)
+    final = False
+    with VecRuntime(RuntimeConfig(n_robots=1, seed=seed), model=model) as rt:
+        while rt.tick < ticks:
+            if rt.tick % HIGH_PERIOD_TICKS == 0:
+                h, d = privileged_terrain_arrays(
+                    scanner, rt.torso_xyz(), yaw_from_quat(rt.torso_quat()), scene.targets_m[None]
+                )
+                o = high_observation_vector(rt.proprioception(), h, d)[0]
+                delta, z, z_norm = decode_action(np.asarray(REST_ACTION if final else teacher(o), dtype=float)[None])
+                rt.set_lateral(delta, z_norm, rest=np.array([True]) if final else None)
+            n = min(MID_PERIOD_TICKS, ticks - rt.tick)
+            rt.cpg.set_action(np.asarray(mid(policy_observation(rt, z)[0]), dtype=float)[None])
+            states, _, _ = rt.step_ticks(n)
+            xy = rt.torso_xyz(states)[0, :, :2]
+            final = final or bool(reached_final(xy, np.broadcast_to(scene.targets_m, (n, 2, 2))).any())
+        return rt.torso_xyz()[0].copy()
+
+
+def test_lockstep_parity_with_a_teacher_on_a_task_course() -> None:
+    """sim + cpg + mid + high (the shipped slope teacher) in lockstep on slope level 5 vs the same robot in process:
+    torso within 1e-6 m after 20 s (it climbs, reaches the goal and rests there). The mid level waits for the high
+    level before its first decision (``--expect high``): else it answers tick 0 with its default z when it joins
+    first, and the robot is another one from the first tick on."""
+    from services.high.policy_io import HIGH_SPEC
+    from services.learning.checkpoint import load_policy
+    from services.sim.targets import reached_final
+    from services.sim.tasks import build_task
+
+    task, level, task_seed, seed, ticks = "slope", 5, 0, 0, 4000
+    teacher_ckpt = ROOT / f"checkpoints/high/{task}/policy.pt"
+    with Stack() as st:
+        body = st.probe.input("body_state")
+        sim = st.start(
+            "sim", "--clock", "lockstep", "--max-ticks", str(ticks), "--seed", str(seed),
+            "--task", task, "--level", str(level), "--task-seed", str(task_seed),
+        )  # fmt: skip
+        st.wait_alive("sim")
+        st.start("mid", "--checkpoint", str(ROOT / "checkpoints/mid/policy.pt"), "--expect", "high")
+        st.start("cpg", "--seed", str(seed), "--expect", "mid,high")
+        st.start("high", "--checkpoint", str(teacher_ckpt))
+        last = None
+        end = time.monotonic() + 120
+        while sim.poll() is None and time.monotonic() < end:
+            m = body.wait(0.2)
+            last = m if m is not None else last
+        assert sim.returncode == 0
+    expect = _teacher_inprocess(task, level, task_seed, seed, ticks, load_policy(teacher_ckpt, HIGH_SPEC))
+    assert last is not None and last.header.sim_tick == ticks
+    assert np.abs(np.asarray(last.position) - expect).max() < 1e-6
+    assert reached_final(expect[None, :2], build_task(task, level, task_seed).targets_m[None])[0]  # climbed, rests

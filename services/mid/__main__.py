@@ -1,4 +1,4 @@
-"""``python -m services.mid --checkpoint PATH [--z ZX ZY] [--skill-wait-s S]``: the mid-level service.
+"""``python -m services.mid --checkpoint PATH [--z ZX ZY] [--skill-wait-s S] [--expect high]``: the mid-level service.
 
 Exit codes: 0 after SIGINT/SIGTERM, 2 for bad arguments or a missing/incompatible checkpoint (one
 line on stderr).
@@ -33,12 +33,18 @@ def parse(argv: Sequence[str] | None = None) -> MidConfig:
         default=MidConfig.__dataclass_fields__["lockstep_skill_wait_s"].default,
         help="lockstep: longest wait for the Skill of a high-level tick while the high level is alive [s]",
     )
+    parser.add_argument(
+        "--expect", default="", help="comma-separated levels (high) to wait for before the first decision in lockstep"
+    )
     add_log_level(parser)
     args = parser.parse_args(argv)
     configure_logging(args.log_level)
     try:
         return MidConfig(
-            checkpoint=args.checkpoint, default_z=(args.z[0], args.z[1]), lockstep_skill_wait_s=args.skill_wait_s
+            checkpoint=args.checkpoint,
+            default_z=(args.z[0], args.z[1]),
+            lockstep_skill_wait_s=args.skill_wait_s,
+            expect=tuple(x for x in args.expect.split(",") if x),
         )
     except ValueError as e:
         parser.error(str(e))

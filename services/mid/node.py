@@ -15,7 +15,10 @@ heartbeat missed) the last z is kept and the state is DEGRADED (brief §4).
 Lockstep parity: every decision waits for the CpgState of its tick; on high-level ticks
 (``sim_tick % 120 == 0``), in lockstep mode (Clock.mode) and while the high level is alive, it also
 waits (at most ``lockstep_skill_wait_s``) for the Skill of that tick, since in process the high
-level decides first and the mid level acts with the new z.
+level decides first and the mid level acts with the new z. ``MidConfig.expect`` names levels (``high``) that
+must be alive before the first decision in lockstep: a mid level that answered tick 0 before the high level
+joined would have acted with ``default_z`` where in process the high level's first z acts, and the cpg (waiting
+for the same levels, ``--expect``) would take that command.
 
 States: WAITING (no proprioception for ``sim_timeout_s``: the sim is absent; idles without error),
 DEGRADED (a high level was seen and is lost), ERROR (the policy gave a non-finite action, nothing
@@ -72,6 +75,8 @@ class MidConfig:
     """act on the first tick read of a period whose first tick was overwritten unread (realtime)"""
     lockstep_skill_wait_s: float = 0.5
     """longest wait [s] for the Skill of a high-level tick in lockstep mode while high is alive"""
+    expect: tuple[str, ...] = ()
+    """lockstep: levels (high) that must be alive before the first decision (waited for as long as it takes)"""
     torch_threads: int = 1
     """torch intra-op threads; one is fastest for a batch of one and leaves the cores to the sim"""
     name: str = "mid"
@@ -124,12 +129,15 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> int:
             if (prop := prop_in.poll()) is not None:
                 tick = prop.header.sim_tick
                 if gate.due(tick):
-                    pending = (prop, time.monotonic() + cfg.lockstep_skill_wait_s)
+                    pending = prop, deadline = prop, time.monotonic() + cfg.lockstep_skill_wait_s
             high_alive = peers.alive("high")
             if pending is not None:
                 prop, deadline = pending
                 t = prop.header.sim_tick
                 lockstep = is_lockstep(clock_in, cfg.sim_timeout_s)
+                waiting_for_level = lockstep and command_out.sent == 0 and not all(peers.alive(s) for s in cfg.expect)
+                if waiting_for_level:  # before the first decision: the Skill wait starts once they are alive
+                    pending = prop, deadline = prop, time.monotonic() + cfg.lockstep_skill_wait_s
                 wait_for_skill = (
                     t % HIGH_PERIOD_TICKS == 0
                     and high_alive
@@ -141,7 +149,7 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> int:
                 wait_for_cpg = (
                     lockstep and peers.alive("cpg") and (cpg_in.latest is None or cpg_in.latest.header.sim_tick != t)
                 )
-                if not (wait_for_skill or wait_for_cpg) or time.monotonic() > deadline:
+                if not waiting_for_level and (not (wait_for_skill or wait_for_cpg) or time.monotonic() > deadline):
                     pending = None
                     try:
                         command = action_to_cpg_command(policy(mid_observation(prop, cpg_in.latest, z)))

@@ -39,7 +39,7 @@ def test_the_alley_teacher_steers_on_the_bus_and_killing_it_leaves_the_robot_wal
         st.wait_alive("sim", 60.0)
         st.start("mid", "--checkpoint", str(MID))
         st.start("high", "--checkpoint", str(TEACHER))
-        st.start("cpg", "--expect", "mid", "--expect", "high")
+        st.start("cpg", "--expect", "mid,high")
         at_kill = last = None
         end = time.monotonic() + 300
         while sim.poll() is None and time.monotonic() < end:
@@ -86,7 +86,7 @@ def test_the_gap_teacher_comes_to_rest_at_the_goal_on_the_bus() -> None:
         st.wait_alive("sim", 60.0)
         st.start("mid", "--checkpoint", str(MID))
         st.start("high", "--checkpoint", str(GAP_TEACHER))
-        st.start("cpg", "--expect", "mid", "--expect", "high")
+        st.start("cpg", "--expect", "mid,high")
         goal = at_2s = last = None
         rests = []
         end = time.monotonic() + 120
@@ -146,7 +146,7 @@ def test_killing_the_camera_leaves_the_student_walking_on_its_last_decision(tmp_
         st.start("camera", "--noise", "student", env=env)
         st.start("mid", "--checkpoint", str(MID))
         st.start("high", "--student", str(student))
-        st.start("cpg", "--expect", "mid", "--expect", "high")
+        st.start("cpg", "--expect", "mid,high")
         at_kill = last = None
         skills_before: list[Skill] = []
         skills_after: list[Skill] = []

@@ -60,7 +60,7 @@ def test_a_skill_on_the_bus_moves_the_robot_along_its_learned_heading() -> None:
         st.wait_alive("sim", 30.0)
         st.start("mid", "--checkpoint", str(CHECKPOINT), "--z", f"{z[0]:.6f}", f"{z[1]:.6f}")
         st.start("high", "--commander", "--z", f"{z[0]:.6f}", f"{z[1]:.6f}")
-        st.start("cpg", "--expect", "mid", "--expect", "high")
+        st.start("cpg", "--expect", "mid,high")
         last, end = None, time.monotonic() + 180
         while sim.poll() is None and time.monotonic() < end:
             m = body.wait(0.2)

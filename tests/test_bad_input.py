@@ -15,6 +15,7 @@ from schemas import message_class
 from schemas.heartbeat_pb2 import Heartbeat
 from schemas.topics import key, load_topics
 from services.bus.node import stamp
+from services.constants import CPG_DT_S
 from tests.stack import Stack, wait_for
 
 pytestmark = pytest.mark.stack
@@ -55,7 +56,7 @@ def test_spray_every_key_robot_keeps_walking() -> None:
         st.wait_alive("sim")
         st.wait_alive("cpg")
         wait_for(lambda: body.poll() and body.latest.header.sim_tick > 200, 30, "the robot to start walking")
-        x0 = body.latest.position[0]
+        x0, tick0 = body.latest.position[0], body.latest.header.sim_tick
         pubs = {}
         for t in table:
             if t.pattern != "pub" or t.placeholders:
@@ -84,7 +85,13 @@ def test_spray_every_key_robot_keeps_walking() -> None:
         assert dropped["sim"]["joint_targets"] > 50  # the sim's one input
         assert dropped["cpg"]["clock"] > 50 and dropped["cpg"]["cpg_command"] > 50
         assert dropped["cpg"]["lateral_command"] > 50
-        body.poll()
+        since_x0 = round(3.5 / CPG_DT_S)  # 3 s of garbage and 0.5 s after, in sim time
+
+        def walked_on() -> bool:
+            body.poll()
+            return body.latest.header.sim_tick >= tick0 + since_x0
+
+        wait_for(walked_on, 10, "3.5 s of walking since x0")
         assert body.latest.position[0] - x0 > 0.3  # kept walking through 3 s of garbage
         assert np.isfinite(body.latest.position).all()
         beats.undeclare()

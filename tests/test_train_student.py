@@ -15,8 +15,6 @@ import pytest
 
 from services.high.student import load_student, student_action
 
-pytestmark = pytest.mark.maths
-
 TINY = [
     "--robots", "8", "--total-decisions", "160", "--teacher-decisions", "80", "--learning-starts", "40",
     "--updates-per-step", "1", "--batch-size", "16", "--log-every", "80", "--buffer", "500", "--no-progress",
@@ -30,6 +28,7 @@ def _train(tmp_path: Path, *extra: str) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.service  # cns train student as a subprocess
 def test_train_save_load_resume(tmp_path: Path) -> None:
     first = _train(tmp_path)
     assert first["decisions"] >= 160 and first["updates"] > 0
@@ -45,6 +44,7 @@ def test_train_save_load_resume(tmp_path: Path) -> None:
     assert len(list(csv.DictReader((run / "log.csv").open()))) == 3
 
 
+@pytest.mark.maths
 def test_a_teacher_checkpoint_is_not_a_student(tmp_path: Path) -> None:
     from services.learning.checkpoint import CheckpointError
 

@@ -54,8 +54,9 @@ class CpgNodeConfig:
     """‖z‖ until the high level speaks, sets ω_m"""
     expect: tuple[str, ...] = ()
     """lockstep: levels (mid, high) that must be alive before tick 0 is answered"""
-    level_timeout_s: float = 0.5
-    """lockstep: longest wait for a live level's command of a decision tick [s]"""
+    level_timeout_s: float = 5.0
+    """lockstep: longest wait for a live level's command of a decision tick [s]; a dead or hung level ends the wait
+    at once (liveliness, heartbeat), so this only bounds a level that lives but does not answer"""
     ramp_s: float = 1.0
     """bumpless start: blend time from the measured joint angles to the CPG's targets [s]"""
     bus: BusConfig = field(default_factory=BusConfig.from_env)

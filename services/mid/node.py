@@ -73,7 +73,7 @@ class MidConfig:
     """no proprioception for this long [s]: the sim is absent, state WAITING"""
     catch_up: bool = True
     """act on the first tick read of a period whose first tick was overwritten unread (realtime)"""
-    lockstep_skill_wait_s: float = 0.5
+    lockstep_skill_wait_s: float = 5.0
     """longest wait [s] for the Skill of a high-level tick in lockstep mode while high is alive"""
     expect: tuple[str, ...] = ()
     """lockstep: levels (high) that must be alive before the first decision (waited for as long as it takes)"""

@@ -61,6 +61,7 @@ from services.high.policy_io import (
     high_observation_vector,
     split_action,
 )
+from services.mid.node import is_lockstep
 from services.mid.policy_io import DecisionGate, clip_to_unit_disk, load_service_policy, proprio_vector
 
 log = logging.getLogger("cns.high")
@@ -127,6 +128,8 @@ class HighConfig:
     """policy checkpoint of level "high" (docs/checkpoints.md)"""
     terrain_wait_s: float = 0.2
     """longest wait [s] after a decision tick's proprioception for its PrivilegedTerrain, then hold"""
+    lockstep_wait_s: float = 5.0
+    """lockstep: longest wait [s] for the decision tick's PrivilegedTerrain, then hold (a slow sim is waited for)"""
     poll_period_s: float = 0.002
     """sleep between two polls of the inputs [s]"""
     sim_timeout_s: float = 0.5
@@ -141,7 +144,7 @@ class HighConfig:
     """where the service sits on the bus"""
 
     def __post_init__(self) -> None:
-        for name in ("terrain_wait_s", "poll_period_s", "sim_timeout_s"):
+        for name in ("terrain_wait_s", "lockstep_wait_s", "poll_period_s", "sim_timeout_s"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.torch_threads < 1:
@@ -159,21 +162,25 @@ def main(cfg: HighConfig, stop: Stop | None = None) -> int:
         prop_in = node.input("proprioception")
         cpg_in = node.input("cpg_state", rules=CPG_STATE_RULES)
         terrain_in = node.input("privileged_terrain")
+        clock_in = node.input("clock")
         lateral_out = node.output("lateral_command")
         skill_out = node.output("skill")
         gate = DecisionGate(HIGH_PERIOD_TICKS, catch_up=cfg.catch_up)
-        pending: tuple[Proprioception, float] | None = None
+        pending: tuple[Proprioception, float, bool] | None = None  # decision tick's s, deadline, lockstep
         last_z: np.ndarray | None = None
         holding, resting, terrain_error, tick = False, False, "", 0
         while not stop_event.is_set():
             cpg_in.poll()
             terrain_in.poll()
+            clock_in.poll()
             if (prop := prop_in.poll()) is not None:
                 tick = prop.header.sim_tick
                 if gate.due(tick):
-                    pending = (prop, time.monotonic() + cfg.terrain_wait_s)
+                    lockstep = is_lockstep(clock_in, cfg.sim_timeout_s)
+                    wait_s = cfg.lockstep_wait_s if lockstep else cfg.terrain_wait_s
+                    pending = (prop, time.monotonic() + wait_s, lockstep)
             if pending is not None:
-                prop, deadline = pending
+                prop, deadline, lockstep = pending
                 t = prop.header.sim_tick
                 terrain = terrain_in.latest
                 fresh = terrain is not None and terrain.header.sim_tick // HIGH_PERIOD_TICKS == t // HIGH_PERIOD_TICKS

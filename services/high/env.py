@@ -1,16 +1,13 @@
 """The high level's task environment: N hexapods, each on one task at one level, in one process (Methods §3.4).
 
-``HighTaskEnv`` is what the teacher trainer (SAC, step-conditioned critic) and ``cns eval tasks`` (Fig. 4c)
-step. Underneath each robot run, exactly as the bus stack runs them, the frozen mid policy (a ``load_policy``
-checkpoint, deterministic, deciding every 12 ticks from o = [s, z]) and the CPG; the high level decides every
-10 mid steps (120 ticks, 0.6 s, 1.67 Hz).
+``HighTaskEnv`` is what the teacher trainer and ``cns eval tasks`` (Fig. 4c) step; docs/high.md has its members,
+the trainer loop and the measurements. Underneath each robot run, exactly as the bus stack runs them, the frozen
+mid policy (a ``load_policy`` checkpoint, deterministic, deciding every 12 ticks from o = [s, z]) and the CPG; the
+high level decides every 10 mid steps (120 ticks, 0.6 s, 1.67 Hz).
 
 World: the ``tasks.curriculum_arena`` of the chosen tasks x 5 levels in ONE MuJoCo model (lane k = task index
-x 5 + level − 1, lanes 4 m apart), so robots on different tasks and levels share one ``VecRuntime`` and one
-``mujoco.rollout`` call per mid step, and a robot whose level changes (curriculum) is reset into another lane.
-Measured with 64 robots while a training run shared the 2 cores: arena 24.6k, a single gap-3 course 31.1k,
-the flat scene 22.1k robot-steps/s (noise of the busy machine; docs/terrain.md: "steps as fast as the flat
-scene"), compile 0.1 s. One model per (task, level) would need one runtime (and one Python round trip) each.
+x 5 + level − 1, lanes 4 m apart), so that robots on different tasks and levels share one ``VecRuntime`` and one
+``mujoco.rollout`` call per mid step; a robot whose level changes (curriculum) is reset into another lane.
 
 One decision, ``step(a)`` with a^h = [δm_p, z] (N, 7) (``policy_io.decode_action``):
 1. lateral pathway: δm_p ∈ [-1, 1]^5 applied once by eq. (5), ‖z‖ -> ω_m = u(‖z‖) Ω (``VecRuntime.set_lateral``);
@@ -22,31 +19,27 @@ Observation: ``policy_io.high_observation_vector`` of s (``VecRuntime.propriocep
 (``scanner.HeightScanner``, x-major) and the eq. (13) headings (``targets.target_headings`` as angles): the same
 builder and the same numbers as the bus service gets from the sim's ``PrivilegedTerrain`` (a test checks it).
 
-Reward r^h of eq. (12) per decision, with ``rewards``' formulas. Interpretations (the paper gives the formulas,
-not how per-tick quantities become one value per 0.6 s decision, nor which target d points to):
-- d (eq. 13, for eq. 14 and 15): the unit vector, world frame, from the torso at the start of the decision to
-  the CURRENT target: the intermediate one until the torso has come within ``SUCCESS_RADIUS_M`` of it or has
+Reward r^h of eq. (12) per decision, with ``rewards``' formulas. The paper gives the formulas, not how per-tick
+quantities become one value per 0.6 s decision, nor which target d points to; our reading (docs/high.md,
+"Interpretations"):
+- d (eq. (13), for eq. (14) and (15)): the unit vector, world frame, from the torso at the start of the decision
+  to the CURRENT target: the intermediate one until the torso has come within ``SUCCESS_RADIUS_M`` of it or has
   passed it along the course (x beyond it), then the final one. (The observation always has both headings.)
-- v (eq. 14): the torso's mean horizontal velocity over the decision (displacement / time), world frame;
-  r_v = min(<d, v>, 0.3 m/s), not bounded below.
-- d_c (eq. 15): "the current heading direction of the robot in world coordinates", read as the direction of
-  MOTION: v / ‖v‖ (0 when ‖v‖ < 1 mm/s). The skills move the body in any direction regardless of its yaw (LSD's
-  φ sees xy only), so the body's yaw is not what the high level steers; ``HighEnvConfig.heading = "yaw"`` uses
-  the torso's forward axis instead. ‖·‖ is the Euclidean norm: r_d ∈ [e^-2, 1].
-- v_z (eq. 16): the torso's world vertical speed at every physics tick; r_b = −mean over the decision of v_z².
-- r_s (eq. 17): per tick −1 if any foot has |f_xy| > 4 |f_z| (``rewards.reward_s``), averaged over the
-  decision's ticks: r_s ∈ [-1, 0]. Eq. (17) counts feet only; body contacts are the separate collision count.
-  What f is, ``HighEnvConfig.collision_force``: "net" (the default, what the first teachers were trained with):
-  the foot's net contact force, so a stance foot pressed against a wall is hidden by the ground's vertical
-  reaction (20 N sideways against 10 N of weight: 20 < 4 x 10, no collision); "contact": each of the foot's
-  contacts on its own (the sensor's 3 strongest), which the paper's "collisions between the foot and the
-  obstacle" reads closer: a ground contact can never pass the test (friction μ = 1 < 4), a contact with a wall
-  or a riser face nearly always does.
-- r_T = −0.1 per decision (eq. 18); d_l = the robot's level 1..5 (eq. 12); weights per task (``TASK_WEIGHTS``).
+- v (eq. (14)): the torso's mean horizontal velocity over the decision (displacement / time), world frame, because
+  the torso sways within a gait cycle; r_v = min(<d, v>, 0.3 m/s), not bounded below.
+- d_c (eq. (15)): "the current heading direction of the robot in world coordinates", read as the direction of
+  MOTION v / ‖v‖ (0 below ``STILL_M_S``), because the skills move the body regardless of its yaw;
+  ``HighEnvConfig.heading = "yaw"`` uses the torso's forward axis instead. r_d ∈ [e^-2, 1].
+- v_z (eq. (16)): the torso's world vertical speed at every physics tick; r_b = −mean over the decision of v_z².
+- r_s (eq. (17)): per tick −1 if any foot has |f_xy| > 4 |f_z| (``rewards.reward_s``), averaged over the
+  decision's ticks: r_s ∈ [-1, 0]; body contacts are the separate collision count. f is
+  ``HighEnvConfig.collision_force``: "net" (default), the foot's net contact force; "contact", each of its contacts
+  on its own, closer to the paper's "collisions between the foot and the obstacle" (the net force hides a stance
+  foot pressed against a wall behind the ground's vertical reaction).
+- r_T = −0.1 per decision (eq. (18)); d_l = the robot's level 1..5 (eq. (12)); weights per task (``TASK_WEIGHTS``).
 - A robot that ends its episode inside a decision is averaged over the mid steps up to its end. No terminal
   bonus or fall penalty (the paper names none). After its end a robot is idle: reward 0, ``valid`` False,
-  until ``reset`` starts its next episode (the runtime freezes it, ``VecRuntime.step_ticks(active=)``, which
-  saves its physics; nothing of it is reported).
+  until ``reset`` starts its next episode (the runtime freezes it, ``VecRuntime.step_ticks(active=)``).
 
 Rest at the goal (``HighEnvConfig.rest_after_success``, off by default: it costs the physics of finished robots):
 a robot that reached the final target is simulated on until the episode's time is up, from its next decision on
@@ -54,31 +47,14 @@ with the rest command ``policy_io.REST_ACTION`` in place of the policy's (as the
 flags the goal reached; docs/high.md, "Rest at the goal"). Its episode's numbers stay those of the success (time,
 reward, collisions, ``valid``); ``EpisodeStats.fell_at_rest`` and ``rest_drift_m`` say what the rest did.
 
-Collisions (Fig. 4c's "collisions"): after every mid step, contacts (penetration ≥ 0) between an obstacle (stairs,
-ramps, walls, roofs: ``contacts.obstacle_geoms``; not the ground slabs nor the pit floor, so a knee brushing flat
-ground is not one) and the robot's non-foot geoms (torso, head, femurs, tibias; the coxae do not collide) are found
-with ``mj_collision`` on the state; a collision is the start of such contact (no contact after the previous mid
-step, contact now).
-Sampled every 60 ms, so touches shorter than that can be missed. Per minute = count / episode minutes.
+Collisions (Fig. 4c's "collisions"): after every mid step, contacts (penetration ≥ 0) between an obstacle
+(``contacts.obstacle_geoms``: stairs, ramps, walls, roofs; not the ground slabs nor the pit floor) and the robot's
+non-foot geoms are found with ``mj_collision`` on the state; a collision is the start of such contact. Sampled
+every 60 ms, so touches shorter than that can be missed. Per minute = count / episode minutes.
 
 Episodes: 60 s (``targets.EPISODE_S``) = 100 decisions; success = the torso within 0.20 m of the final target;
 fall = tipped over 60° or torso below −0.05 m (``targets.fallen``). ``decision_step`` is the index of the next
 decision within the episode (0 after a reset): the step the critic is conditioned on.
-
-Trainer loop::
-
-    env = HighTaskEnv(mid_policy, HighEnvConfig(n_robots=64, tasks=("gap",)))
-    curriculum = Curriculum(64)        # services.high.curriculum
-    obs = env.reset(levels=curriculum.levels)
-    while training:
-        t = env.decision_step              # (N,) step index of obs
-        out = env.step(actor(obs, t))      # out.obs: after the decision (terminal obs where out.done)
-        buffer.add(obs[out.valid], ..., out.reward[out.valid], out.obs[out.valid], out.terminated[out.valid], t)
-        if out.done.any():
-            curriculum.update(out.done, out.success, out.progress)
-            obs = env.reset(out.done, levels=curriculum.levels)
-        else:
-            obs = out.obs
 """
 
 from __future__ import annotations
@@ -130,7 +106,7 @@ from services.sim.terrain import build_model
 MID_STEPS_PER_DECISION = HIGH_PERIOD_TICKS // MID_PERIOD_TICKS  # 10
 DECISION_S = HIGH_PERIOD_TICKS / CPG_HZ  # 0.6 s
 STILL_M_S = 1e-3
-"""below this mean horizontal speed [m/s] the direction of motion d_c is taken as 0 (eq. 15)"""
+"""below this mean horizontal speed [m/s] the direction of motion d_c is taken as 0 (eq. (15))"""
 HeadingSource = Literal["motion", "yaw"]
 CollisionForce = Literal["net", "contact"]
 COLLISION_FORCES: tuple[str, ...] = ("net", "contact")

@@ -8,7 +8,7 @@ On each tick with ``sim_tick % 120 == 0`` the service pairs that tick's Proprioc
 PrivilegedTerrain of the same tick (the sim publishes it on these ticks only), builds o (v1 layout
 below), computes a^h = η(o) (deterministic) and publishes, stamped with the tick,
 
-- ``LateralCommand(delta_m_p = a^h[0:5], z_norm = ‖z‖)`` (lateral pathway: eq. 5 and ω_m = u(‖z‖) Ω),
+- ``LateralCommand(delta_m_p = a^h[0:5], z_norm = ‖z‖)`` (lateral pathway: eq. (5) and ω_m = u(‖z‖) Ω),
 - ``Skill(z)`` (ventromedial pathway, to the mid level),
 
 with z = a^h[5:7] scaled back onto the unit disk when ‖z‖ > 1 (the actor's tanh gives a square).

@@ -1,4 +1,4 @@
-"""The two targets of an episode, the headings to them (eq. 13), and how an episode ends: success, fall, time-up.
+"""The two targets of an episode, the headings to them (eq. (13)), and how an episode ends: success, fall, time-up.
 
 Targets: an intermediate one just past the obstacle and a final one further on, drawn uniformly in the ranges
 of ``TargetRange``. The teacher sees the headings of eq. (13) to both, in its yaw frame (``target_headings``).

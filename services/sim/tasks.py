@@ -6,7 +6,7 @@ geometry from ``LEVELS`` (the single table of physical values, rendered into doc
 ``level_table_markdown``), the two targets from the seed. Every course runs along world +x: the robot starts
 at the origin facing +x, the obstacle begins at x = ``OBSTACLE_X0_M``.
 
-The targets, the headings to them (eq. 13) and how an episode ends are ``services.sim.targets``'s; the
+The targets, the headings to them (eq. (13)) and how an episode ends are ``services.sim.targets``'s; the
 CPG-alone study behind the level table is ``services.bench.envelope``.
 
 Scaled to this robot (docs/robot.md, measured walking envelopes in docs/terrain.md): level 1 is crossed by
@@ -37,7 +37,7 @@ OBSTACLE_X0_M = T.ENV_OBSTACLE_X0_M
 RUNOUT_M = T.ENV_RUNOUT_M
 """flat ground past the obstacle [m]"""
 N_LEVELS = 5
-"""difficulty levels d_l = 1..5 (eq. 12)"""
+"""difficulty levels d_l = 1..5 (eq. (12))"""
 
 
 class Task(StrEnum):

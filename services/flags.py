@@ -291,3 +291,30 @@ class ConfigCommand:
         p = add_command(subparsers, self.name, self.add_arguments, help=self.help, description=self.description)
         p.set_defaults(func=self.run)
         return p
+
+
+def run_config(args: argparse.Namespace, default: Any, stored: Callable[[Any], Any], flags: Sequence[Flag]) -> Any:
+    """A trainer's config from its flags: with --resume the stored run's (``stored(Path(runs_dir) / name)``), else
+    ``default``; then the given flags, and no progress bar with --json. ValueError (one line) for a bad value."""
+    from pathlib import Path
+
+    ns = vars(args)
+    cfg = default
+    if ns.get("resume"):
+        if "name" not in ns:
+            raise ValueError("--resume needs --name")
+        cfg = stored(Path(ns.get("runs_dir", default.runs_dir)) / ns["name"])
+    cfg = apply_flags(dataclasses.replace(cfg, resume=False), args, flags)
+    return dataclasses.replace(cfg, progress=cfg.progress and not args.json)
+
+
+def print_summary(summary: dict[str, Any], as_json: bool, width: int = 11) -> None:
+    """A training run's summary: one JSON line, or ``key  value`` lines (without the last log row)."""
+    import json
+
+    if as_json:
+        print(json.dumps(summary))
+        return
+    for k, v in summary.items():
+        if k != "last_log":
+            print(f"{k:<{width}}  {v}")

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import signal
+import subprocess
 import time
+from typing import Any
 
 import numpy as np
 import pytest
 
+from services.bus.node import Input
 from services.runtime.observations import up_z
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 from tests.stack import ROOT, Stack, steady_mid_checkpoint, wait_for, wait_sim_s
@@ -27,6 +30,17 @@ def _run_inprocess(ticks: int, seed: int) -> np.ndarray:
         return rt.torso_xyz()[0].copy()
 
 
+def _run_to_end(sim: subprocess.Popen, body: Input, timeout_s: float = 120.0) -> Any:
+    """The last BodyState of a lockstep sim that stops by itself at --max-ticks (asserts that it did)."""
+    last = None
+    end = time.monotonic() + timeout_s
+    while sim.poll() is None and time.monotonic() < end:
+        m = body.wait(0.2)
+        last = m if m is not None else last
+    assert sim.returncode == 0
+    return last
+
+
 def test_lockstep_reproduces_the_inprocess_runtime() -> None:
     ticks, seed = 2000, 3  # 10 s of sim time
     with Stack() as st:
@@ -34,12 +48,7 @@ def test_lockstep_reproduces_the_inprocess_runtime() -> None:
         sim = st.start("sim", "--clock", "lockstep", "--max-ticks", str(ticks), "--seed", str(seed))
         st.wait_alive("sim")  # the probe is on the bus before the run starts (the sim waits for the cpg)
         st.start("cpg", "--seed", str(seed))
-        last = None
-        end = time.monotonic() + 120
-        while sim.poll() is None and time.monotonic() < end:
-            m = body.wait(0.2)
-            last = m if m is not None else last
-        assert sim.returncode == 0
+        last = _run_to_end(sim, body)
     assert last is not None and last.header.sim_tick == ticks
     expect = _run_inprocess(ticks, seed)
     assert np.abs(np.asarray(last.position) - expect).max() < 1e-6
@@ -274,12 +283,7 @@ def test_lockstep_parity_with_a_teacher_on_a_task_course() -> None:
         st.start("mid", "--checkpoint", str(ROOT / "checkpoints/mid/policy.pt"), "--expect", "high")
         st.start("cpg", "--seed", str(seed), "--expect", "mid,high")
         st.start("high", "--checkpoint", str(teacher_ckpt))
-        last = None
-        end = time.monotonic() + 120
-        while sim.poll() is None and time.monotonic() < end:
-            m = body.wait(0.2)
-            last = m if m is not None else last
-        assert sim.returncode == 0
+        last = _run_to_end(sim, body)
     expect = _teacher_inprocess(task, level, task_seed, seed, ticks, load_policy(teacher_ckpt, HIGH_SPEC))
     assert last is not None and last.header.sim_tick == ticks
     assert np.abs(np.asarray(last.position) - expect).max() < 1e-6

@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import hashlib
-import json
 import math
 import typing
 from collections import deque
@@ -30,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from services.constants import HIGH_PERIOD_TICKS
-from services.flags import ConfigCommand, Flag, apply_flags, one_line_errors
+from services.flags import ConfigCommand, Flag, one_line_errors, print_summary, run_config
 from services.learning import runs
 from services.learning.run_dir import Curves, PolicyToSave, RunDir, RunSettings, Speed, StateFormat, load_state
 
@@ -388,36 +387,23 @@ def flags() -> tuple[Flag, ...]:
 def config_from_args(args: argparse.Namespace) -> TrainHighConfig:
     """The run's config: the stored one with --resume (else the defaults, and --task is required), with the
     given flags applied. ValueError (one line) for a bad value."""
-    ns = vars(args)
-    cfg = TrainHighConfig()
-    if ns.get("resume"):
-        if "name" not in ns:
-            raise ValueError("--resume needs --name")
-        cfg = stored_config(Path(ns.get("runs_dir", cfg.runs_dir)) / ns["name"])
-    elif "task" not in ns:
+    if not vars(args).get("resume") and "task" not in vars(args):
         from services.sim.tasks import Task
 
         raise ValueError(f"--task is required: one of {', '.join(Task)}")
-    cfg = apply_flags(replace(cfg, resume=False), args, flags())
-    return replace(cfg, progress=cfg.progress and not args.json)
+    return run_config(args, TrainHighConfig(), stored_config, flags())
 
 
 @one_line_errors("cns train high")
 def run_train_high(args: argparse.Namespace) -> int:
     """``cns train high`` entry: the exit code (2 with one line on stderr for a bad config)."""
     summary = train_high(config_from_args(args))
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        for k, v in summary.items():
-            if k != "last_log":
-                print(f"{k:<11}  {v}")
-        last = summary["last_log"]
-        if last:
-            print(
-                f"last log   success {last['success_rate']:.2f}, falls {last['fall_rate']:.2f}, "
-                f"level {last['level_mean']:.2f}, return {last['ep_return']:.1f}"
-            )
+    print_summary(summary, args.json)
+    if not args.json and (last := summary["last_log"]):
+        print(
+            f"last log   success {last['success_rate']:.2f}, falls {last['fall_rate']:.2f}, "
+            f"level {last['level_mean']:.2f}, return {last['ep_return']:.1f}"
+        )
     return 0
 
 

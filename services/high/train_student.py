@@ -16,7 +16,6 @@ The loop below is the whole schedule: collect → learn → log → save.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from collections import deque
 from dataclasses import dataclass, field, replace
@@ -25,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from services.flags import ConfigCommand, Flag, apply_flags, one_line_errors
+from services.flags import ConfigCommand, Flag, one_line_errors, print_summary, run_config
 from services.learning import runs
 from services.learning.run_dir import Curves, RunDir, RunSettings, Speed, StateFormat, load_state
 
@@ -480,25 +479,18 @@ def flags() -> tuple[Flag, ...]:
 
 
 def config_from_args(args: argparse.Namespace) -> TrainStudentConfig:
-    ns = vars(args)
-    cfg = TrainStudentConfig()
-    if ns.get("resume"):
-        if "name" not in ns:
-            raise ValueError("--resume needs --name")
-        cfg = config_from_dict(load_state(Path(ns.get("runs_dir", cfg.runs_dir)) / ns["name"], STATE_FORMAT)["config"])
-    cfg = apply_flags(replace(cfg, resume=False), args, flags())
-    return replace(cfg, progress=cfg.progress and not args.json)
+    """The run's config: the stored one with --resume, else the defaults, with the given flags applied."""
+    return run_config(args, TrainStudentConfig(), stored_config, flags())
+
+
+def stored_config(run_dir: Path) -> TrainStudentConfig:
+    """The config a run was started with (from its train state)."""
+    return config_from_dict(load_state(run_dir, STATE_FORMAT)["config"])
 
 
 @one_line_errors("cns train student")
 def run_train_student(args: argparse.Namespace) -> int:
-    summary = train_student(config_from_args(args))
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        for k, v in summary.items():
-            if k != "last_log":
-                print(f"{k:<11}  {v}")
+    print_summary(train_student(config_from_args(args)), args.json)
     return 0
 
 

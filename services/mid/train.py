@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
-import json
 import math
 from collections import deque
 from collections.abc import Sequence
@@ -25,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from services.flags import ConfigCommand, Flag, apply_flags, one_line_errors
+from services.flags import ConfigCommand, Flag, one_line_errors, print_summary, run_config
 from services.learning import runs
 from services.learning.run_dir import Curves, PolicyToSave, RunDir, RunSettings, Speed, StateFormat, load_state
 
@@ -327,26 +326,13 @@ def flags() -> tuple[Flag, ...]:
 
 def config_from_args(args: argparse.Namespace) -> TrainMidConfig:
     """The run's config: the stored one with --resume (else the defaults), with the given flags applied."""
-    ns = vars(args)
-    cfg = TrainMidConfig()
-    if ns.get("resume"):
-        if "name" not in ns:
-            raise ValueError("--resume needs --name")
-        cfg = stored_config(Path(ns.get("runs_dir", cfg.runs_dir)) / ns["name"])
-    cfg = apply_flags(replace(cfg, resume=False), args, flags())
-    return replace(cfg, progress=cfg.progress and not args.json)
+    return run_config(args, TrainMidConfig(), stored_config, flags())
 
 
 @one_line_errors("cns train mid")
 def run_train_mid(args: argparse.Namespace) -> int:
     """``cns train mid`` entry: the exit code (2 with one line on stderr for a bad config)."""
-    summary = train_mid(config_from_args(args))
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        for k, v in summary.items():
-            if k != "last_log":
-                print(f"{k:<10}  {v}")
+    print_summary(train_mid(config_from_args(args)), args.json, width=10)
     return 0
 
 

@@ -1,7 +1,8 @@
 """``cns train student``: the depth-image student distilled from the four teachers by DAgger (Methods, second
 stage; Ross et al. 2011; eq. (19)–(20)).
 
-N robots walk the most difficult level of all four tasks at once (round robin over stairs, gap, alley, slope),
+N robots walk all four tasks at once (round robin over stairs, gap, alley, slope; level 5, the most difficult, in
+half the episodes, levels 1–4 in the rest),
 each labelled by the shipped teacher of its task (``checkpoints/high/<task>/policy.pt``, deterministic). Every
 decision: the cameras render the robots that are running (noisy, ``STUDENT_NOISE``), the teachers label the
 privileged observations (action a_T, height samples h, headings d), and the robot acts with the teacher's action
@@ -79,8 +80,9 @@ class StudentAlgoConfig:
 
     n_robots: int = 32
     """robots collecting together (a multiple of 4 keeps the tasks balanced)"""
-    level: int = 5
-    """the level all four tasks are trained on (the most difficult)"""
+    levels: tuple[int, ...] = (1, 2, 3, 4, 5, 5, 5, 5)
+    """levels an episode is drawn from, uniformly (a repeated level counts more: the default gives level 5 half the
+    episodes, the most difficult, and 1–4 the rest, so that the easy courses are not unseen; docs/student.md)"""
     seed: int = 0
     """seed of the network, the arena's noise and targets, and the camera noise"""
     teachers: str = DEFAULT_TEACHERS
@@ -112,8 +114,8 @@ class StudentAlgoConfig:
     def __post_init__(self) -> None:
         if self.n_robots < 1 or self.batch_size < 1 or self.updates_per_step < 0 or self.buffer_capacity < 1:
             raise ValueError("n_robots, batch_size, buffer_capacity >= 1 and updates_per_step >= 0 required")
-        if not 1 <= self.level <= 5:
-            raise ValueError(f"level must be in 1..5, got {self.level}")
+        if not self.levels or not all(1 <= lv <= 5 for lv in self.levels):
+            raise ValueError(f"levels must be in 1..5, got {self.levels}")
 
 
 @dataclass(frozen=True)
@@ -223,7 +225,7 @@ class StudentTrainer:
             p.batch_invariant = False  # labels in batches (the last float bits do not matter for a label)
         task_of = np.arange(a.n_robots) % len(self.tasks)
         env_cfg = HighEnvConfig(n_robots=a.n_robots, tasks=self.tasks, seed=a.seed, nthread=a.nthread)
-        self.env = HighTaskEnv(mid, env_cfg, task_of=task_of, level=a.level)
+        self.env = HighTaskEnv(mid, env_cfg, task_of=task_of, level=self.draw_levels(a.n_robots))
         net_cfg = a.net if a.net is not None else StudentNetConfig(n_heights=self.env.n_heights)
         self.cameras = RobotCameras.for_terrain(self.env.arena.terrain, noise=replace(STUDENT_NOISE, seed=a.seed))
         self.net = StudentNet(net_cfg)
@@ -237,6 +239,10 @@ class StudentTrainer:
         self.teacher_drives = np.ones(a.n_robots, dtype=bool)  # per episode: β's draw
         self.last_miss = float("nan")
         self._losses: list[dict[str, float]] = []
+
+    def draw_levels(self, n: int) -> np.ndarray:
+        """Levels of n new episodes, uniform over ``levels`` (repeats weigh more)."""
+        return self.rng.choice(np.asarray(self.cfg.student.levels, np.int64), size=n)
 
     @property
     def beta(self) -> float:
@@ -285,7 +291,9 @@ class StudentTrainer:
         self.episodes += len(finished)
         if step.done.any():
             self.teacher_drives[step.done] = self.rng.random(int(step.done.sum())) < self.beta
-            self.obs = env.reset(step.done, levels=self.cfg.student.level)
+            levels = np.zeros(env.n, np.int64)
+            levels[step.done] = self.draw_levels(int(step.done.sum()))
+            self.obs = env.reset(step.done, levels=levels)
         else:
             self.obs = step.obs
         return finished
@@ -368,7 +376,7 @@ def save(run: RunDir, tr: StudentTrainer, last: dict[str, Any]) -> Path:
         "decisions": tr.decisions,
         "updates": tr.updates,
         "episodes": tr.episodes,
-        "level": cfg.student.level,
+        "levels": list(cfg.student.levels),
         "teachers": {t: str(p.path) for t, p in tr.teachers.items()},
         "mid_checkpoint": cfg.mid_checkpoint,
         "success_rate": last.get("success_rate") if math.isfinite(last.get("success_rate", math.nan)) else None,
@@ -458,7 +466,7 @@ def flags() -> tuple[Flag, ...]:
         Flag("total_decisions"),
         Flag("max_wall_s"),
         Flag("student.n_robots", "--robots"),
-        Flag("student.level", choices=(1, 2, 3, 4, 5)),
+        Flag("student.levels", choices=(1, 2, 3, 4, 5)),
         Flag("student.teacher_decisions"),
         Flag("student.buffer_capacity", "--buffer"),
         Flag("student.batch_size"),
@@ -495,9 +503,10 @@ def run_train_student(args: argparse.Namespace) -> int:
 
 
 HELP = "distil the depth-image student from the four teachers (DAgger, eq. (19)–(20))"
-DESCRIPTION = """DAgger over the shipped teachers (checkpoints/high/<task>/policy.pt) on the most difficult level
-of all four tasks at once: the student reads the noisy head-camera depth image and the proprioception, predicts
-the height samples and the target headings, and the action (services/high/student.py). Writes
+DESCRIPTION = """DAgger over the shipped teachers (checkpoints/high/<task>/policy.pt) on all four tasks at once
+(level 5 in half the episodes, 1–4 in the rest; --levels): the student reads the noisy head-camera depth image
+and the proprioception, predicts the height samples and the target headings, and the action
+(services/high/student.py). Writes
 runs/student/<name>/ (policy.pt, train_state.pt for --resume, log.csv, curves.png)."""
 COMMAND = ConfigCommand("student", TrainStudentConfig, flags, run_train_student, HELP, DESCRIPTION)
 

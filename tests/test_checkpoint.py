@@ -13,6 +13,7 @@ import torch
 from services.high.policy_io import HIGH_SPEC
 from services.learning.checkpoint import (
     FORMAT_VERSION,
+    OLDEST_VERSION,
     RANDOM_INIT_NOTE,
     CheckpointError,
     ObsNorm,
@@ -122,7 +123,7 @@ def _bad_files(tmp: Path) -> dict[str, tuple[Path, str]]:
         "format": (_ckpt(tmp, "f.pt", format="sb3-policy"), "format is 'sb3-policy'"),
         "level": (high, "is a 'high' policy, expected a 'mid' policy"),
         "newer": (_ckpt(tmp, "v2.pt", version=FORMAT_VERSION + 1), "newer than this code reads"),
-        "older": (_ckpt(tmp, "v0.pt", version=FORMAT_VERSION - 1), "older than this code reads"),
+        "older": (_ckpt(tmp, "v0.pt", version=OLDEST_VERSION - 1), "older than this code reads"),
         "layout_field": (
             _ckpt(tmp, "l1.pt", obs_layout=[*layout[:5], ["omega_max", 1], layout[6]]),
             "field 5 is omega_max:1 in the checkpoint but omega_m:1 in the code",

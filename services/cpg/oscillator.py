@@ -12,10 +12,13 @@ Deviation, written down: eq. (3) is implicit (ẋ^t depends on x^t). We evaluate
 Euler predictor (Heun's method), which keeps the trapezoidal form and its second-order accuracy
 and needs no solver for the non-linear coupling term.
 
-Variants (for the baselines of Fig. 4c):
+Variants (for the baselines of Fig. 4c, docs/baselines.md):
 - ``paper``: φ = α + θ, eq. (1) as written;
-- ``no_alpha``: no independent phase. α is frozen at its tripod initial offsets, so φ = α_0 + θ and
-  the rhythm comes from θ̇ = f(ω) alone;
+- ``no_alpha``: the NoAlpha baseline: no independent phase and no phase coupling. α ≡ 0, φ = θ,
+  θ̇_i = f(ω_i), θ starts at 0 on every leg (the paper's θ_0): no tripod relation is built in, so the
+  mid level has to learn the coordination ("the robot needs to learn to crawl first");
+- ``frozen_alpha``: a weaker ablation, not a Fig. 4c baseline: α frozen at its tripod initial
+  offsets, so φ = α_0 + θ keeps the tripod relation and the rhythm comes from θ̇ = f(ω) alone;
 - ``cpg_rl``: the single-phase oscillator of CPG-RL (Bellegarda & Ijspeert 2022):
   θ̇_i = f(ω_i) + Σ_j r_j m_ij sin(θ_j − θ_i − Ψ_ij), φ = θ (α unused).
 """
@@ -65,6 +68,7 @@ NEUTRAL_OMEGA = -1.0
 class CpgVariant(StrEnum):
     PAPER = "paper"
     NO_ALPHA = "no_alpha"
+    FROZEN_ALPHA = "frozen_alpha"
     CPG_RL = "cpg_rl"
 
 
@@ -102,10 +106,11 @@ class OscillatorState:
         phase_noise_rad: float = 0.0,
     ) -> OscillatorState:
         """r = 1 (p_x = 0: feet at their neutral point), v = 0, the tripod offsets in the phase
-        that carries the rhythm (α; θ for the single-phase CPG-RL variant), the other phase 0.
+        that carries the rhythm (α; θ for the single-phase CPG-RL variant), the other phase 0;
+        NoAlpha has no tripod offsets anywhere: α ≡ 0 and θ = 0.
 
-        ``phase_noise_rad`` adds uniform noise in [-noise, noise] to α and θ, for tests and
-        domain randomisation.
+        ``phase_noise_rad`` adds uniform noise in [-noise, noise] to α and θ (to θ alone for NoAlpha,
+        drawn the same way so the random stream stays aligned), for tests and domain randomisation.
         """
         tripod = np.tile(TRIPOD_PHASE0, (n, 1))
         alpha, theta = (
@@ -115,6 +120,8 @@ class OscillatorState:
             rng = rng if rng is not None else np.random.default_rng()
             alpha = alpha + rng.uniform(-phase_noise_rad, phase_noise_rad, size=(n, N_LEGS))
             theta = theta + rng.uniform(-phase_noise_rad, phase_noise_rad, size=(n, N_LEGS))
+        if variant is CpgVariant.NO_ALPHA:  # no α at all (θ is 0 + noise, as in the paper's variant)
+            alpha = np.zeros((n, N_LEGS))
         return cls(r=np.ones((n, N_LEGS)), v=np.zeros((n, N_LEGS)), theta=theta, alpha=alpha)
 
     def copy(self) -> OscillatorState:
@@ -162,7 +169,7 @@ def _derivatives(
     v_dot = (a * a / 4.0) * (r_target - r) - a * v
     if variant is CpgVariant.PAPER:
         return v, v_dot, theta_rate, alpha_rate + coupling(alpha, r)
-    if variant is CpgVariant.NO_ALPHA:
+    if variant in (CpgVariant.NO_ALPHA, CpgVariant.FROZEN_ALPHA):
         return v, v_dot, theta_rate, np.zeros_like(alpha)
     if variant is CpgVariant.CPG_RL:
         return v, v_dot, theta_rate + coupling(theta, r), np.zeros_like(alpha)
@@ -192,7 +199,7 @@ def step(
 
 
 def mixed_phase(s: OscillatorState, variant: CpgVariant = CpgVariant.PAPER) -> np.ndarray:
-    """φ_i = α_i + θ_i (text under eq. (1)); the CPG-RL baseline uses θ alone."""
-    if variant is CpgVariant.CPG_RL:
+    """φ_i = α_i + θ_i (text under eq. (1)); the NoAlpha and CPG-RL baselines use θ alone."""
+    if variant in (CpgVariant.NO_ALPHA, CpgVariant.CPG_RL):
         return s.theta
     return s.alpha + s.theta

@@ -7,8 +7,9 @@ runs code.
 
     {
       "format": "cns-policy",          # FORMAT
-      "version": 1,                    # FORMAT_VERSION; any other version is refused
+      "version": 2,                    # FORMAT_VERSION; version 1 (no "baseline") is read, any other refused
       "level": "mid" | "high" | "student",
+      "baseline": None | "noalpha" | "novpath" | "nolpath" | "cpgrl",   # v2: None = the proposed method
       "obs_layout": [[name, size], ...],   # must equal the layout of the current code
       "obs_dim": int, "act_dim": int,
       "network": {"type": "TanhGaussianActor", "hidden": [256, 256], "activation": "relu",
@@ -50,7 +51,10 @@ FORMAT = "cns-policy"
 #: Version of the checkpoint format. Bump it when the meaning of a stored field changes (a new
 #: network type, a different normalisation, an action whose meaning changes without a layout change);
 #: a checkpoint of another version is refused with a message, never reinterpreted.
-FORMAT_VERSION = 1
+#: 2 added ``baseline`` (which Fig. 4c baseline a policy belongs to; None = the proposed method).
+FORMAT_VERSION = 2
+#: Versions this code reads: a version 1 file has no ``baseline`` and is the proposed method's, as it was.
+OLDEST_VERSION = 1
 Level = Literal["mid", "high", "student"]
 LEVELS: tuple[str, ...] = get_args(Level)
 #: One row of an observation layout: field name and size (None in the code's layout = any size >= 1,
@@ -79,10 +83,19 @@ class PolicySpec:
     """the observation layout the level's code builds (a None size: any >= 1, fixed by the checkpoint)"""
     act_dim: int
     """action size (12 for mid: a = [μ, ω]; 7 for high: a^h = [δm_p, z])"""
+    baseline: str | None = None
+    """the Fig. 4c baseline the policy belongs to (docs/baselines.md), None for the proposed method; a checkpoint
+    of another baseline is refused, so a policy never drives a CPG or an action layout it was not trained for"""
 
     def __post_init__(self) -> None:
         if self.level not in LEVELS:
             raise ValueError(f"unknown level {self.level!r}; expected one of {LEVELS}")
+
+    def describe(self) -> str:
+        """``'high' policy`` or ``'nolpath' baseline 'high' policy``, for messages."""
+        return (
+            f"{self.level!r} policy" if self.baseline is None else f"{self.baseline!r} baseline {self.level!r} policy"
+        )
 
 
 @dataclass(frozen=True)
@@ -147,6 +160,8 @@ class Policy:
         self.actor = actor.eval()
         self.batch_invariant = batch_invariant
         self.level = level
+        self.baseline: str | None = None
+        """the Fig. 4c baseline of the checkpoint (``PolicySpec.baseline``), None for the proposed method"""
         self.obs_layout = obs_layout
         self.obs_dim = actor.obs_dim
         self.act_dim = actor.act_dim
@@ -281,6 +296,7 @@ def write_checkpoint(
         "format": FORMAT,
         "version": FORMAT_VERSION,
         "level": spec.level,
+        "baseline": spec.baseline,
         "obs_layout": layout,
         "obs_dim": sum(s for _, s in layout),
         "act_dim": spec.act_dim,
@@ -306,7 +322,8 @@ def _unpickler_detail(message: str) -> str:
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
     """The raw dict of a checkpoint, after the checks that do not depend on the level: the file
-    exists, is a torch pickle of plain types, has ``format`` FORMAT and ``version`` FORMAT_VERSION."""
+    exists, is a torch pickle of plain types, has ``format`` FORMAT and a ``version`` from OLDEST_VERSION to
+    FORMAT_VERSION. A version 1 file gets ``baseline`` None (it predates the baselines)."""
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(path, "no such checkpoint file" if not path.exists() else "not a regular file")
@@ -329,17 +346,21 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     if ckpt.get("format") != FORMAT:
         raise CheckpointError(path, f"format is {ckpt.get('format')!r}, expected {FORMAT!r} (not a cns policy)")
     version = ckpt.get("version")
-    if version != FORMAT_VERSION:
+    if not (isinstance(version, int) and OLDEST_VERSION <= version <= FORMAT_VERSION):
         if isinstance(version, int) and version > FORMAT_VERSION:
             why = f"format version {version} is newer than this code reads ({FORMAT_VERSION}); update cns"
         elif isinstance(version, int):
-            why = f"format version {version} is older than this code reads ({FORMAT_VERSION}); retrain or re-export it"
+            why = f"format version {version} is older than this code reads ({OLDEST_VERSION}); retrain or re-export it"
         else:
             why = f"format version {version!r} is not an integer (this code reads version {FORMAT_VERSION})"
         raise CheckpointError(path, why)
-    missing = [k for k in _REQUIRED if k not in ckpt]
+    if version == 1:
+        ckpt.setdefault("baseline", None)
+    missing = [k for k in (*_REQUIRED, "baseline") if k not in ckpt]
     if missing:
         raise CheckpointError(path, f"missing entries {missing}")
+    if not (ckpt["baseline"] is None or isinstance(ckpt["baseline"], str)):
+        raise CheckpointError(path, f"baseline {ckpt['baseline']!r} is neither None nor a name")
     return ckpt
 
 
@@ -350,6 +371,10 @@ def load_policy(path: str | Path, spec: PolicySpec, deterministic: bool = True) 
     ckpt = read_checkpoint(path)
     if ckpt["level"] != level:
         raise CheckpointError(path, f"is a {ckpt['level']!r} policy, expected a {level!r} policy")
+    if ckpt["baseline"] != spec.baseline:
+        stored = PolicySpec(level, spec.obs_layout, spec.act_dim, ckpt["baseline"]).describe()
+        what = "the proposed method's" if ckpt["baseline"] is None else "a"
+        raise CheckpointError(path, f"is {what} {stored}, expected a {spec.describe()} (docs/baselines.md)")
     why = layout_mismatch(ckpt["obs_layout"], spec.obs_layout)
     if why is not None:
         raise CheckpointError(path, why)
@@ -388,7 +413,9 @@ def load_policy(path: str | Path, spec: PolicySpec, deterministic: bool = True) 
         if mean.shape != (obs_dim,) or std.shape != (obs_dim,) or not np.all(std > 0):
             raise CheckpointError(path, f"obs_norm needs mean and std > 0 of shape ({obs_dim},)")
         norm = ObsNorm(mean, std, n.get("clip"))
-    return Policy(actor, level, layout, norm, ckpt["meta"], path, deterministic)
+    policy = Policy(actor, level, layout, norm, ckpt["meta"], path, deterministic)
+    policy.baseline = ckpt["baseline"]
+    return policy
 
 
 def random_policy_checkpoint(

@@ -37,6 +37,7 @@ from torch import nn
 
 from services.cpg.cpg import N_ACTION
 from services.cpg.morphology import sample_morphology
+from services.cpg.oscillator import CpgVariant
 from services.learning.networks import TanhGaussianActor, mlp
 from services.learning.obs_norm import ObsNormaliser, layout_slice
 from services.learning.replay import ReplayBuffer
@@ -54,6 +55,8 @@ PHI_INPUTS: dict[str, tuple[str, ...]] = {
     "full": tuple(f.name for f in SD_LAYOUT),
 }
 WARMUP_ACTIONS: tuple[str, ...] = ("prior", "policy", "uniform")
+#: CPG variants a mid policy is trained on: the paper's and the NoAlpha baseline's (docs/baselines.md).
+MID_CPG_VARIANTS: tuple[str, ...] = (CpgVariant.PAPER.value, CpgVariant.NO_ALPHA.value)
 """what ``LsdConfig.warmup_actions`` may name"""
 #: Fields of o that keep their raw scale in the observation normalisation (they live in [-1, 1]).
 UNSCALED_OBS_FIELDS: tuple[str, ...] = ("imu_quat", "z")
@@ -127,9 +130,14 @@ class LsdConfig:
     """physics threads of mujoco.rollout"""
     seed: int = 0
     """seed of z, morphology, initial-state noise, minibatches and network initialisation"""
+    cpg_variant: str = CpgVariant.PAPER.value
+    """oscillator the skills are learned on (``MID_CPG_VARIANTS``): "paper" (eq. (1)) or "no_alpha" (the NoAlpha
+    baseline of Fig. 4c: φ = θ, no α, no phase coupling; docs/baselines.md)"""
 
     def __post_init__(self) -> None:
         phi_input_index(self.phi_input)
+        if self.cpg_variant not in MID_CPG_VARIANTS:
+            raise ValueError(f"cpg_variant must be one of {MID_CPG_VARIANTS}, got {self.cpg_variant!r}")
         if self.warmup_actions not in WARMUP_ACTIONS:
             raise ValueError(f"warmup_actions must be one of {WARMUP_ACTIONS}, got {self.warmup_actions!r}")
         if not (abs(self.init_mu) < 1.0 and abs(self.init_omega) < 1.0):
@@ -195,12 +203,20 @@ class SkillEnv:
     """The mid level's training task on N robots of one VecRuntime: eq. (10) z and Table 1 morphology per
     episode, the policy input o = [s, z], the φ input and r^m; episodes end by a fall or the time limit."""
 
-    def __init__(self, n: int, episode_steps: int, phi_index: np.ndarray, seed: int, nthread: int = 2) -> None:
+    def __init__(
+        self,
+        n: int,
+        episode_steps: int,
+        phi_index: np.ndarray,
+        seed: int,
+        nthread: int = 2,
+        variant: CpgVariant = CpgVariant.PAPER,
+    ) -> None:
         self.n = n
         self.episode_steps = episode_steps
         self.phi_index = phi_index
         self.rng = np.random.default_rng(seed)
-        self.rt = VecRuntime(RuntimeConfig(n_robots=n, seed=seed + 1, nthread=nthread))
+        self.rt = VecRuntime(RuntimeConfig(n_robots=n, seed=seed + 1, nthread=nthread, variant=variant))
         self.z = np.zeros((n, Z_DIM))
         self.steps = np.zeros(n, dtype=np.int64)
         self.limit = np.full(n, episode_steps, dtype=np.int64)  # time limit of the current episode
@@ -258,7 +274,9 @@ class LsdTrainer(SacTrainer[LsdConfig]):
         self.cfg = cfg
         torch.manual_seed(cfg.seed)
         self.phi_index = phi_input_index(cfg.phi_input)
-        self.env = SkillEnv(cfg.n_robots, cfg.episode_steps, self.phi_index, cfg.seed, cfg.nthread)
+        self.env = SkillEnv(
+            cfg.n_robots, cfg.episode_steps, self.phi_index, cfg.seed, cfg.nthread, CpgVariant(cfg.cpg_variant)
+        )
         self.rng = np.random.default_rng(cfg.seed + 2)  # actions during warm-up, minibatches
         d = len(self.phi_index)
         self.buffer = ReplayBuffer(

@@ -52,6 +52,20 @@ MID_OBS_DIM = PROPRIO_DIM + Z_DIM  # 36
 MID_ACT_DIM = N_ACTION  # 12 = [μ_1..6, ω_1..6]
 #: What a mid checkpoint must be: written and read against it (``save_policy``, ``load_policy``).
 MID_SPEC = PolicySpec("mid", MID_OBS_LAYOUT, MID_ACT_DIM)
+#: The Fig. 4c baseline a mid policy belongs to, by the CPG variant it was trained on (docs/baselines.md).
+MID_BASELINE_OF_VARIANT: dict[str, str | None] = {"paper": None, "no_alpha": "noalpha"}
+
+
+def mid_spec(cpg_variant: str) -> PolicySpec:
+    """The spec of a mid policy trained on ``cpg_variant`` (a key of ``MID_BASELINE_OF_VARIANT``): MID_SPEC for the
+    paper's CPG, else MID_SPEC tagged with its baseline, so that each CPG refuses the other's skills."""
+    if cpg_variant not in MID_BASELINE_OF_VARIANT:
+        raise ValueError(
+            f"no mid policy is trained on CPG variant {cpg_variant!r}; known: {list(MID_BASELINE_OF_VARIANT)}"
+        )
+    return PolicySpec("mid", MID_OBS_LAYOUT, MID_ACT_DIM, MID_BASELINE_OF_VARIANT[cpg_variant])
+
+
 #: ‖z‖ a fresh ``Cpg`` starts with (its ``z_norm`` default): ω_m before the first CpgState.
 CPG_INITIAL_Z_NORM = 0.5
 #: Bounds of s (34,) used for clipping, those of the skill environment's observation space.

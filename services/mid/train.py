@@ -187,10 +187,12 @@ def log_row(tr: LsdTrainer, window: Sequence[EpisodeStats], wall_s: float, speed
 
 def save(run: RunDir, tr: LsdTrainer) -> Path:
     """Policy (latest + snapshot), train state and (optionally) the replay buffer."""
-    from services.mid.policy_io import MID_OBS_LAYOUT, MID_SPEC
+    from services.mid.policy_io import MID_OBS_LAYOUT, mid_spec
 
     cfg: TrainMidConfig = run.cfg
+    spec = mid_spec(cfg.lsd.cpg_variant)
     meta = {
+        "cpg_variant": cfg.lsd.cpg_variant,
         "env_steps": tr.env_steps,
         "updates": tr.sac.updates,
         "episodes": tr.episodes,
@@ -198,7 +200,7 @@ def save(run: RunDir, tr: LsdTrainer) -> Path:
         "lsd_config": config_to_dict(cfg)["lsd"],
     }
     notes = f"LSD + SAC skill policy (services/mid/train.py), run {run.path.name}"
-    policy = PolicyToSave(tr.sac.actor, MID_SPEC, MID_OBS_LAYOUT, tr.normalise.frozen(), cfg.lsd.seed, notes, meta)
+    policy = PolicyToSave(tr.sac.actor, spec, MID_OBS_LAYOUT, tr.normalise.frozen(), cfg.lsd.seed, notes, meta)
     return run.save(tr, policy, f"policy_{tr.env_steps:010d}.pt", cfg.save_replay)
 
 
@@ -281,7 +283,7 @@ def train_mid(cfg: TrainMidConfig, command: str | None = None) -> dict[str, Any]
 def flags() -> tuple[Flag, ...]:
     """The flags of ``cns train mid``: help and type from the fields, defaults from the config (or the run's own
     with --resume)."""
-    from services.mid.lsd import PHI_INPUTS, WARMUP_ACTIONS
+    from services.mid.lsd import MID_CPG_VARIANTS, PHI_INPUTS, WARMUP_ACTIONS
 
     return (
         Flag("name"),
@@ -308,6 +310,7 @@ def flags() -> tuple[Flag, ...]:
         Flag("lsd.stagger_start", "--episode-stagger"),
         Flag("lsd.nthread", "--physics-threads"),
         Flag("lsd.seed"),
+        Flag("lsd.cpg_variant", choices=MID_CPG_VARIANTS),
         Flag("lsd.sac.hidden"),
         Flag("lsd.sac.actor_lr", "--lr", also=("lsd.sac.critic_lr",), help="Adam learning rate of actor and critics"),
         Flag("lsd.sac.gamma"),

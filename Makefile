@@ -4,17 +4,29 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test lint clean
+.PHONY: setup lock demo test lint clean
 
-$(STAMP): pyproject.toml
+LOCK := requirements.lock
+# pip-compile's options for `make lock`: the hashes of every file, pip and setuptools pinned too, no index or
+# find-links of the machine that ran it. Add e.g. LOCK_ARGS='--upgrade-package mujoco' to move one pin.
+LOCK_ARGS ?=
+PIP_COMPILE := $(BIN)/pip-compile --generate-hashes --allow-unsafe --extra dev --strip-extras \
+	--no-emit-index-url --no-emit-find-links --no-emit-trusted-host
+
+$(STAMP): pyproject.toml $(LOCK)
 	$(PY) -m venv $(VENV)
-	$(BIN)/pip install --upgrade pip
-	# CPU torch first: the range in pyproject.toml accepts it, so no CUDA build is pulled.
-	$(BIN)/pip install torch==2.13.0
-	$(BIN)/pip install -e '.[dev]'
+	# Exactly the locked versions, each file checked against its hash; torch is the CPU wheel 2.13.0+cpu.
+	$(BIN)/pip install --require-hashes -r $(LOCK)
+	$(BIN)/pip install --no-deps --no-build-isolation -e .
+	$(BIN)/pip check
 	touch $(STAMP)
 
 setup: $(STAMP)
+
+# Rewrites requirements.lock from pyproject.toml, keeping every pin that still fits (README "Locked install").
+lock:
+	test -x $(BIN)/pip-compile || { $(PY) -m venv $(VENV) && $(BIN)/pip install 'pip-tools>=7.7,<8'; }
+	$(PIP_COMPILE) $(LOCK_ARGS) --output-file=$(LOCK) pyproject.toml
 
 demo: $(STAMP)
 	@echo "demo: 20 s of CPG walking, then runs/walk.mp4 (600 frames, a few minutes on a CPU; progress below)"

@@ -9,6 +9,9 @@ World: the ``tasks.curriculum_arena`` of the chosen tasks x 5 levels in ONE MuJo
 x 5 + level − 1, lanes 4 m apart), so that robots on different tasks and levels share one ``VecRuntime`` and one
 ``mujoco.rollout`` call per mid step; a robot whose level changes (curriculum) is reset into another lane.
 
+Baselines of Fig. 4c (``HighEnvConfig.baseline``, ``services.high.baselines``): another CPG variant, another a^h and
+its decoding, and no mid policy for NoVpath and CPG-RL (the decision's μ, ω then go to the CPG directly).
+
 One decision, ``step(a)`` with a^h = [δm_p, z] (N, 7) (``policy_io.decode_action``):
 1. lateral pathway: δm_p ∈ [-1, 1]^5 applied once by eq. (5), ‖z‖ -> ω_m = u(‖z‖) Ω (``VecRuntime.set_lateral``);
 2. ventromedial pathway: z (on the unit disk) held for the mid policy during the decision's 10 mid steps;
@@ -74,10 +77,8 @@ from services.constants import CPG_HZ, HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
 from services.cpg.morphology import MORPH_DEFAULT
 from services.cpg.oscillator import omega_max_from_z_norm
 from services.high import rewards as R
+from services.high.baselines import pathways
 from services.high.policy_io import (
-    HIGH_ACT_DIM,
-    REST_ACTION,
-    decode_action,
     high_obs_dim,
     high_observation_vector,
     privileged_terrain_arrays,
@@ -146,8 +147,11 @@ class HighEnvConfig:
     """evaluate the mid policy row by row (bitwise equal to the bus service; slower)"""
     rest_after_success: bool = False
     """simulate robots that reached the final target on, at rest, until the episode's time is up (module docstring)"""
+    baseline: str | None = None
+    """the Fig. 4c baseline (``baselines.Baseline``: noalpha, novpath, nolpath, cpgrl), None: the proposed method"""
 
     def __post_init__(self) -> None:
+        pathways(self.baseline)  # ValueError for an unknown baseline
         if self.n_robots < 1:
             raise ValueError(f"n_robots must be >= 1, got {self.n_robots}")
         if not self.tasks:
@@ -231,27 +235,40 @@ class HighTaskEnv:
 
     def __init__(
         self,
-        mid_policy: Policy,
+        mid_policy: Policy | None,
         cfg: HighEnvConfig = HighEnvConfig(),
         task_of: np.ndarray | None = None,
         level: np.ndarray | int = 1,
     ) -> None:
         """``task_of`` (N,): task index into ``cfg.tasks`` or task name per robot (None: round-robin over the
-        tasks); ``level`` (N,) or one level 1..5. The robots start their first episodes (``reset``)."""
-        if mid_policy.level != "mid":
-            raise ValueError(f"the mid policy must be a 'mid' checkpoint, got a {mid_policy.level!r} one")
+        tasks); ``level`` (N,) or one level 1..5. The robots start their first episodes (``reset``).
+        ``mid_policy``: the frozen mid policy of ``cfg.baseline`` (its checkpoint's baseline tag must fit), None
+        for the baselines without a mid level (NoVpath, CPG-RL)."""
+        self.pathways = pathways(cfg.baseline)
+        want = self.pathways.mid_spec
+        if want is None:
+            if mid_policy is not None:
+                raise ValueError(f"baseline {cfg.baseline} has no mid level: pass no mid policy")
+        elif mid_policy is None or mid_policy.level != "mid":
+            got = "none" if mid_policy is None else f"a {mid_policy.level!r} one"
+            raise ValueError(f"the mid policy must be a 'mid' checkpoint, got {got}")
+        elif mid_policy.baseline != want.baseline:
+            raise ValueError(f"the mid policy is not a {want.describe()} (its baseline is {mid_policy.baseline!r})")
         self.cfg = cfg
         self.n = cfg.n_robots
-        self.mid = copy.copy(mid_policy)  # the caller's object keeps its own evaluation mode
-        self.mid.batch_invariant = cfg.mid_batch_invariant
+        self.mid: Policy | None = None
+        if mid_policy is not None:
+            self.mid = copy.copy(mid_policy)  # the caller's object keeps its own evaluation mode
+            self.mid.batch_invariant = cfg.mid_batch_invariant
         self.tasks: tuple[K.Task, ...] = tuple(K.Task(t) for t in cfg.tasks)
         self.arena = K.curriculum_arena(self.tasks)
         self.model = build_model(self.arena.terrain)
-        self.rt = VecRuntime(RuntimeConfig(n_robots=self.n, seed=cfg.seed, nthread=cfg.nthread), model=self.model)
+        runtime = RuntimeConfig(n_robots=self.n, seed=cfg.seed, nthread=cfg.nthread, variant=self.pathways.cpg_variant)
+        self.rt = VecRuntime(runtime, model=self.model)
         self.scanner = HeightScanner(self.model, cfg.scan)
         self.n_heights = cfg.scan.nx * cfg.scan.ny
         self.obs_dim = high_obs_dim(self.n_heights)
-        self.act_dim = HIGH_ACT_DIM
+        self.act_dim = self.pathways.act_dim
         self.max_decisions = math.ceil(cfg.episode_s / DECISION_S - 1e-9)
         self.rng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), 0x416E7A]))  # targets
         self._weights_by_task = {t: cfg.weights[t.value] for t in self.tasks}
@@ -499,14 +516,16 @@ class HighTaskEnv:
         return f.reshape(*f.shape[:-3], -1, 3)
 
     def step(self, action: np.ndarray) -> HighStep:
-        """One high-level decision a^h (N, 7) for every robot: 10 mid steps; see the module docstring."""
+        """One high-level decision a^h (N, act_dim; 7 for the proposed method) for every robot: 10 mid steps; see the
+        module docstring."""
         a = np.asarray(action, dtype=np.float64)
-        if a.shape != (self.n, HIGH_ACT_DIM):
-            raise ValueError(f"action must have shape ({self.n}, {HIGH_ACT_DIM}), got {a.shape}")
+        if a.shape != (self.n, self.act_dim):
+            raise ValueError(f"action must have shape ({self.n}, {self.act_dim}), got {a.shape}")
         resting = self.resting
         if resting.any():  # the rest command replaces the policy's for robots already at the goal
-            a = np.where(resting[:, None], REST_ACTION, a)
-        delta, z, z_norm = decode_action(a)
+            a = np.where(resting[:, None], self.pathways.rest_action, a)
+        command = self.pathways.decode(a)
+        delta, z, z_norm = command.delta_morph, command.z, command.z_norm
         valid = ~self.done
         step_index = self.decision_step.copy()
         xy0 = self.rt.torso_xyz()[:, :2].copy()
@@ -526,9 +545,11 @@ class HighTaskEnv:
             resting = self.resting
             if not (alive | resting).any():
                 break
-            states, sensors, _ = self.rt.step_mid(
-                self.mid(policy_observation(self.rt, self.z)), active=alive | resting if resting.any() else alive
-            )
+            cpg_action = command.cpg_action  # μ, ω of the decision itself (NoVpath, CPG-RL), or the mid policy's
+            if self.mid is not None:
+                cpg_action = self.mid(policy_observation(self.rt, self.z))
+            assert cpg_action is not None  # a Pathways without a mid level always decodes μ, ω
+            states, sensors, _ = self.rt.step_mid(cpg_action, active=alive | resting if resting.any() else alive)
             self.episode_ticks[alive] += MID_PERIOD_TICKS
             self.rest_ticks[resting] += MID_PERIOD_TICKS
             ticks[alive] += MID_PERIOD_TICKS

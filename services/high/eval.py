@@ -9,13 +9,16 @@ targets and initial-state noise). The high level is ``scripted`` (``services.hig
 (``load_policy(path, HIGH_SPEC)``, deterministic: tanh of the mean, as the high service acts), or a folder of
 teachers, one per task, ``<folder>/<task>/policy.pt`` (the shipped ``checkpoints/high``, the default): each task's
 robots are then driven by that task's teacher, as ``cns up --task T`` picks ``checkpoints/high/T/policy.pt``.
+A folder of baseline policies (``checkpoints/baselines/<name>``, ``cns train high --baseline``) works the same: the
+checkpoints' ``baseline`` tag picks the CPG, the action and the mid policy of that baseline
+(``services.high.baselines``); all the policies of one evaluation must be of one method.
 
 JSON (``tasks.json`` in ``out_dir``, also printed with ``--json``)::
 
     {"tasks": {TASK: {"levels": {"1": {"success_mean", "success_std", "time_to_goal_s", "fall_rate",
                                        "collisions_per_min"}, ...}}},
-     "policy", "policy_note", "mid_checkpoint", "mid_note", "robots", "seconds", "runs", "seed", "wall_s",
-     "png", "json"}
+     "policy", "policy_note", "baseline", "mid_checkpoint", "mid_note", "robots", "seconds", "runs", "seed",
+     "wall_s", "png", "json"}
 
 - ``success_mean`` / ``success_std``: mean and standard deviation (ddof 0) over the runs of the fraction of the
   cell's robots that reached the final target;
@@ -71,8 +74,9 @@ class EvalTasksConfig:
     policy: str = DEFAULT_TEACHERS
     """``scripted``, ``student`` (checkpoints/student/policy.pt, camera in the loop), a teacher or student checkpoint
     (docs/checkpoints.md) or a folder of ``<task>/policy.pt`` teachers"""
-    mid_checkpoint: str = DEFAULT_MID_CHECKPOINT
-    """the frozen mid policy underneath"""
+    mid_checkpoint: str = ""
+    """the frozen mid policy underneath; empty: the method's own (checkpoints/mid/policy.pt; a NoAlpha baseline's:
+    checkpoints/baselines/noalpha/mid/policy.pt; none for novpath and cpgrl)"""
     robots: int = 100
     """robots per task and level in each run"""
     seconds: float = 60.0
@@ -130,11 +134,11 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     import torch
     from tqdm import tqdm
 
+    from services.high.baselines import PROPOSED, pathways
     from services.high.env import HighEnvConfig, HighTaskEnv
-    from services.high.policy_io import HIGH_ACT_DIM, HIGH_SPEC
+    from services.high.policy_io import HIGH_ACT_DIM
     from services.high.scripted import ScriptedConfig, ScriptedController, calibration_for
-    from services.learning.checkpoint import CheckpointError, load_policy
-    from services.mid.policy_io import MID_SPEC
+    from services.learning.checkpoint import CheckpointError, load_policy, read_checkpoint
 
     torch.set_num_threads(1)  # small batches: more threads only spin against the physics threads
     from services.camera.depth import STUDENT_NOISE
@@ -144,10 +148,19 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     student_path = student_checkpoint(cfg.policy)
     student = None if student_path is None else load_student(student_path)
     teachers = {} if cfg.policy == SCRIPTED or student is not None else teacher_paths(cfg.policy, cfg.tasks)
-    mid = load_policy(cfg.mid_checkpoint, MID_SPEC)
-    loaded = {path: load_policy(path, HIGH_SPEC) for path in sorted(set(teachers.values()))}
+    tags = {path: read_checkpoint(path).get("baseline") for path in sorted(set(teachers.values()))}
+    if len(set(tags.values())) > 1:
+        raise ValueError(f"{cfg.policy}: policies of several methods in one evaluation: {tags}")
+    pw = pathways(next(iter(tags.values()))) if tags else PROPOSED
+    mid_path = cfg.mid_checkpoint or pw.default_mid_checkpoint
+    mid_spec = pw.mid_spec
+    if mid_spec is None and cfg.mid_checkpoint:
+        raise ValueError(f"baseline {pw.baseline} has no mid level: --mid-checkpoint {cfg.mid_checkpoint} is not used")
+    mid = None if mid_spec is None else load_policy(mid_path, mid_spec)
+    loaded = {path: load_policy(path, pw.high_spec) for path in tags}
     high = {t: loaded[path] for t, path in teachers.items()}
     env_cfg_kw = dict(cfg.env_overrides)
+    env_cfg_kw["baseline"] = pw.baseline
     if cfg.rest:
         env_cfg_kw["rest_after_success"] = True
     from services.sim.scanner import HeightScanConfig
@@ -164,7 +177,9 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     task_of = np.repeat([cfg.tasks.index(t) for t, _ in cells], cfg.robots)
     level_of = np.repeat([k for _, k in cells], cfg.robots)
     scripted = ScriptedConfig(z_norm=cfg.scripted_z_norm)
-    calibration = calibration_for(mid, z_norm=scripted.z_norm) if not high and student is None else None
+    calibration = None
+    if not high and student is None and mid is not None:
+        calibration = calibration_for(mid, z_norm=scripted.z_norm)
     rows_of = {t: task_of == cfg.tasks.index(t) for t in cfg.tasks}
     per_run = []
     t0 = time.perf_counter()
@@ -192,7 +207,7 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
                         depth = env.depth_images(cameras, ~env.done)[rows]
                         action[rows] = student_action(student[0], depth, obs[rows, :PROPRIO_DIM])[0]
                 else:
-                    action = np.empty((n, HIGH_ACT_DIM), np.float32)
+                    action = np.empty((n, env.act_dim), np.float32)
                     for t, rows in rows_of.items():
                         action[rows] = high[t](obs[rows])
                 out = env.step(action)
@@ -235,8 +250,9 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
         if student is not None
         else _teachers_note([_note(p.meta) for p in loaded.values()]),
         "teachers": {t: str(path) for t, path in teachers.items()},
-        "mid_checkpoint": str(cfg.mid_checkpoint),
-        "mid_note": _note(mid.meta),
+        "baseline": pw.baseline,
+        "mid_checkpoint": str(mid_path),
+        "mid_note": "" if mid is None else _note(mid.meta),
         "robots": cfg.robots,
         "seconds": cfg.seconds,
         "runs": cfg.runs,
@@ -302,6 +318,8 @@ def policy_label(result: dict[str, Any]) -> str:
     label = str(result["policy"])
     if result.get("policy_note"):
         label += f" ({result['policy_note']})"
+    if not result["mid_checkpoint"]:
+        return f"{label}; no mid level"
     mid = f"mid {result['mid_checkpoint']}" + (f" ({result['mid_note']})" if result.get("mid_note") else "")
     return f"{label}; {mid}"
 

@@ -40,9 +40,10 @@ import numpy as np
 import torch
 
 from services.high import rewards as R
+from services.high.baselines import pathways
 from services.high.curriculum import Curriculum
 from services.high.env import COLLISION_FORCES, HighEnvConfig, HighStep, HighTaskEnv
-from services.high.policy_io import HIGH_ACT_DIM, HIGH_OBS_LAYOUT
+from services.high.policy_io import HIGH_OBS_LAYOUT
 from services.learning.checkpoint import Policy
 from services.learning.obs_norm import ObsNormaliser, layout_slice
 from services.learning.replay import ReplayBuffer
@@ -122,9 +123,13 @@ class HighSacConfig:
     """physics threads of mujoco.rollout"""
     seed: int = 0
     """seed of the env (initial-state noise, targets), warm-up actions, minibatches and network initialisation"""
+    baseline: str | None = None
+    """train a Fig. 4c baseline instead of the proposed method's teacher (noalpha, novpath, nolpath, cpgrl;
+    docs/baselines.md): its CPG, its action and its pathways, the recipe otherwise unchanged"""
 
     def __post_init__(self) -> None:
         K.Task(self.task)  # ValueError for an unknown task
+        pathways(self.baseline)  # ValueError for an unknown baseline
         if self.warmup_actions not in WARMUP_ACTIONS:
             raise ValueError(f"warmup_actions must be one of {WARMUP_ACTIONS}, got {self.warmup_actions!r}")
         if self.heading not in ("motion", "yaw"):
@@ -167,7 +172,7 @@ class EpisodeRecord:
 class TeacherTrainer(SacTrainer[HighSacConfig]):
     """State of a teacher's training (env, curriculum, buffer, networks, counters) and its step; see the module."""
 
-    def __init__(self, cfg: HighSacConfig, mid_policy: Policy) -> None:
+    def __init__(self, cfg: HighSacConfig, mid_policy: Policy | None) -> None:
         self.cfg = cfg
         torch.manual_seed(cfg.seed)
         self.curriculum = Curriculum(
@@ -185,18 +190,20 @@ class TeacherTrainer(SacTrainer[HighSacConfig]):
             nthread=cfg.nthread,
             heading=cfg.heading,  # type: ignore[arg-type]
             collision_force=cfg.collision_force,  # type: ignore[arg-type]
+            baseline=cfg.baseline,
         )
         self.env = HighTaskEnv(mid_policy, env_cfg, level=self.curriculum.levels)
         self.horizon = self.env.max_decisions  # T
         self.layout = obs_layout(self.env.n_heights)
         self.obs_dim = self.env.obs_dim
+        self.act_dim = self.env.act_dim  # 7 = [δm_p, z]; a baseline's own size (services.high.baselines)
         self.rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0x48494748]))  # warm-up, minibatches
         self.critic_extra = int(cfg.step_conditioned) + int(cfg.critic_sees_level)
         self.buffer = ReplayBuffer(
             cfg.buffer_capacity,
             {
                 "obs": (self.obs_dim,),
-                "action": (HIGH_ACT_DIM,),
+                "action": (self.act_dim,),
                 "reward": (),
                 "next_obs": (self.obs_dim,),
                 "step": (),
@@ -204,7 +211,7 @@ class TeacherTrainer(SacTrainer[HighSacConfig]):
                 "not_done": (),
             },
         )
-        self.sac = Sac(self.obs_dim, HIGH_ACT_DIM, cfg.sac, critic_obs_dim=self.obs_dim + self.critic_extra)
+        self.sac = Sac(self.obs_dim, self.act_dim, cfg.sac, critic_obs_dim=self.obs_dim + self.critic_extra)
         self.normalise = ObsNormaliser(self.obs_dim, cfg.obs_norm_clip)  # fitted by the first update
         self.decisions = 0  # transitions collected
         self.episodes = 0  # episodes finished
@@ -274,7 +281,7 @@ class TeacherTrainer(SacTrainer[HighSacConfig]):
         that finished in this decision."""
         cfg, env = self.cfg, self.env
         if self.decisions < cfg.learning_starts and cfg.warmup_actions == "uniform":
-            action = self.rng.uniform(-1.0, 1.0, size=(cfg.n_robots, HIGH_ACT_DIM)).astype(np.float32)
+            action = self.rng.uniform(-1.0, 1.0, size=(cfg.n_robots, self.act_dim)).astype(np.float32)
         else:
             with torch.no_grad():
                 action = self.sac.actor.sample(self.normalise(torch.from_numpy(self._obs)))[0].numpy()

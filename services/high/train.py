@@ -11,6 +11,9 @@ holds the exact commands, the seed, the wall time, the counters, the task, the m
 and the teacher config. ``--resume`` continues a run from its ``train_state.pt`` (and ``replay.pt``) with the
 stored config; only the budget and bookkeeping fields (``RESUME_OVERRIDABLE``) may change, and the mid checkpoint
 must be the same file content (its path may change). Ctrl-C saves a checkpoint.
+
+``--baseline NAME`` trains a Fig. 4c baseline (``services.high.baselines``, docs/baselines.md) by the same recipe:
+its CPG, its action, its mid policy (none for novpath and cpgrl); its checkpoint carries the baseline's name.
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ if TYPE_CHECKING:
 
 STATE_FORMAT = StateFormat("cns-high-train-state", 1)
 DEFAULT_MID_CHECKPOINT = "checkpoints/mid/policy.pt"
+"""the proposed method's shipped mid policy (``baselines.PROPOSED_MID_CHECKPOINT``)"""
 #: Fields of TrainHighConfig that a resumed run may change (everything in ``teacher`` must stay).
 RESUME_OVERRIDABLE = (
     *RunSettings.RESUME_OVERRIDABLE,
@@ -91,8 +95,10 @@ class TrainHighConfig(RunSettings):
     budget, and the bookkeeping of ``RunSettings`` with the high level's defaults."""
 
     runs_dir: str = "runs/high"
-    mid_checkpoint: str = DEFAULT_MID_CHECKPOINT
-    """the frozen mid policy underneath (a "mid" checkpoint); its sha256 is kept: a resume needs the same content"""
+    mid_checkpoint: str = ""
+    """the frozen mid policy underneath (a "mid" checkpoint); its sha256 is kept: a resume needs the same content.
+    Empty: the method's own shipped one (checkpoints/mid/policy.pt; NoAlpha: checkpoints/baselines/noalpha/mid/
+    policy.pt; none for novpath and cpgrl), written into the run's config"""
     total_decisions: int = 500_000
     """budget [transitions = robots x decisions]; ``max_wall_s`` ends slower runs"""
     log_every_decisions: int = 3_200
@@ -102,8 +108,6 @@ class TrainHighConfig(RunSettings):
 
     def __post_init__(self) -> None:
         self.check("total_decisions", "log_every_decisions")
-        if not self.mid_checkpoint:
-            raise ValueError("mid_checkpoint must name a mid policy checkpoint")
 
 
 def _default_teacher() -> HighSacConfig:
@@ -200,7 +204,7 @@ def log_row(tr: TeacherTrainer, window: Sequence[EpisodeRecord], wall_s: float, 
 
 def save(run: RunDir, tr: TeacherTrainer, mid: MidInfo, last: dict[str, float]) -> Path:
     """Policy (latest + snapshot), train state and (optionally) the replay buffer."""
-    from services.high.policy_io import HIGH_SPEC
+    from services.high.baselines import pathways
 
     cfg: TrainHighConfig = run.cfg
 
@@ -209,6 +213,7 @@ def save(run: RunDir, tr: TeacherTrainer, mid: MidInfo, last: dict[str, float]) 
 
     meta = {
         "task": cfg.teacher.task,
+        "baseline": cfg.teacher.baseline,
         "decisions": tr.decisions,
         "updates": tr.sac.updates,
         "episodes": tr.episodes,
@@ -219,12 +224,13 @@ def save(run: RunDir, tr: TeacherTrainer, mid: MidInfo, last: dict[str, float]) 
         "mid_notes": mid.notes,
         "teacher_config": config_to_dict(cfg)["teacher"],
     }
+    what = "teacher" if cfg.teacher.baseline is None else f"{cfg.teacher.baseline} baseline"
     note = (
-        f"high-level teacher for {cfg.teacher.task}, SAC with a step-conditioned critic (services/high/train.py), "
+        f"high-level {what} for {cfg.teacher.task}, SAC with a step-conditioned critic (services/high/train.py), "
         f"run {run.path.name}"
     )
-
-    policy = PolicyToSave(tr.sac.actor, HIGH_SPEC, tr.layout, tr.normalise.frozen(), cfg.teacher.seed, note, meta)
+    spec = pathways(cfg.teacher.baseline).high_spec
+    policy = PolicyToSave(tr.sac.actor, spec, tr.layout, tr.normalise.frozen(), cfg.teacher.seed, note, meta)
     snapshot = f"policy_{tr.decisions:09d}.pt"
     return run.save(tr, policy, snapshot, cfg.save_replay, extra_state={"mid_sha256": mid.sha256})
 
@@ -237,10 +243,26 @@ def stored_config(run_dir: Path) -> TrainHighConfig:
 # -- the run -----------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class MidInfo:
-    """The frozen mid policy a teacher stands on, as its checkpoint and train state record it."""
+    """The frozen mid policy a teacher stands on, as its checkpoint and train state record it ("none" and "" for
+    the baselines without a mid level)."""
 
     sha256: str
     notes: str
+
+
+NO_MID = MidInfo("none", "")
+"""what NoVpath and CPG-RL stand on"""
+
+
+def with_mid_checkpoint(cfg: TrainHighConfig) -> TrainHighConfig:
+    """``cfg`` with an empty ``mid_checkpoint`` set to the method's own shipped mid policy (``Pathways``); ValueError
+    (one line) for a mid checkpoint named for a baseline without a mid level."""
+    from services.high.baselines import pathways
+
+    pw = pathways(cfg.teacher.baseline)
+    if not pw.uses_mid and cfg.mid_checkpoint:
+        raise ValueError(f"baseline {pw.baseline} has no mid level: --mid-checkpoint {cfg.mid_checkpoint} is not used")
+    return cfg if cfg.mid_checkpoint else replace(cfg, mid_checkpoint=pw.default_mid_checkpoint)
 
 
 def train_high(cfg: TrainHighConfig, command: str | None = None) -> dict[str, Any]:
@@ -249,16 +271,20 @@ def train_high(cfg: TrainHighConfig, command: str | None = None) -> dict[str, An
     ValueError / FileExistsError / FileNotFoundError / CheckpointError for a config that cannot run."""
     import torch
 
+    from services.high.baselines import pathways
     from services.high.teacher import TeacherTrainer
     from services.learning.checkpoint import invocation, load_policy
-    from services.mid.policy_io import MID_SPEC
 
-    name = cfg.name or f"{cfg.teacher.task}-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
-    cfg = replace(cfg, name=name)
+    base = f"{cfg.teacher.baseline}-" if cfg.teacher.baseline else ""
+    name = cfg.name or f"{base}{cfg.teacher.task}-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    cfg = with_mid_checkpoint(replace(cfg, name=name))
     run_path = Path(cfg.runs_dir) / name
     torch.set_num_threads(cfg.torch_threads)
-    mid_policy = load_policy(cfg.mid_checkpoint, MID_SPEC)  # CheckpointError (one line) if it cannot serve
-    mid = MidInfo(file_sha256(cfg.mid_checkpoint), str(mid_policy.meta.get("notes", "") or ""))
+    mid_spec = pathways(cfg.teacher.baseline).mid_spec
+    mid_policy, mid = None, NO_MID
+    if mid_spec is not None:
+        mid_policy = load_policy(cfg.mid_checkpoint, mid_spec)  # CheckpointError (one line) if it cannot serve
+        mid = MidInfo(file_sha256(cfg.mid_checkpoint), str(mid_policy.meta.get("notes", "") or ""))
 
     def same_mid(state: dict[str, Any]) -> None:
         if state["mid_sha256"] != mid.sha256:
@@ -320,6 +346,7 @@ def train_high(cfg: TrainHighConfig, command: str | None = None) -> dict[str, An
         "policy": str(policy),
         "stopped": stopped,
         "task": cfg.teacher.task,
+        "baseline": cfg.teacher.baseline,
         "decisions": tr.decisions,
         "updates": tr.sac.updates,
         "episodes": tr.episodes,
@@ -333,12 +360,14 @@ def train_high(cfg: TrainHighConfig, command: str | None = None) -> dict[str, An
 def flags() -> tuple[Flag, ...]:
     """The flags of ``cns train high``: help and type from the fields, defaults from the config (or the run's own
     with --resume)."""
+    from services.high.baselines import BASELINE_NAMES
     from services.high.env import COLLISION_FORCES, HeadingSource
     from services.high.teacher import WARMUP_ACTIONS
     from services.sim.tasks import N_LEVELS, Task
 
     return (
         Flag("teacher.task", choices=tuple(Task)),
+        Flag("teacher.baseline", choices=BASELINE_NAMES),
         Flag("name"),
         Flag("runs_dir"),
         Flag("mid_checkpoint"),

@@ -245,6 +245,11 @@ def build_parser() -> argparse.ArgumentParser:
     pls = pl.add_subparsers(dest="plot", metavar="WHAT")
     pls.required = True
     add_plot_morph(pls)
+    from services.tools.demo import add_commands as add_demo
+    from services.tools.render import add_commands as add_render
+
+    add_render(sub)
+    add_demo(sub)
 
     from services.bench.cli import add_commands as add_bench_commands
 

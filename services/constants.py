@@ -23,3 +23,17 @@ MID_PERIOD_TICKS = 12  # mid level acts every 12 CPG ticks: 200 / 12 = 16.67 Hz 
 HIGH_PERIOD_TICKS = 120  # high level acts every 10 mid steps: 1.67 Hz (Methods §3.4)
 MID_HZ = CPG_HZ / MID_PERIOD_TICKS
 HIGH_HZ = CPG_HZ / HIGH_PERIOD_TICKS
+
+#: How ``cns up`` tells the sim its world (``services.sim.tasks.scene_from_env`` and the sim's broken legs): the
+#: recorder keeps these variables in its ``WORLD_METADATA`` record, so ``cns render`` rebuilds the same scene.
+WORLD_ENV: tuple[str, ...] = (
+    "CNS_TASK",
+    "CNS_TASK_LEVEL",
+    "CNS_TASK_SEED",
+    "CNS_TERRAIN",
+    "CNS_TERRAIN_SCALE_XY",
+    "CNS_TERRAIN_SCALE_Z",
+    "CNS_COURSE",
+    "CNS_BROKEN_LEGS",
+)
+WORLD_METADATA = "cns.world"  # name of the MCAP metadata record holding them

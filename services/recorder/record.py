@@ -12,11 +12,13 @@ topic = the full key, e.g. ``cns/phage/sim/proprioception``; heartbeats have one
 Each message: ``log_time`` = receive time [ns since the Unix epoch], ``publish_time`` =
 ``header.send_time_ns`` (the sender's monotonic clock) when it decodes and is set, else ``log_time``;
 ``sequence`` counts the messages of the channel from 0. Payloads that do not decode as the topic's
-message type are counted and skipped.
+message type are counted and skipped. Metadata: ``cns`` (robot, host, start time, topics) and ``cns.world`` (the
+``WORLD_ENV`` variables that are set: the course the sim plays, for ``cns render``).
 """
 
 from __future__ import annotations
 
+import os
 import re
 import struct
 import sys
@@ -42,6 +44,7 @@ from services import __version__
 from services.bus.config import BusConfig
 from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Node
+from services.constants import WORLD_ENV, WORLD_METADATA
 
 SERVICE = "recorder"
 PROTOBUF = "protobuf"  # MCAP schema and message encoding
@@ -299,6 +302,7 @@ def record(
                         "topics": ",".join(t.name for t in topics),
                     },
                 )
+                writer.add_metadata(WORLD_METADATA, {k: os.environ[k] for k in WORLD_ENV if os.environ.get(k)})
                 for t in topics:  # concrete topics get their channel now, per-service ones when first seen
                     if not t.placeholders:
                         sink.channel(topic_key(t.name, robot), t)

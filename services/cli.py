@@ -250,6 +250,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_render(sub)
     add_demo(sub)
+    from services.tools.report import add_commands as add_report_commands
+
+    add_report_commands(sub)  # cns report, cns figure
 
     from services.bench.cli import add_commands as add_bench_commands
 

@@ -1,0 +1,420 @@
+"""In-process runs that make the paper's CPG and skill figures (``cns figure walk|osc|gaits``), each writing a PNG and a
+JSON of what it measured, so that ``cns report`` can quote the numbers without running anything.
+
+- ``walk`` (Fig. 2b, 2c): the CPG alone (neutral μ, ω: the tripod from α, eq. (1)–(4)) walks forward with the default
+  step length l and backward with −l; the gait diagram of the forward walk (measured contact and commanded stance).
+- ``osc`` (Fig. 2e): one robot on flat ground, each leg with its own constant (μ_i, ω_i) ∈ [−1, 1]² (the paper's
+  figure shows several values, ω_i = −1 among them), ‖z‖ = 1 until ``fall_start_s``, falling linearly to
+  ``z_norm_low`` at ``fall_end_s`` and held there: ω_m = u(‖z‖) Ω falls, and α, θ and φ slow together. Measured
+  rates are compared with eq. (1)'s: α̇ = ω_m / 2 (tripod locked, coupling 0), θ̇ = f(ω_i), r → f(μ_i); foot X and Z
+  with eq. (4)'s stride l (r − 1) (amplitude-limited, docs/cpg.md) and −h + g_c, −h − g_p.
+- ``gaits`` (Fig. 3c): the shipped mid policy with the 8 unit skills ‖z‖ = 1, β = 0°, 45°, ..., 315° (z1..z8) on the
+  default morphology, ω_m = u(1) Ω; gait diagrams of z1, z3, z5, z7 (the paper's four) over the last
+  ``plot_window_s``, and per skill over the last ``stats_window_s``: step frequency, duty factor, the fraction of
+  ticks with k feet down, the fraction in an exact tripod.
+
+Choices where the paper is silent (docs/results.md says them): the (μ_i, ω_i) table, the ‖z‖ schedule, the windows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from services.constants import CPG_DT_S, LEG_NAMES, MID_PERIOD_TICKS, N_LEGS, TRIPOD_A, TRIPOD_B
+
+FIG_DIR = Path("docs") / "results"  # where the committed figures and their JSONs live
+
+
+def _r4(x: float) -> float:
+    return round(float(x), 4) + 0.0  # + 0.0: no "-0.0"
+
+
+def _list4(x: np.ndarray) -> list[float]:
+    return [_r4(v) for v in np.asarray(x).ravel()]
+
+
+# -- Fig. 2b / 2c ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class WalkFigureConfig:
+    """The CPG-alone walks of Fig. 2b/2c."""
+
+    seconds: float = 20.0
+    """length of each walk [s]"""
+    step_m: float = 0.06
+    """step length l [m] of the forward walk; the backward walk uses −l"""
+    z_norm: float = 0.5
+    """‖z‖ on the lateral pathway (ω_m = u(‖z‖) Ω), as ``cns walk``"""
+    seed: int = 0
+    """seed of the initial-state noise"""
+    gait_window_s: float = 4.0
+    """time shown in the gait diagram (the end of the forward walk) [s]"""
+
+
+def walk_figure(cfg: WalkFigureConfig, out_dir: Path) -> dict[str, Any]:
+    """Run both walks; writes ``fig2c_walk.json`` and ``fig2b_gait.png``; returns the JSON dict."""
+    from services.cpg.morphology import morphology_from_kwargs
+    from services.figures.gait import gait_plot
+    from services.runtime.walk import WalkConfig, walk
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    result: dict[str, Any] = {"protocol": asdict(cfg), "walks": {}}
+    for name, step in (("forward", cfg.step_m), ("backward", -cfg.step_m)):
+        wc = WalkConfig(
+            seconds=cfg.seconds,
+            morphology=morphology_from_kwargs(l=step),
+            z_norm=cfg.z_norm,
+            seed=cfg.seed,
+            record=True,
+        )
+        metrics, rec, rt = walk(wc)
+        rt.close()
+        assert rec is not None  # record=True
+        _, contact, phase = rec.arrays()
+        n = min(len(contact), round(cfg.gait_window_s / CPG_DT_S))
+        commanded = np.sin(phase[-n:]) <= 0.0  # eq. (4): stance when sin φ <= 0
+        result["walks"][name] = {
+            "step_m": step,
+            "forward_m": metrics["forward_m"],
+            "lateral_m": metrics["lateral_m"],
+            "heading_change_deg": metrics["heading_change_deg"],
+            "mean_speed_m_s": metrics["mean_speed_m_s"],
+            "fell": metrics["fell"],
+            "contact_agrees_with_command": _r4((contact[-n:] == commanded).mean()),
+        }
+        if name == "forward":
+            title = (
+                f"CPG alone, l = {step:+.2f} m, ‖z‖ = {cfg.z_norm:g}, last {cfg.gait_window_s:g} s of {cfg.seconds:g} s"
+            )
+            result["png"] = gait_plot(contact, phase, out_dir / "fig2b_gait.png", cfg.gait_window_s, title).name
+    (out_dir / "fig2c_walk.json").write_text(json.dumps(result, indent=2) + "\n")
+    return result
+
+
+# -- Fig. 2e -------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class OscFigureConfig:
+    """The Fig. 2e run: constant per-leg (μ_i, ω_i), ω_m falling over a window."""
+
+    seconds: float = 30.0
+    """length of the run [s]"""
+    fall_start_s: float = 12.0
+    """ω_m starts to fall [s] (the paper: 12 s)"""
+    fall_end_s: float = 24.0
+    """ω_m has fallen [s] (the paper: 24 s); held after"""
+    z_norm_high: float = 1.0
+    """‖z‖ before the fall"""
+    z_norm_low: float = 0.0
+    """‖z‖ after the fall (ω_m = u(0) Ω = 0.2 Ω)"""
+    mu: tuple[float, ...] = (0.0, 0.6, -0.6, 1.0, -1.0, 0.2)
+    """μ_i of LF, LM, LH, RF, RM, RH in [−1, 1]"""
+    omega: tuple[float, ...] = (-1.0, -0.6, -0.2, 0.2, 0.6, 1.0)
+    """ω_i of LF, LM, LH, RF, RM, RH in [−1, 1] (LF: ω = −1, θ frozen)"""
+    seed: int = 0
+    """seed of the initial-state noise"""
+    settle_s: float = 2.0
+    """time after the start and after the fall left out of the measured rates [s] (r converges, soft start)"""
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.fall_start_s < self.fall_end_s <= self.seconds:
+            raise ValueError("need 0 <= fall_start_s < fall_end_s <= seconds")
+        if len(self.mu) != N_LEGS or len(self.omega) != N_LEGS:
+            raise ValueError(f"mu and omega need {N_LEGS} values (one per leg)")
+        if self.settle_s >= self.fall_start_s or self.fall_end_s + self.settle_s >= self.seconds:
+            raise ValueError("settle_s leaves no time to measure before or after the fall")
+
+    def z_norm_at(self, t_s: float) -> float:
+        """‖z‖ at time t [s]: high, a linear fall over [fall_start_s, fall_end_s], low."""
+        w = min(max((t_s - self.fall_start_s) / (self.fall_end_s - self.fall_start_s), 0.0), 1.0)
+        return self.z_norm_high + w * (self.z_norm_low - self.z_norm_high)
+
+
+def osc_figure(cfg: OscFigureConfig, out_dir: Path) -> dict[str, Any]:
+    """Run Fig. 2e's protocol (module docstring); writes ``fig2e_osc.json`` and ``fig2e_osc.png``."""
+    from services.cpg import oscillator as osc
+    from services.cpg.pose import foot_positions_leg_frame, stride_amplitude
+    from services.figures.oscillator import oscillator_plot
+    from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    mu, omega = np.asarray(cfg.mu, float), np.asarray(cfg.omega, float)
+    block = MID_PERIOD_TICKS
+    n_blocks = math.ceil(cfg.seconds / (block * CPG_DT_S))
+    ticks = n_blocks * block
+    t = np.arange(1, ticks + 1) * CPG_DT_S
+    rec = {k: np.empty((ticks, N_LEGS)) for k in ("r", "alpha", "theta", "phi")}
+    omega_m = np.empty(ticks)
+    joints = np.empty((ticks, 18))
+    with VecRuntime(RuntimeConfig(n_robots=1, seed=cfg.seed, z_norm=cfg.z_norm_high, nthread=1)) as rt:
+        action = np.r_[mu, omega][None]
+        drift = 0.0  # largest |traced - runtime| oscillator state at a block's end: 0 when the trace is the run's
+        for b in range(n_blocks):  # ω_m held over a mid period, as the lateral pathway delivers it
+            rt.set_lateral(None, cfg.z_norm_at(b * block * CPG_DT_S))
+            state = rt.cpg.state.copy()
+            for i in range(b * block, (b + 1) * block):  # the oscillator ticks the block is made of (Cpg.targets)
+                state = osc.step(state, mu[None], omega[None], rt.cpg.omega_m, rt.cpg.variant)
+                rec["r"][i], rec["alpha"][i], rec["theta"][i] = state.r[0], state.alpha[0], state.theta[0]
+                rec["phi"][i] = osc.mixed_phase(state, rt.cpg.variant)[0]
+            omega_m[b * block : (b + 1) * block] = rt.cpg.omega_m[0]
+            _, _, targets = rt.step_mid(action)
+            joints[b * block : (b + 1) * block] = targets[0]
+            drift = max(drift, float(np.abs(state.as_array() - rt.cpg.state.as_array()).max()))
+        fell = bool(rt.fallen()[0])
+        morph = rt.cpg.morphology[0].copy()
+        reach_m = rt.geometry.femur_reach_m
+    feet = foot_positions_leg_frame(rec["r"], rec["phi"], morph[None], reach_m)  # eq. (4), (ticks, 6, 3)
+    rec["x"], rec["z"] = feet[..., 0], feet[..., 2]
+    windows: dict[str, tuple[float, float]] = {
+        "before": (cfg.settle_s, cfg.fall_start_s),
+        "after": (cfg.fall_end_s + cfg.settle_s, cfg.seconds),
+    }
+    measured: dict[str, Any] = {}
+    for name, (a, b_s) in windows.items():
+        m = (t > a) & (t <= b_s)
+        i0, i1 = np.flatnonzero(m)[[0, -1]]
+        dt = t[i1] - t[i0]
+        om = float(omega_m[m].mean())
+        r_end = rec["r"][i1]
+        amp = stride_amplitude(np.full(N_LEGS, morph[0]), osc.f_mu(mu))
+        measured[name] = {
+            "window_s": [_r4(a), _r4(b_s)],
+            "omega_m_rad_s": _r4(om),
+            "alpha_hz": _list4((rec["alpha"][i1] - rec["alpha"][i0]) / (2 * math.pi * dt)),
+            "alpha_hz_eq1": _r4(0.5 * om / (2 * math.pi)),
+            "theta_hz": _list4((rec["theta"][i1] - rec["theta"][i0]) / (2 * math.pi * dt)),
+            "theta_hz_eq1": _list4(osc.f_omega(omega[None], np.array([om]))[0] / (2 * math.pi)),
+            "r": _list4(r_end),
+            "r_eq1": _list4(osc.f_mu(mu)),
+            "foot_x_amplitude_m": _list4(0.5 * (rec["x"][m].max(axis=0) - rec["x"][m].min(axis=0))),
+            "foot_x_amplitude_m_eq4": _list4(np.abs(amp)),
+            "foot_z_max_m": _list4(rec["z"][m].max(axis=0)),
+            "foot_z_min_m": _list4(rec["z"][m].min(axis=0)),
+        }
+    result: dict[str, Any] = {
+        "protocol": {**asdict(cfg), "morphology": _list4(morph)},
+        "legs": list(LEG_NAMES),
+        "z_eq4": {"swing_top_m": _r4(-morph[1] + morph[3]), "stance_bottom_m": _r4(-morph[1] - morph[2])},
+        "measured": measured,
+        "fell": fell,
+        "trace_equals_runtime": drift == 0.0,
+    }
+    title = (
+        f"Fig. 2e: one robot, ‖z‖ {cfg.z_norm_high:g} → {cfg.z_norm_low:g} over {cfg.fall_start_s:g}–"
+        f"{cfg.fall_end_s:g} s (shaded), {cfg.seconds:g} s"
+    )
+    png = oscillator_plot(
+        t, omega_m, rec["r"], rec["alpha"], rec["theta"], rec["x"], rec["z"], joints, mu, omega,
+        out_dir / "fig2e_osc.png", title, (cfg.fall_start_s, cfg.fall_end_s),
+        (_last_2s(windows["before"]), _last_2s(windows["after"])),
+    )  # fmt: skip
+    result["png"] = png.name
+    (out_dir / "fig2e_osc.json").write_text(json.dumps(result, indent=2) + "\n")
+    return result
+
+
+def _last_2s(window: tuple[float, float]) -> tuple[float, float]:
+    """The last 2 s of a measuring window (start, end) [s]: a zoom of Fig. 2e."""
+    return (window[1] - min(2.0, window[1] - window[0]), window[1])
+
+
+# -- Fig. 3c -------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class GaitsFigureConfig:
+    """The Fig. 3c run of a mid policy: the 8 unit skills on the default morphology."""
+
+    checkpoint: str = "checkpoints/mid/policy.pt"
+    """mid policy checkpoint"""
+    seconds: float = 30.0
+    """episode length [s] (the paper's skill test: 30 s)"""
+    stats_window_s: float = 20.0
+    """the gait statistics are over the last this many seconds [s]"""
+    plot_window_s: float = 5.0
+    """time shown in the gait diagrams (the end of the episode) [s]"""
+    seed: int = 0
+    """seed of the initial-state noise"""
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.stats_window_s <= self.seconds or not 0.0 < self.plot_window_s <= self.seconds:
+            raise ValueError("stats_window_s and plot_window_s must be in (0, seconds]")
+
+
+SHOWN_SKILLS: tuple[int, ...] = (0, 2, 4, 6)  # z1, z3, z5, z7 of Fig. 3c: β = 0°, 90°, 180°, 270°
+
+
+def gait_stats(contact: np.ndarray) -> dict[str, Any]:
+    """Gait statistics of one robot's measured stance (ticks, 6) bool: ``step_hz`` (touchdowns per second, mean over
+    legs), ``duty_factor`` (stance fraction, mean, and ``duty_factor_legs`` per leg), ``feet_down_fraction`` (k = 0..6:
+    the fraction of ticks with k feet down) and ``tripod_fraction`` (ticks whose stance set is exactly one tripod of
+    eq. (2))."""
+    c = np.asarray(contact, dtype=bool)
+    seconds = len(c) * CPG_DT_S
+    touchdowns = (c[1:] & ~c[:-1]).sum(axis=0)
+    down = c.sum(axis=1)
+    tri_a = np.zeros(N_LEGS, bool)
+    tri_a[list(TRIPOD_A)] = True
+    tri_b = np.zeros(N_LEGS, bool)
+    tri_b[list(TRIPOD_B)] = True
+    tripod = (c == tri_a).all(axis=1) | (c == tri_b).all(axis=1)
+    return {
+        "step_hz": _r4(float(touchdowns.mean()) / seconds),
+        "duty_factor": _r4(c.mean()),
+        "duty_factor_legs": _list4(c.mean(axis=0)),
+        "feet_down_fraction": _list4(np.bincount(down, minlength=N_LEGS + 1) / len(c)),
+        "tripod_fraction": _r4(tripod.mean()),
+    }
+
+
+def gaits_figure(cfg: GaitsFigureConfig, out_dir: Path) -> dict[str, Any]:
+    """Run Fig. 3c's protocol (module docstring); writes ``fig3c_gaits.json`` and ``fig3c_gaits.png``."""
+    from services.cpg.morphology import MORPH_DEFAULT
+    from services.learning.checkpoint import load_policy
+    from services.mid.eval import SKILL_DIRECTIONS_DEG
+    from services.mid.lsd import policy_observation
+    from services.mid.policy_io import MID_SPEC
+    from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    policy = load_policy(cfg.checkpoint, MID_SPEC)
+    beta = np.radians(SKILL_DIRECTIONS_DEG)
+    z = np.stack([np.cos(beta), np.sin(beta)], axis=1)
+    n = len(z)
+    steps = round(cfg.seconds / (MID_PERIOD_TICKS * CPG_DT_S))
+    with VecRuntime(RuntimeConfig(n_robots=n, seed=cfg.seed, nthread=2), morphology=MORPH_DEFAULT) as rt:
+        rt.set_lateral(None, np.linalg.norm(z, axis=1))
+        rt.reset()
+        xy0 = rt.torso_xyz()[:, :2].copy()
+        blocks = []
+        fell = np.zeros(n, dtype=bool)
+        for _ in range(steps):
+            _, sensors, _ = rt.step_mid(policy(policy_observation(rt, z)))
+            blocks.append(rt.foot_contact(sensors))  # (n, 12, 6)
+            fell |= rt.fallen()
+        disp = rt.torso_xyz()[:, :2] - xy0
+    contact = np.concatenate(blocks, axis=1)  # (n, ticks, 6)
+    n_stats = round(cfg.stats_window_s / CPG_DT_S)
+    skills = []
+    for k in range(n):
+        skills.append(
+            {
+                "name": f"z{k + 1}",
+                "z": _list4(z[k]),
+                "direction_deg": SKILL_DIRECTIONS_DEG[k],
+                "displacement_m": _r4(float(np.linalg.norm(disp[k]))),
+                "heading_deg": round(math.degrees(math.atan2(disp[k, 1], disp[k, 0])), 2),
+                "fell": bool(fell[k]),
+                **gait_stats(contact[k, -n_stats:]),
+            }
+        )
+    result: dict[str, Any] = {
+        "protocol": {**asdict(cfg), "morphology": _list4(MORPH_DEFAULT), "z_norm": 1.0},
+        "legs": list(LEG_NAMES),
+        "skills": skills,
+        "shown": [f"z{k + 1}" for k in SHOWN_SKILLS],
+    }
+    result["png"] = _plot_gaits(contact, skills, cfg, out_dir / "fig3c_gaits.png").name
+    (out_dir / "fig3c_gaits.json").write_text(json.dumps(result, indent=2) + "\n")
+    return result
+
+
+def _plot_gaits(contact: np.ndarray, skills: list[dict[str, Any]], cfg: GaitsFigureConfig, out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from services.figures.gait import stance_bars
+
+    n_plot = round(cfg.plot_window_s / CPG_DT_S)
+    t0 = cfg.seconds - n_plot * CPG_DT_S
+    fig, axes = plt.subplots(len(SHOWN_SKILLS), 1, figsize=(9, 1.9 * len(SHOWN_SKILLS)), sharex=True)
+    for ax, k in zip(axes, SHOWN_SKILLS, strict=True):
+        s = skills[k]
+        fall = ", fell" if s["fell"] else ""
+        title = (
+            f"{s['name']}: ‖z‖ = 1, β = {s['direction_deg']:.0f}° — {s['step_hz']:.1f} steps/s, duty "
+            f"{s['duty_factor']:.2f}, tripod {s['tripod_fraction']:.2f}{fall} (dark = stance)"
+        )
+        stance_bars(ax, contact[k, -n_plot:], title, t0)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(f"Fig. 3c: gaits of four unit skills, default morphology ({Path(cfg.checkpoint).parent.name})")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+# -- command line ------------------------------------------------------------------------------------
+def add_commands(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``cns figure walk|osc|gaits``."""
+    from services.clitools import positive_float
+
+    p = subparsers.add_parser(
+        "figure",
+        help="the paper's CPG and skill figures from in-process runs (walk: Fig. 2b/2c, osc: Fig. 2e, gaits: Fig. 3c)",
+        description="Run a figure's protocol in process and write its PNG and a JSON of what it measured "
+        f"(default --out {FIG_DIR}, where docs/results.md finds them; `cns report` runs all three).",
+    )
+    ps = p.add_subparsers(dest="figure", metavar="WHICH")
+    ps.required = True
+    for name, help_ in (
+        ("walk", "Fig. 2b/2c: the CPG alone walks forward (l) and backward (−l); gait diagram"),
+        ("osc", "Fig. 2e: r, α, θ, foot X/Z and joint targets with per-leg (μ, ω), ω_m falling over 12–24 s"),
+        ("gaits", "Fig. 3c: gait maps and statistics of the unit skills of a mid policy"),
+    ):
+        q = ps.add_parser(name, help=help_, description=help_ + ".")
+        q.add_argument("--out", type=Path, default=FIG_DIR, help=f"output folder (default {FIG_DIR})")
+        q.add_argument("--seconds", type=positive_float, help="run length [s] (walk 20, osc 30, gaits 30)")
+        q.add_argument("--seed", type=int, default=0, help="seed of the initial-state noise")
+        q.add_argument("--json", action="store_true", help="print the JSON instead of the PNG's path")
+        if name == "gaits":
+            q.add_argument("--checkpoint", default="checkpoints/mid/policy.pt", help="mid policy checkpoint")
+        q.set_defaults(func=_run_figure)
+
+
+def _run_figure(args: argparse.Namespace) -> int:
+    from services.clitools import CliError
+    from services.learning.checkpoint import CheckpointError
+
+    try:
+        result = run_figure(args.figure, args.out, args.seconds, args.seed, getattr(args, "checkpoint", None))
+    except (ValueError, CheckpointError, FileNotFoundError) as e:
+        raise CliError(str(e)) from e
+    print(json.dumps(result) if args.json else str(args.out / result["png"]))
+    return 0
+
+
+def run_figure(
+    which: str, out_dir: Path, seconds: float | None = None, seed: int = 0, checkpoint: str | None = None
+) -> dict[str, Any]:
+    """One figure by name (walk, osc, gaits) with its default protocol; ``seconds`` scales osc's 12–24 s window."""
+    if which == "walk":
+        wcfg = WalkFigureConfig(seed=seed) if seconds is None else WalkFigureConfig(seconds=seconds, seed=seed)
+        return walk_figure(wcfg, out_dir)
+    if which == "osc":
+        return osc_figure(scaled_osc(seconds or 30.0, seed), out_dir)
+    if which == "gaits":
+        g = GaitsFigureConfig(seed=seed, checkpoint=checkpoint or GaitsFigureConfig.checkpoint)
+        if seconds is not None:
+            g = GaitsFigureConfig(
+                checkpoint=g.checkpoint,
+                seconds=seconds,
+                stats_window_s=min(g.stats_window_s, 2.0 * seconds / 3.0),
+                plot_window_s=min(g.plot_window_s, seconds / 2.0),
+                seed=seed,
+            )
+        return gaits_figure(g, out_dir)
+    raise ValueError(f"unknown figure {which!r}; choose walk, osc or gaits")
+
+
+def scaled_osc(seconds: float, seed: int = 0) -> OscFigureConfig:
+    """Fig. 2e's protocol stretched to ``seconds``: the fall over 40–80 % of the run (12–24 s of 30 s)."""
+    k = seconds / 30.0
+    return OscFigureConfig(
+        seconds=seconds, fall_start_s=12.0 * k, fall_end_s=24.0 * k, settle_s=min(2.0, 2.0 * k), seed=seed
+    )

@@ -214,6 +214,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_launcher_commands(sub)
     add_recorder_commands(sub)
+    from services.bus.certs_cli import add_commands as add_certs_command
+
+    add_certs_command(sub)  # cns certs: the secure profile's certificates
 
     from services.sim.terrain_cli import add_commands as add_terrain_commands
 

@@ -10,7 +10,10 @@ Environment (set by the launcher, or by hand):
 - ``CNS_ROBOT``: robot name in the keys ``cns/<robot>/...`` (default ``phage``);
 - ``CNS_ZENOH_HUB``: the hub endpoint (default ``tcp/127.0.0.1:7447``);
 - ``CNS_ZENOH_LISTEN``: comma-separated listen endpoints of this process (default ``tcp/127.0.0.1:0``);
-- ``CNS_ZENOH_CONNECT``: extra comma-separated endpoints to connect to.
+- ``CNS_ZENOH_CONNECT``: extra comma-separated endpoints to connect to;
+- ``CNS_SECURE_DIR``: the secure profile (``services.bus.security``): mutual TLS on every link with the
+  certificates of ``cns certs --out DIR``, and the access-control list of the topic table;
+- ``CNS_HOST``: which host's certificates of that folder this process shows (default ``local``).
 """
 
 from __future__ import annotations
@@ -20,6 +23,9 @@ import os
 from dataclasses import dataclass, field, replace
 
 import zenoh
+
+from services.bus.security import LOCAL_HOST, SecurityError, access_control, tls_config, tls_endpoint
+from services.bus.security import Identity as SecureIdentity
 
 DEFAULT_ROBOT = "phage"
 DEFAULT_HUB = "tcp/127.0.0.1:7447"
@@ -47,6 +53,12 @@ class BusConfig:
     open_wait_ms: int | None = None
     """how long opening the session waits for its connect endpoints [ms] (Zenoh's ``scouting/delay``);
     None: Zenoh's default (500 ms). The links still form when the endpoints come up later."""
+    secure_dir: str | None = None
+    """folder of ``cns certs``: every link over mutual TLS, the topic table's access-control list; None: plain tcp"""
+    secure_host: str = LOCAL_HOST
+    """host whose certificates of ``secure_dir`` this process shows"""
+    identity: str | None = None
+    """service whose certificate this process shows (``Node`` sets its name); needed with ``secure_dir``"""
 
     @classmethod
     def from_env(cls, is_hub: bool = False) -> BusConfig:
@@ -57,6 +69,8 @@ class BusConfig:
             is_hub=is_hub,
             listen=_split(env.get("CNS_ZENOH_LISTEN")) or (DEFAULT_LISTEN,),
             connect=_split(env.get("CNS_ZENOH_CONNECT")),
+            secure_dir=env.get("CNS_SECURE_DIR") or None,
+            secure_host=env.get("CNS_HOST") or LOCAL_HOST,
         )
 
     def with_hub(self, is_hub: bool) -> BusConfig:
@@ -70,6 +84,13 @@ class BusConfig:
         listen = tuple(dict.fromkeys(listen))  # de-duplicated, order kept
         connect = tuple(e for e in dict.fromkeys(connect) if e not in listen)
         c = zenoh.Config()
+        if self.secure_dir is not None:
+            if self.identity is None:
+                raise SecurityError("secure profile: this process has no identity (its certificate's service name)")
+            ident = SecureIdentity.find(self.secure_dir, self.secure_host, self.identity)
+            listen, connect = tuple(map(tls_endpoint, listen)), tuple(map(tls_endpoint, connect))
+            c.insert_json5("transport/link/tls", json.dumps(tls_config(ident)))
+            c.insert_json5("access_control", json.dumps(access_control(self.robot)))
         c.insert_json5("mode", json.dumps("peer"))
         c.insert_json5("listen/endpoints", json.dumps(list(listen)))
         c.insert_json5("connect/endpoints", json.dumps(list(connect)))

@@ -24,7 +24,7 @@ import socket
 import threading
 import time
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Generic, TypeVar
 
 import zenoh
@@ -296,6 +296,8 @@ class Node:
     def __init__(self, name: str, bus: BusConfig | None = None) -> None:
         self.name = name
         self.bus = bus if bus is not None else BusConfig.from_env()
+        if self.bus.secure_dir is not None and self.bus.identity is None:
+            self.bus = replace(self.bus, identity=name)  # the secure profile shows the certificate of this service
         self.robot = self.bus.robot
         self.host = os.environ.get("CNS_HOST", socket.gethostname())
         self.session = zenoh.open(self.bus.zenoh_config())

@@ -35,9 +35,9 @@ topics:
     rate_hz: 200
     period_ticks: 1
     publisher: sim
-    subscribers: [camera]
+    subscribers: [camera, launcher]
     latest: true
-    doc: ground-truth torso pose and velocities (privileged)
+    doc: ground-truth torso pose and velocities (privileged); the launcher scores the run from it (cns up --json)
 
   - name: clock
     key: sim/clock
@@ -125,7 +125,7 @@ topics:
     rate_hz: 10
     period_ticks: null
     publisher: "*"
-    subscribers: [launcher, sim, cpg, mid, high]
+    subscribers: [launcher, sim, cpg, mid, high, cli]
     latest: false
     doc: state, pid and per-input counters, on a wall timer (detects hangs); FIFO, one subscriber sees all services
 

@@ -62,7 +62,6 @@ def oscillator_plot(
                 yk[1:][np.abs(np.diff(yk)) > np.pi] = np.nan
             ax[key].plot(time_s, yk, color=_COLOURS[k], lw=0.8, label=f"{leg}: μ = {mu[k]:+.1f}, ω = {omega[k]:+.1f}")
         ax[key].set_ylabel(label)
-        ax[key].sharex(ax["w"])
     ax["r"].legend(fontsize=7, ncol=3, loc="upper right")
     for col, (t0, t1) in enumerate(zooms):
         m = (time_s >= t0) & (time_s <= t1)
@@ -74,13 +73,15 @@ def oscillator_plot(
                 ax[f"j{col}"].plot(time_s[m], joint_targets_rad[m, j], color=_COLOURS[k], lw=0.9)
         ax[f"x{col}"].set_title(f"{t0:g}–{t1:g} s (ω_m = {omega_m_rad_s[m].mean():.1f} rad/s)", fontsize=9)
         ax[f"j{col}"].set_xlabel("time [s]")
-        for key in ("z", "j"):
-            ax[f"{key}{col}"].sharex(ax[f"x{col}"])
+        for key in ("x", "z"):
+            ax[f"{key}{col}"].tick_params(labelbottom=False)
     ax["x0"].set_ylabel("foot X [m]")
     ax["z0"].set_ylabel("foot Z [m]")
     ax["j0"].set_ylabel("joint targets [rad]\n(coxa, femur, tibia)")
     ax["x1"].legend(fontsize=7, loc="upper right")
     ax["t"].set_xlabel("time [s]")
+    for key in ("w", "r", "a"):
+        ax[key].tick_params(labelbottom=False)
     for name, a in ax.items():
         a.grid(alpha=0.3)
         if window is not None and name in ("w", "r", "a", "t"):

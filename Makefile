@@ -28,9 +28,11 @@ lock:
 	test -x $(BIN)/pip-compile || { $(PY) -m venv $(VENV) && $(BIN)/pip install 'pip-tools>=7.7,<8'; }
 	$(PIP_COMPILE) $(LOCK_ARGS) --output-file=$(LOCK) pyproject.toml
 
+# The whole stack on the bus (README "Demo"): the depth-image student crosses alley level 5, recorded; the recording
+# rendered to runs/demo.mp4 (third-person view, the depth image inset); the summary. The CPG-only walk: cns walk.
 demo: $(STAMP)
-	@echo "demo: 20 s of CPG walking, then runs/walk.mp4 (600 frames, a few minutes on a CPU; progress below)"
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/cns walk --seconds 20 --video runs/walk.mp4 --gait-plot runs/walk_gait.png
+	@echo "demo: the student crosses alley level 5 on the bus (about 1 min), then runs/demo.mp4 renders (a few min on a CPU)"
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/cns demo
 
 test: $(STAMP)
 	$(BIN)/ruff check .

@@ -1,22 +1,25 @@
 """``cns demo`` (``make demo``): the whole stack on the bus crossing a task course, recorded, rendered, summarised.
 
-1. ``cns up --task gap --level 5 --seed 0 --duration 50 --json`` as a subprocess: sim, cpg, mid, high (the
+1. ``cns up --task alley --level 5 --seed 0 --duration 90 --json`` as a subprocess: sim, cpg, mid, high (the
    launch file's high level: the depth-image student, ``checkpoints/student/``) and camera as processes on Zenoh,
-   and the recorder writing ``runs/<run>.mcap``; the services' output goes to ``runs/demo.log``;
+   and the recorder writing ``runs/<run>.mcap``; the services' output goes to ``runs/demo.log``. The demo watches
+   the bus (the sim's ``privileged_terrain.final_reached`` and ``clock``) and stops the stack (SIGINT, as Ctrl-C)
+   ``REST_S`` of sim time after the final target, at the latest after ``--duration``;
 2. ``cns render`` of that recording to ``runs/demo.mp4``, up to ``REST_S`` after the final target (all of it
    when the course was not crossed);
 3. the summary: course crossed (yes / no, time to goal), fell, what ran, where the files are.
 
-The course: gap level 5 (docs/terrain.md), the shortest of the four at level 5 for the shipped student (17 s to
-the goal in process, 90 % success in its card's evaluation) — README "Demo" has the numbers of the pick. Exit code
-0 when the course was crossed without a fall, 1 otherwise (the video is written either way), 2 for a stack that did
-not run.
+The course (README "Demo" has the numbers of the pick): alley level 5, walls 0.48 m apart under a 0.17 m roof
+(docs/terrain.md), the one level-5 course the shipped student crossed in every bus run tried here. Exit code 0 when
+the course was crossed without a fall, 1 otherwise (the video is written either way), 2 for a stack that did not
+run.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import signal
 import subprocess
 import sys
 import time
@@ -27,14 +30,20 @@ from pathlib import Path
 from tqdm import tqdm
 
 from services.clitools import CliError, positive_float, standalone_main
+from services.constants import CPG_DT_S
 from services.tools.render import RecordingError, RenderConfig, render
 
 REST_S = 3.0
-"""the video goes on this long past the final target [s of sim time]: the robot coming to rest"""
-DEMO_TASK, DEMO_LEVEL, DEMO_SEED = "gap", 5, 0
-DEMO_DURATION_S = 50.0
-"""``cns up --duration`` [s of wall time from launch]: start-up (up to 20 s on a busy 2-core machine) + the
-crossing (13 s on the bus) with room to spare"""
+"""the stack runs and the video goes on this long past the final target [s of sim time]: the robot at rest"""
+DEMO_TASK, DEMO_LEVEL, DEMO_SEED = "alley", 5, 0
+DEMO_DURATION_S = 90.0
+"""``cns up --duration`` [s of wall time from launch], the longest the stack runs: start-up (up to 33 s on a busy
+2-core machine) + the crossing (25 s on the bus) with room to spare"""
+DEMO_FPS = 20.0
+"""the video's frame rate [Hz]: smooth enough, and a third fewer frames than 30 (software GL renders 3-6 frames/s
+at 640 x 480 on a busy 2-core machine)"""
+POLL_S = 0.1
+"""how often the demo looks at the bus and the stack process [s]"""
 
 
 @dataclass(frozen=True)
@@ -46,9 +55,11 @@ class DemoConfig:
     seed: int = DEMO_SEED
     """seed of the course's targets"""
     duration_s: float = DEMO_DURATION_S
-    """how long the stack runs [s of wall time from launch]"""
+    """the longest the stack runs [s of wall time from launch]"""
     out: Path = Path("runs/demo.mp4")
     """the video"""
+    fps: float = DEMO_FPS
+    """its frame rate [Hz]"""
     log: Path = Path("runs/demo.log")
     """the services' output"""
 
@@ -61,11 +72,12 @@ def run_stack(cfg: DemoConfig) -> dict[str, object]:
     print(f"demo: {' '.join(['cns', *cmd[3:]])} (services' output: {cfg.log})", file=sys.stderr, flush=True)
     with open(cfg.log, "wb") as log:
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log)
-        start_s = time.monotonic()
-        with tqdm(total=round(cfg.duration_s), desc="stack", unit="s", disable=None) as bar:
-            while proc.poll() is None:
-                time.sleep(0.5)
-                bar.update(min(round(time.monotonic() - start_s), bar.total) - bar.n)
+        try:
+            _until_rest(proc, cfg.duration_s)
+        except BaseException:
+            proc.send_signal(signal.SIGINT)  # Ctrl-C of the demo: the stack stops as after its own
+            proc.wait()
+            raise
         out = proc.stdout.read() if proc.stdout is not None else b""
     lines = out.decode(errors="replace").strip().splitlines()
     if proc.returncode != 0 or not lines:
@@ -78,6 +90,34 @@ def run_stack(cfg: DemoConfig) -> dict[str, object]:
     if not isinstance(summary, dict):
         raise CliError(f"cns up printed {lines[-1]!r}, not a summary; see {cfg.log}")
     return summary
+
+
+def _until_rest(proc: subprocess.Popen[bytes], duration_s: float) -> None:
+    """Wait for the stack, with a progress bar over its longest duration; SIGINT to it ``REST_S`` of sim time
+    after the sim said the final target was reached (``PrivilegedTerrain.final_reached``, latched)."""
+    from services.bus.config import BusConfig
+    from services.bus.node import Node
+
+    start_s = time.monotonic()
+    goal_tick: int | None = None
+    stopping = False
+    with (
+        Node("cli", BusConfig.from_env()) as node,  # connects when the sim opens the hub
+        tqdm(total=round(duration_s), desc="stack", unit="s", disable=None) as bar,
+    ):
+        terrain, clock = node.input("privileged_terrain"), node.input("clock")
+        while proc.poll() is None:
+            time.sleep(POLL_S)
+            bar.update(min(round(time.monotonic() - start_s), bar.total) - bar.n)
+            t, c = terrain.poll(), clock.poll()
+            if goal_tick is None and t is not None and t.final_reached:
+                goal_tick = int(t.header.sim_tick)
+                bar.set_postfix_str("final target reached")
+            if c is None or goal_tick is None or stopping:
+                continue
+            if (int(c.header.sim_tick) - goal_tick) * CPG_DT_S >= REST_S:
+                proc.send_signal(signal.SIGINT)  # as Ctrl-C: the launcher stops every service, prints its summary
+                stopping = True
 
 
 def summary_lines(cfg: DemoConfig, up: dict[str, object], video: str) -> list[str]:
@@ -112,7 +152,7 @@ def run_demo(cfg: DemoConfig) -> int:
     ttg = up.get("time_to_goal_s")
     end_s = float(ttg) + REST_S if up.get("success") and isinstance(ttg, int | float) else None
     try:
-        r = render(str(recording), cfg.out, RenderConfig(end_s=end_s))
+        r = render(str(recording), cfg.out, RenderConfig(fps=cfg.fps, end_s=end_s))
     except RecordingError as e:
         raise CliError(str(e)) from e
     video = f"{r.path} ({r.frames} frames, {r.width_px}x{r.height_px} at {r.fps} fps, {r.sim_s:.1f} s)"
@@ -124,7 +164,7 @@ def run_demo(cfg: DemoConfig) -> int:
 
 # -- command line ------------------------------------------------------------------------------------
 def _cmd_demo(args: argparse.Namespace) -> int:
-    cfg = DemoConfig(args.task, args.level, args.seed, args.duration, args.out, args.log)
+    cfg = DemoConfig(args.task, args.level, args.seed, args.duration, args.out, args.fps, args.log)
     return run_demo(cfg)
 
 
@@ -136,8 +176,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         "demo",
         help="the whole stack crossing a task course on the bus, recorded, rendered to a video, summarised",
         description="Run `cns up --task T --level L --duration S --json` (sim, cpg, mid, high, camera and the "
-        "recorder as processes on Zenoh), render its recording with `cns render` (third-person view, the depth "
-        "image inset) and print whether the course was crossed. Exit code 0: crossed without a fall.",
+        f"recorder as processes on Zenoh) until {REST_S:g} s after the final target, render its recording with "
+        "`cns render` (third-person view, the depth image inset) and print whether the course was crossed. Exit "
+        "code 0: crossed without a fall.",
     )
     p.add_argument("--task", choices=tuple(Task), default=DEMO_TASK, help=f"the course (default {DEMO_TASK})")
     p.add_argument(
@@ -153,9 +194,11 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         "--duration",
         type=positive_float,
         default=DEMO_DURATION_S,
-        help=f"how long the stack runs [s of wall time from launch] (default {DEMO_DURATION_S:g})",
+        help=f"the longest the stack runs [s of wall time from launch] (default {DEMO_DURATION_S:g}); it stops "
+        f"{REST_S:g} s of sim time after the final target",
     )
     p.add_argument("--out", type=Path, default=Path("runs/demo.mp4"), help="the video (default runs/demo.mp4)")
+    p.add_argument("--fps", type=positive_float, default=DEMO_FPS, help=f"its frame rate [Hz] (default {DEMO_FPS:g})")
     p.add_argument("--log", type=Path, default=Path("runs/demo.log"), help="the services' output (runs/demo.log)")
     p.set_defaults(func=_cmd_demo)
 

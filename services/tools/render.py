@@ -51,8 +51,9 @@ INSET_MARGIN_PX = 8
 """inset distance from the top-right corner [px]"""
 ROOF_ALPHA = 0.25
 """opacity of roofs (alley levels 4–5, caves) in the video, so the robot under them stays in sight"""
-COURSE_CAMERA = TrackingCamera(distance_m=2.0, azimuth_deg=60.0, elevation_deg=-25.0, lookat_z_m=0.1)
-"""the third-person view: 2 m from the torso, from behind on the right (courses run along +x), looking down 25°"""
+COURSE_CAMERA = TrackingCamera(distance_m=2.0, azimuth_deg=20.0, elevation_deg=-35.0, lookat_z_m=0.1)
+"""the third-person view: 2 m from the torso, from behind and a little to the right (courses run along +x),
+looking down 35° (into the alley between its walls)"""
 
 
 class RecordingError(ValueError):

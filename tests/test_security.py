@@ -266,3 +266,27 @@ def test_another_services_certificate_cannot_read_the_depth_image(hub: tuple[Nod
         finally:
             stolen.undeclare()
             intruder.close()
+
+
+# -- the launch file's security: section -----------------------------------------------------------------------
+_LAUNCH = "services:\n  sim:\n    module: services.sim\n"
+
+
+@pytest.mark.maths
+def test_launch_file_security_section(tmp_path: Path) -> None:
+    from services.launcher.config import parse_launch
+
+    assert parse_launch(_LAUNCH).secure_dir is None
+    launch = parse_launch(f"root: {tmp_path}\nsecurity:\n  certs: certs\n" + _LAUNCH)
+    assert launch.secure_dir == tmp_path / "certs"
+
+
+@pytest.mark.maths
+@pytest.mark.parametrize(
+    ("section", "why"), [("security: {}\n", "needs certs"), ("security: {certs: a, ca: b}\n", "unknown key")]
+)
+def test_launch_file_security_section_errors(section: str, why: str) -> None:
+    from services.launcher.config import LaunchFileError, parse_launch
+
+    with pytest.raises(LaunchFileError, match=why):
+        parse_launch(section + _LAUNCH)

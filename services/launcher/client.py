@@ -116,7 +116,15 @@ class LauncherClient:
         self.connect = tuple(connect)
         self.host = host
         self.key = topic_key("launcher_control", self.robot, host=host)
-        bus = _CliBus(robot=self.robot, hub=self.hub, listen=(DEFAULT_LISTEN,), connect=self.connect)
+        env = BusConfig.from_env()  # the secure profile of $CNS_SECURE_DIR, with this host's cli certificate
+        bus = _CliBus(
+            robot=self.robot,
+            hub=self.hub,
+            listen=(DEFAULT_LISTEN,),
+            connect=self.connect,
+            secure_dir=env.secure_dir,
+            secure_host=env.secure_host,
+        )
         self._opened_s = time.monotonic()
         try:
             self._node = Node("cli", bus)

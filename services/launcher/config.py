@@ -144,6 +144,9 @@ class LaunchFile:
     """environment of every service"""
     hosts: Mapping[str, HostSpec] = field(default_factory=lambda: MappingProxyType({}))
     """machines and their network settings; ``local`` needs no entry"""
+    secure_dir: Path | None = None
+    """``security: {certs: DIR}`` (relative to ``root``), or ``cns up --secure DIR``: the folder of ``cns certs``; every
+    link of every process then runs over mutual TLS with the topic table's access-control list (docs/security.md)"""
 
     def service(self, name: str) -> ServiceSpec:
         for s in self.services:
@@ -289,7 +292,7 @@ def _kind(raw: Any) -> str:
     return {dict: "a mapping", list: "a list", type(None): "empty"}.get(type(raw), f"{type(raw).__name__} {raw!r}")
 
 
-_TOP_KEYS = ("robot", "hub", "control", "root", "runs", "record", "recording", "env", "hosts", "services")
+_TOP_KEYS = ("robot", "hub", "control", "root", "runs", "record", "recording", "env", "hosts", "security", "services")
 _HOST_KEYS = ("listen", "connect", "control")
 _SERVICE_KEYS = (
     "command",
@@ -451,6 +454,12 @@ def parse_launch(text: str, path: str = "<launch>", environ: Mapping[str, str] |
     root = PACKAGE_ROOT
     if d.get("root") not in (None, ""):
         root = (base / r.string("root", d["root"])).resolve()
+    secure_dir = None
+    if d.get("security") is not None:
+        sec = r.keys("security", d["security"], ("certs",))
+        if "certs" not in sec:
+            raise r.fail("security", "needs certs: the folder of cns certs --out DIR")
+        secure_dir = (root / r.string("security.certs", sec["certs"])).resolve()
     return LaunchFile(
         path=path,
         services=services,
@@ -463,6 +472,7 @@ def parse_launch(text: str, path: str = "<launch>", environ: Mapping[str, str] |
         recording=r.string("recording", d.get("recording", "runs/{run}.mcap")),
         env=r.env("env", d.get("env", {}) or {}),
         hosts=MappingProxyType(hosts),
+        secure_dir=secure_dir,
     )
 
 

@@ -225,6 +225,8 @@ class Supervisor:
             listen=(self.launch.control_of(self.host), *h.listen),
             connect=(*h.connect, *env_connect),
             open_wait_ms=0,
+            secure_dir=None if self.launch.secure_dir is None else str(self.launch.secure_dir),
+            secure_host=self.host,
         )
 
     def child_env(self, s: Service) -> dict[str, str]:
@@ -246,6 +248,9 @@ class Supervisor:
             "PYTHONUNBUFFERED": "1",
             "PYTHONPATH": os.pathsep.join(dict.fromkeys(paths)),
         }
+        env.pop("CNS_SECURE_DIR", None)  # the launch file's profile, not the caller's shell, decides
+        if self.launch.secure_dir is not None:
+            env["CNS_SECURE_DIR"] = str(self.launch.secure_dir)
         env.update(s.planned.env)
         return env
 

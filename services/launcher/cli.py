@@ -8,9 +8,11 @@ parser of its own with the same commands. Bad arguments or launch files raise ``
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 from collections.abc import Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from services.clitools import CliError, positive_float, standalone_main
@@ -73,6 +75,15 @@ def cmd_up(args: argparse.Namespace) -> int:
         _fail(str(e))
     if args.host != LOCAL_HOST and args.host not in launch.hosts:
         _fail(f"{launch.path}: no host {args.host!r} in hosts (known: {', '.join([LOCAL_HOST, *launch.hosts])})")
+    if args.secure:  # over the launch file's security: section
+        launch = dataclasses.replace(launch, secure_dir=Path(args.secure).resolve())
+    if launch.secure_dir is not None:
+        from services.bus.security import Identity, SecurityError
+
+        try:
+            Identity.find(launch.secure_dir, args.host, "launcher")
+        except SecurityError as e:
+            _fail(str(e))
     options = UpOptions(host=args.host, duration_s=args.duration, record=args.record, json=args.json)
     try:
         summary = Supervisor(launch, options).run()
@@ -191,6 +202,12 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     up.add_argument("file", nargs="?", metavar="LAUNCH.yaml", help="launch file (default: the packaged default)")
     up.add_argument("--duration", type=positive_float, metavar="S", help="stop everything after S seconds")
     up.add_argument("--json", action="store_true", help="print one JSON object at exit; service output to stderr")
+    up.add_argument(
+        "--secure",
+        metavar="DIR",
+        help="the secure profile with the certificates of `cns certs --out DIR`: mutual TLS on every link, the topic "
+        "table's access-control list (docs/security.md); overrides the launch file's security: section",
+    )
     up.add_argument("--host", default=LOCAL_HOST, help="start the services of this host (default: local)")
     up.add_argument("--task", choices=["stairs", "gap", "alley", "slope"], help="the sim plays a task course")
     up.add_argument("--level", type=int, choices=range(1, 6), default=1, metavar="1..5", help="task level")

@@ -290,3 +290,53 @@ def test_launch_file_security_section_errors(section: str, why: str) -> None:
 
     with pytest.raises(LaunchFileError, match=why):
         parse_launch(section + _LAUNCH)
+
+
+# -- the whole stack ---------------------------------------------------------------------------------------------
+@pytest.mark.stack
+def test_the_stack_walks_with_the_profile_on(tmp_path: Path) -> None:
+    """`cns up --secure DIR` with the default launch file (sim, cpg, mid, the student, camera, recorder): it walks,
+    nothing fails, and the recorder (the identity that reads everything) got the joint targets and the depth."""
+    import subprocess
+    import sys
+
+    from mcap.reader import make_reader
+
+    from tests.stack import ROOT
+
+    certs = tmp_path / "certs"
+    made = subprocess.run(
+        [sys.executable, "-m", "services.cli", "certs", "--out", str(certs)], cwd=ROOT, capture_output=True, text=True
+    )
+    assert made.returncode == 0, made.stderr
+    env = {
+        **os.environ,
+        "CNS_ROBOT": f"sec{os.getpid()}",
+        "CNS_ZENOH_HUB": f"tcp/127.0.0.1:{free_port()}",
+        "CNS_LAUNCHER_CONTROL": f"tcp/127.0.0.1:{free_port()}",
+        "PYTHONPATH": str(ROOT),
+    }
+    env.pop("CNS_SECURE_DIR", None)
+    # the duration counts from the launch: on a loaded 2-core machine the learned levels take ~20 s to be healthy
+    up = subprocess.run(
+        [sys.executable, "-m", "services.cli", "up", "--secure", str(certs), "--duration", "40", "--json"],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=150,
+    )
+    assert up.returncode == 0, up.stderr[-3000:]
+    summary = json.loads(up.stdout)
+    assert summary["startup_s"] is not None, f"the start gate never opened: {summary}"
+    assert summary["forward_m"] >= 1.0 and summary["fell"] is False, summary
+    states = {n: (row["state"], row["restarts"]) for n, row in summary["services"].items()}
+    assert states == {n: ("exited", 0) for n in ("recorder", "sim", "cpg", "mid", "high", "camera")}, states
+    robot = env["CNS_ROBOT"]
+    counts: dict[str, int] = {}
+    with open(summary["recording"], "rb") as f:
+        for _, channel, _ in make_reader(f).iter_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    for topic in ("joint_targets", "depth", "skill", "cpg_command"):
+        assert counts.get(topic_key(topic, robot), 0) > 0, f"nothing recorded on {topic}: {counts}"
+    Path(summary["recording"]).unlink()

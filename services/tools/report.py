@@ -520,7 +520,19 @@ def _section_gaits(inp: Inputs) -> list[str]:
          "≥5 down", "tripod", "fell"),
         rows,
     )  # fmt: skip
-    out += ["", f"![Fig. 3c]({inp.figures.get('gaits', '')})", ""]
+    low = [s["feet_down_fraction"][0] + s["feet_down_fraction"][1] for s in r["skills"]]
+    three = [s["feet_down_fraction"][3] for s in r["skills"]]
+    tri = [s["tripod_fraction"] for s in r["skills"]]
+    hz = [s["step_hz"] for s in r["skills"]]
+    out += [
+        "",
+        f"Over the {len(r['skills'])} unit skills: at most one foot down in {min(low):.2f}–{max(low):.2f} of the "
+        f"ticks, three in {min(three):.2f}–{max(three):.2f}, an exact tripod in {min(tri):.2f}–{max(tri):.2f}; "
+        f"{min(hz):.1f}–{max(hz):.1f} steps per second per leg.",
+        "",
+        f"![Fig. 3c]({inp.figures.get('gaits', '')})",
+        "",
+    ]
     out += _table(
         ("question", "status"),
         [
@@ -717,6 +729,10 @@ def render_markdown(inp: Inputs) -> str:
         "gives this file. Paper: *Hierarchical learning control for autonomous robots inspired by central nervous "
         "system* (arXiv 2408.03525). Each section quotes what the paper states, then what this code measures, with "
         "the protocol that produced it and the JSON it came from.",
+        "",
+        "Regenerate: `cns report` (runs the Fig. 2b/2c, 2e and 3c protocols, about a minute, then reads everything), "
+        "`cns report --recorded-only` (reads only; after a new evaluation JSON is shipped), "
+        "`cns figure walk|osc|gaits` (one figure). Figures and the figure runs' JSONs are in docs/results/.",
         "",
     ]
     if inp.quick:

@@ -97,8 +97,10 @@ def test_sim_and_cpg_on_two_hosts_walk(two_hosts) -> None:
                 p.kill()
 
 
-def test_two_launchers_on_two_hosts(two_hosts, tmp_path) -> None:
-    """The launch-file way: one launcher per namespace; sim + camera on 'body', cpg + mid + high on 'brain'."""
+@pytest.mark.parametrize("secure", [False, True], ids=["tcp", "secure"])
+def test_two_launchers_on_two_hosts(two_hosts, tmp_path, secure: bool) -> None:
+    """The launch-file way: one launcher per namespace; sim + camera on 'body', cpg + mid + high on 'brain'; with
+    ``secure`` every link over mutual TLS with the certificates of each host (docs/security.md)."""
     ns_a, ns_b = two_hosts
     mid = steady_mid_checkpoint(tmp_path)
     two_hosts_yaml = (ROOT / "services" / "launcher" / "two_hosts.yaml").read_text()
@@ -121,6 +123,13 @@ def test_two_launchers_on_two_hosts(two_hosts, tmp_path) -> None:
     )
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     up = [sys.executable, "-m", "services.launcher", "up", str(launch), "--json", "--no-record"]
+    if secure:
+        certs = tmp_path / "certs"
+        hosts = ["--host", f"body={ADDR_A}", "--host", f"brain={ADDR_B}"]
+        subprocess.run(
+            [sys.executable, "-m", "services.cli", "certs", "--out", str(certs), *hosts], env=env, check=True
+        )
+        up += ["--secure", str(certs)]
     netns = ["ip", "netns", "exec"]
     body = subprocess.Popen(
         [*netns, ns_a, *up, "--host", "body", "--duration", "25"],

@@ -46,24 +46,29 @@ def frames_of(mp4: Path) -> list[np.ndarray]:
 
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """About 3 s of sim, cpg and camera on gap level 5 (seed 3), recorded by the recorder service: body
+    """3 s or more of sim, cpg and camera on gap level 5 (seed 3), recorded by the recorder service: body
     states, joint angles and depth images of a real walk, and the world in the recording's metadata."""
     out = tmp_path_factory.mktemp("render") / "run.mcap"
     with Stack() as s:
+        s.start("sim", env=WORLD)  # the hub: the others connect to it
         s.start("recorder", str(out), env=WORLD)
-        s.wait_alive("recorder", 60)
-        s.start("sim", env=WORLD)
         s.start("cpg")
         s.start("camera", "--noise", "student", env=WORLD)
-        for name in ("sim", "cpg", "camera"):
-            s.wait_alive(name, 60)
+        for name in ("sim", "recorder", "cpg", "camera"):
+            s.wait_alive(name, 90)
         depth = s.probe.input("depth")
 
-        def past_3_s() -> bool:
+        def tick() -> int | None:
             depth.poll()
-            return depth.latest is not None and depth.latest.header.sim_tick >= 600
+            return None if depth.latest is None else int(depth.latest.header.sim_tick) + 1
 
-        wait_for(past_3_s, 120, "depth images past 3 s of sim time")
+        start = wait_for(tick, 60, "a depth image") - 1  # everything is recorded from here on
+
+        def recorded_3_s() -> bool:
+            t = tick()
+            return t is not None and t - 1 >= start + round(3.0 / CPG_DT_S)
+
+        wait_for(recorded_3_s, 120, "3 s of sim time recorded with depth images")
         s.signal("recorder", signal.SIGINT)
         assert s.procs["recorder"].wait(30) == 0
     return out

@@ -43,7 +43,7 @@ RECORDED: dict[str, str] = {
 }
 STUDENT_GLOB = ("checkpoints/student", "eval_*.json")
 #: the baselines of Fig. 4c (issue 15): folder name under checkpoints/baselines -> the paper's name
-BASELINES: dict[str, str] = {"no_alpha": "NoAlpha", "no_vpath": "NoVpath", "no_lpath": "NoLpath", "cpg_rl": "CPG-RL"}
+BASELINES: dict[str, str] = {"noalpha": "NoAlpha", "novpath": "NoVpath", "nolpath": "NoLpath", "cpgrl": "CPG-RL"}
 BASELINE_EVAL = "checkpoints/baselines/<name>/eval.json"  # the JSON of `cns eval tasks --policy <folder> --json`
 TEACHER_TASKS: tuple[str, ...] = ("stairs", "gap", "alley", "slope")
 LEARNING_RUNS: tuple[tuple[str, str], ...] = (

@@ -7,7 +7,10 @@
   does no CPG maths, so this is what our message layer costs on top of Zenoh;
 - ``service_hop_rtt_us``: the same hop answered by the real cpg service, i.e. plus one CPG step
   (oscillator, pose solver, IK) and its CpgState message;
-- ``lockstep_rtf``: sim time over wall time of the real sim (lockstep clock) and cpg services.
+- ``lockstep_rtf``: sim time over wall time of the real sim (lockstep clock) and cpg services;
+- with ``secure``, ``secure_hop_rtt_us``: the typed hop again with the secure profile (mutual TLS and the topic
+  table's access-control list on both sides, certificates made for the run), and ``secure_ratio_p50`` over the
+  plain hop of the same run (docs/security.md).
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import os
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -26,6 +30,7 @@ from schemas.clock_pb2 import Clock, ClockMode
 from schemas.joint_targets_pb2 import JointTargets
 from services.bus.config import BusConfig
 from services.bus.node import Node
+from services.bus.security import make_certs
 from services.constants import CPG_DT_S
 from services.robot.model import default_leg_geometry
 from services.sim.node import joint_target_rules
@@ -39,8 +44,12 @@ def _free_hub() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
-def _spawn(hub: str, *argv: str) -> subprocess.Popen[bytes]:
+def _spawn(hub: str, *argv: str, secure_dir: str | None = None) -> subprocess.Popen[bytes]:
     env = {**os.environ, "CNS_ZENOH_HUB": hub}
+    env.pop("CNS_SECURE_DIR", None)
+    env.pop("CNS_HOST", None)
+    if secure_dir is not None:
+        env["CNS_SECURE_DIR"] = secure_dir
     return subprocess.Popen([sys.executable, *argv], env=env, start_new_session=True)
 
 
@@ -105,10 +114,10 @@ def _raw_rtt(hub: str, n: int) -> list[float]:
         _stop(child)
 
 
-def _hop_rtt(hub: str, n: int, argv: tuple[str, ...]) -> list[float]:
-    child = _spawn(hub, *argv)
+def _hop_rtt(hub: str, n: int, argv: tuple[str, ...], secure_dir: str | None = None) -> list[float]:
+    child = _spawn(hub, *argv, secure_dir=secure_dir)
     try:
-        with Node("sim", BusConfig(hub=hub, is_hub=True)) as node:
+        with Node("sim", BusConfig(hub=hub, is_hub=True, secure_dir=secure_dir)) as node:
             clock = node.output("clock")
             targets = node.input("joint_targets", rules=joint_target_rules(default_leg_geometry()))  # as the sim checks
             watch = node.watch()
@@ -171,13 +180,21 @@ def _lockstep_rtf(hub: str, ticks: int) -> float:
         _stop(sim)
 
 
-def bench_bus(n: int = 2000, ticks: int = 2000) -> dict:
+def bench_bus(n: int = 2000, ticks: int = 2000, secure: bool = False) -> dict:
     raw = _raw_rtt(_free_hub(), n)
-    hop = _hop_rtt(_free_hub(), n, ("-m", "services.bench.bus", "--echo", "typed"))
+    typed = ("-m", "services.bench.bus", "--echo", "typed")
+    hop = _hop_rtt(_free_hub(), n, typed)
+    secured: dict[str, object] = {}
+    if secure:
+        with tempfile.TemporaryDirectory(prefix="cns-bench-certs-") as certs:
+            make_certs(certs)
+            s = _percentiles(_hop_rtt(_free_hub(), n, typed, secure_dir=certs))
+        secured = {"secure_hop_rtt_us": s, "secure_ratio_p50": round(s["p50"] / _percentiles(hop)["p50"], 3)}
     service = _hop_rtt(_free_hub(), n, ("-m", "services.cpg"))
     rtf = _lockstep_rtf(_free_hub(), ticks)
     r, h = _percentiles(raw), _percentiles(hop)
     return {
+        **secured,
         "raw_rtt_us": r,
         "hop_rtt_us": h,
         "service_hop_rtt_us": _percentiles(service),

@@ -66,6 +66,8 @@ class BusBench:
     """round trips per measurement"""
     ticks: int = 2000
     """lockstep ticks for the real-time factor"""
+    secure: bool = False
+    """also the typed hop with the secure profile (mutual TLS + access control, docs/security.md) and its ratio"""
 
     def __post_init__(self) -> None:
         require(self, at_least_one=("round_trips", "ticks"))
@@ -87,7 +89,7 @@ def measure(name: str, cfg: PhysicsBench | TrainBench | CameraBench | BusBench) 
         return bench_camera(seconds=cfg.seconds, sizes=(1, 64), nthread=cfg.threads)
     from services.bench.bus import bench_bus
 
-    return bench_bus(n=cfg.round_trips, ticks=cfg.ticks)
+    return bench_bus(n=cfg.round_trips, ticks=cfg.ticks, secure=cfg.secure)
 
 
 @one_line_errors("cns bench")
@@ -139,7 +141,7 @@ COMMANDS: tuple[ConfigCommand, ...] = (
     ConfigCommand(
         "bus",
         BusBench,
-        lambda: (Flag("round_trips"), Flag("ticks")),
+        lambda: (Flag("round_trips"), Flag("ticks"), Flag("secure")),
         _run,
         "Zenoh round trips (raw vs our sim->cpg->sim hop) and the lockstep real-time factor",
         "Raw zenoh-python ping-pong, the same hop through cns's bus layer and through the real cpg service, and "

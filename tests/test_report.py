@@ -154,3 +154,14 @@ def test_gait_stats_of_an_ideal_tripod_and_of_a_wave() -> None:
     assert w["feet_down_fraction"][5] == 1.0
     assert w["duty_factor"] == pytest.approx(5 / 6, abs=0.01)
     assert w["step_hz"] == pytest.approx(1.0, abs=0.2)
+
+
+@pytest.mark.maths
+def test_figure_with_a_missing_checkpoint_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from services.cli import main
+
+    assert main(["figure", "gaits", "--checkpoint", str(tmp_path / "nope.pt"), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("cns figure: error:") and "nope.pt" in err and "\n" not in err
+    assert main(["report", "--quick", "--recorded-only"]) == 2
+    assert "\n" not in capsys.readouterr().err.strip()

@@ -45,7 +45,7 @@ topics:
     rate_hz: 200
     period_ticks: 1
     publisher: sim
-    subscribers: [cpg, mid, high]
+    subscribers: [cpg, mid, high, camera]
     latest: true
     doc: sim tick, sim time and clock mode (realtime | lockstep)
 

@@ -262,8 +262,10 @@ class PeerWatch:
         self._live = self.session.liveliness().declare_subscriber(
             liveliness_key("*", self.robot), zenoh.handlers.FifoChannel(256), history=True
         )
+        # a ring, not a FIFO: a full FIFO blocks Zenoh's callback thread, which stalls every subscription of the
+        # process (seen: a test probe that did not poll for 20 s stopped receiving anything); old beats may go
         self._beats = self.session.declare_subscriber(
-            topic_key("heartbeat", self.robot, service="*"), zenoh.handlers.FifoChannel(1024)
+            topic_key("heartbeat", self.robot, service="*"), zenoh.handlers.RingChannel(1024)
         )
 
     def poll(self) -> None:

@@ -225,10 +225,11 @@ def test_sim_publishes_privileged_terrain_on_a_task() -> None:
         assert len(m.target_heading) == 2 and np.all(np.abs(m.target_heading) < 0.5)  # both targets ahead
 
 
-def _teacher_inprocess(task: str, level: int, task_seed: int, seed: int, ticks: int, teacher) -> np.ndarray:
+def _high_inprocess(task: str, level: int, task_seed: int, seed: int, ticks: int, decide: Any) -> np.ndarray:
     """The in-process rollout of the bus's robot: one ``VecRuntime`` on the sim's course (``TaskScene.model``) with
-    the sim's initial state, the teacher deciding every 120 ticks from ``policy_io``'s builders, the mid policy every
-    12 ticks (both row by row, as the services call them), and the rest once the final target is reached."""
+    the sim's initial state, ``decide(rt, scene, o)`` (o: the teacher's observation from ``policy_io``'s builders)
+    giving a^h every 120 ticks, the mid policy every 12 ticks (both row by row, as the services call them), and the
+    rest once the final target is reached."""
     from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
     from services.high.policy_io import REST_ACTION, decode_action, high_observation_vector, privileged_terrain_arrays
     from services.learning.checkpoint import load_policy
@@ -251,7 +252,8 @@ def _teacher_inprocess(task: str, level: int, task_seed: int, seed: int, ticks: 
                     scanner, rt.torso_xyz(), yaw_from_quat(rt.torso_quat()), scene.targets_m[None]
                 )
                 o = high_observation_vector(rt.proprioception(), h, d)[0]
-                delta, z, z_norm = decode_action(np.asarray(REST_ACTION if final else teacher(o), dtype=float)[None])
+                a = REST_ACTION if final else decide(rt, scene, o)
+                delta, z, z_norm = decode_action(np.asarray(a, dtype=float)[None])
                 rt.set_lateral(delta, z_norm, rest=np.array([True]) if final else None)
             n = min(MID_PERIOD_TICKS, ticks - rt.tick)
             rt.cpg.set_action(np.asarray(mid(policy_observation(rt, z)[0]), dtype=float)[None])
@@ -284,7 +286,56 @@ def test_lockstep_parity_with_a_teacher_on_a_task_course() -> None:
         st.start("cpg", "--seed", str(seed), "--expect", "mid,high")
         st.start("high", "--checkpoint", str(teacher_ckpt))
         last = _run_to_end(sim, body)
-    expect = _teacher_inprocess(task, level, task_seed, seed, ticks, load_policy(teacher_ckpt, HIGH_SPEC))
+    teacher = load_policy(teacher_ckpt, HIGH_SPEC)
+    expect = _high_inprocess(task, level, task_seed, seed, ticks, lambda rt, scene, o: teacher(o))
     assert last is not None and last.header.sim_tick == ticks
     assert np.abs(np.asarray(last.position) - expect).max() < 1e-6
     assert reached_final(expect[None, :2], build_task(task, level, task_seed).targets_m[None])[0]  # climbed, rests
+
+
+def test_lockstep_parity_with_the_student_and_the_camera_on_a_task_course() -> None:
+    """sim + cpg + mid + high (the shipped student) + camera in lockstep on alley level 5 vs the same robot in
+    process: torso within 1e-6 m after 20 s. The camera renders the image of each decision tick and nothing between
+    (its noise stream then draws what ``RobotCameras`` draws in process), the student waits for it."""
+    from dataclasses import replace
+
+    import torch
+
+    from services.camera.depth import STUDENT_NOISE
+    from services.camera.robots import RobotCameras
+    from services.high.student import load_student, student_action
+
+    task, level, task_seed, seed, camera_seed, ticks = "alley", 5, 0, 0, 7, 4000
+    student_ckpt = ROOT / "checkpoints/student/policy.pt"
+    world = {"CNS_TASK": task, "CNS_TASK_LEVEL": str(level), "CNS_TASK_SEED": str(task_seed)}  # the camera's course
+    with Stack() as st:
+        body = st.probe.input("body_state")
+        sim = st.start(
+            "sim", "--clock", "lockstep", "--max-ticks", str(ticks), "--seed", str(seed),
+            "--task", task, "--level", str(level), "--task-seed", str(task_seed),
+        )  # fmt: skip
+        st.wait_alive("sim")
+        st.start("camera", "--noise", "student", "--seed", str(camera_seed), env=world)
+        st.wait_alive("camera", 60.0)  # as the start gate of cns up: the first decision is waited for, not missed
+        st.start("mid", "--checkpoint", str(ROOT / "checkpoints/mid/policy.pt"), "--expect", "high")
+        st.start("cpg", "--seed", str(seed), "--expect", "mid,high")
+        st.start("high", "--policy", str(student_ckpt))
+        last = _run_to_end(sim, body, timeout_s=240.0)
+    net, _ = load_student(student_ckpt)
+    torch.set_num_threads(1)  # as the high service runs it
+    cams: dict[str, RobotCameras] = {}
+
+    def decide(rt: VecRuntime, scene: Any, o: np.ndarray) -> np.ndarray:
+        if not cams:
+            cams["c"] = RobotCameras.for_terrain(scene.terrain, noise=replace(STUDENT_NOISE, seed=camera_seed))
+        depth = cams["c"].render(rt.qpos(), scene.targets_m[None])
+        return student_action(net, depth, o[None, :34])[0][0]
+
+    try:
+        expect = _high_inprocess(task, level, task_seed, seed, ticks, decide)
+    finally:
+        for c in cams.values():
+            c.close()
+    assert last is not None and last.header.sim_tick == ticks
+    assert np.abs(np.asarray(last.position) - expect).max() < 1e-6
+    assert expect[0] > 1.0  # it walked into the alley

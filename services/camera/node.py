@@ -1,4 +1,7 @@
-"""The camera service: renders the head depth camera of its own copy of the scene at 10 Hz of wall time.
+"""The camera service: renders the head depth camera of its own copy of the scene at 10 Hz of wall time; in
+lockstep, once per decision tick (t % 120 == 0) from that tick's body state and joint angles, and nothing between,
+so that the image and the noise drawn for it are those of the in-process rollout (``RobotCameras``); the same image
+again every 0.1 s while the sim stands at that tick (a high level that joins late gets it, as the sim's tick).
 
     python -m services.camera [--hz 10] [--renderer raycast|gl] [--width 64 --height 64]
 
@@ -27,12 +30,13 @@ import mujoco
 import numpy as np
 
 from schemas.body_state_pb2 import BodyState
+from schemas.clock_pb2 import Clock, ClockMode
 from schemas.depth_image_pb2 import DepthImage
 from schemas.heartbeat_pb2 import ServiceState
 from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
 from services.bus.lifecycle import Stop, stop_on_signals
-from services.bus.node import Node
+from services.bus.node import Input, Node
 from services.camera.depth import (
     RENDERERS,
     CameraConfig,
@@ -43,6 +47,7 @@ from services.camera.depth import (
     make_renderer,
 )
 from services.camera.image import ENCODING
+from services.constants import HIGH_PERIOD_TICKS
 from services.robot.initial import reset_to_home
 from services.robot.model import SCENES, model_index
 from services.sim.markers import place_markers_home
@@ -52,6 +57,7 @@ log = logging.getLogger("cns.camera")
 
 SERVICE = "camera"
 _LOOP_SLEEP_MAX_S = 0.02  # longest sleep of the loop: inputs are polled and signals seen at >= 50 Hz
+_LOCKSTEP_POLL_S = 0.001  # lockstep: the sim waits for the decision's image, so look often
 
 
 @dataclass(frozen=True)
@@ -146,21 +152,57 @@ def main(cfg: CameraServiceConfig, stop: Stop | None = None) -> int:
     return 0
 
 
+def _lockstep(clock_in: Input, timeout_s: float) -> bool:
+    """Whether the sim's latest (fresh) Clock says lockstep."""
+    c: Clock | None = clock_in.latest
+    return c is not None and c.mode == ClockMode.CLOCK_MODE_LOCKSTEP and clock_in.age_s() < timeout_s
+
+
+def _decision_frame(body: BodyState | None, prop: Proprioception | None, last_tick: int) -> bool:
+    """Lockstep: whether the latest body state and proprioception are both of a new decision tick (the sim stands
+    there until the high level has decided, so this is the image the student waits for)."""
+    if body is None or prop is None:
+        return False
+    t = body.header.sim_tick
+    return t % HIGH_PERIOD_TICKS == 0 and t != last_tick and prop.header.sim_tick == t
+
+
 def _loop(node: Node, camera: DepthCamera, cfg: CameraServiceConfig, stop: Stop) -> None:
     body_in = node.input("body_state")
     prop_in = node.input("proprioception")
+    clock_in = node.input("clock")
     depth_out = node.output("depth")
     node.set_state(ServiceState.SERVICE_STATE_WAITING)
     node.heartbeat(0, force=True)
     period_s = 1.0 / cfg.hz
     next_frame_s = time.monotonic()
-    sim_tick, frames = 0, 0
+    sim_tick, frames, last_decision_tick = 0, 0, -1
+    last_image: DepthImage | None = None
+    last_put_s = -float("inf")
     while not stop.is_set():
         body_in.poll()  # every loop, so that garbage is counted as it comes
         prop_in.poll()
+        clock_in.poll()
         body: BodyState | None = body_in.latest
         if body is not None:
             sim_tick = body.header.sim_tick
+        if _lockstep(clock_in, cfg.stale_after_s):  # the image of each decision tick, nothing between
+            prop_now: Proprioception | None = prop_in.latest
+            if body is not None and prop_now is not None and _decision_frame(body, prop_now, last_decision_tick):
+                camera.set_pose(body, np.asarray(prop_now.joint_pos))
+                last_image = camera.message(camera.render(), sim_tick)
+                depth_out.put(last_image, sim_tick)
+                frames, last_decision_tick, last_put_s = frames + 1, sim_tick, time.monotonic()
+                node.set_state(ServiceState.SERVICE_STATE_RUNNING)
+            elif last_image is not None and sim_tick == last_decision_tick and time.monotonic() - last_put_s > 0.1:
+                depth_out.put(last_image, sim_tick)  # the sim still stands there: a late high level gets it too
+                last_put_s = time.monotonic()
+            node.heartbeat(sim_tick)
+            if cfg.max_frames is not None and frames >= cfg.max_frames:
+                break
+            stop.wait(_LOCKSTEP_POLL_S)
+            next_frame_s = time.monotonic()
+            continue
         now_s = time.monotonic()
         if now_s >= next_frame_s:
             next_frame_s += period_s

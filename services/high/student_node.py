@@ -1,9 +1,9 @@
 """The high-level service running the depth-image student (Methods, second stage; eq. (19)–(20)), 1.67 Hz.
 
 ``python -m services.high --student PATH``. On each tick with ``sim_tick % 120 == 0`` the service waits (up to
-``StudentNodeConfig.depth_wait_s``; in lockstep up to ``lockstep_depth_wait_s`` while the camera is alive: the sim
-stands at the tick meanwhile, so the image is the one of the tick) for a ``depth`` image rendered at that tick or
-later, builds s exactly as the
+``StudentNodeConfig.depth_wait_s``; in lockstep, known from the sim's Clock however late it comes, up to
+``lockstep_depth_wait_s`` unless a camera seen before is lost: the sim stands at the tick meanwhile, so the image is
+the one of the tick) for a ``depth`` image rendered at that tick or later, builds s exactly as the
 teacher does (``proprio_vector`` of the tick's Proprioception and the latest CpgState, clipped: ``clip_proprio``, the
 first 34 values of the teacher's observation), computes â^h = ``student_action(net, depth[None], s[None])`` (the
 student's own headings d̂, no privileged input) and publishes it like the teacher (``node.publish_decision``:
@@ -125,9 +125,10 @@ def main(cfg: StudentNodeConfig, stop: Stop | None = None) -> int:
         lateral_out = node.output("lateral_command")
         skill_out = node.output("skill")
         gate = DecisionGate(HIGH_PERIOD_TICKS, catch_up=cfg.catch_up)
-        pending: tuple[Proprioception, float, bool] | None = None  # (tick's message, deadline, lockstep)
+        pending: tuple[Proprioception, float, bool] | None = None  # (tick's message, since [s], lockstep)
         last_z: np.ndarray | None = None
         holding, resting, error, tick = False, False, "", 0
+        camera_seen = False  # alive once: only then is its absence a loss
         while not stop_event.is_set():
             cpg_in.poll()
             depth_in.poll()
@@ -137,17 +138,21 @@ def main(cfg: StudentNodeConfig, stop: Stop | None = None) -> int:
             if (prop := prop_in.poll()) is not None:
                 tick = prop.header.sim_tick
                 if gate.due(tick):
-                    lockstep = is_lockstep(clock_in, cfg.sim_timeout_s)
-                    wait_s = cfg.lockstep_depth_wait_s if lockstep else cfg.depth_wait_s
-                    pending = (prop, time.monotonic() + wait_s, lockstep)
+                    pending = (prop, time.monotonic(), False)
             if pending is not None:
-                prop, deadline, lockstep = pending
+                prop, since_s, lockstep = pending
+                # looked at again while waiting: the sim's first Clock may come after its first proprioception
+                lockstep = lockstep or is_lockstep(clock_in, cfg.sim_timeout_s)
+                pending = (prop, since_s, lockstep)
+                deadline = since_s + (cfg.lockstep_depth_wait_s if lockstep else cfg.depth_wait_s)
                 t = prop.header.sim_tick
                 image: DepthImage | None = depth_in.latest
                 terrain: PrivilegedTerrain | None = terrain_in.latest
                 image_ready = image is not None and image.header.sim_tick >= t
                 terrain_ready = terrain is None or same_period(terrain.header.sim_tick, t)
-                if lockstep and not image_ready and not peers.alive(CAMERA):
+                camera_alive = peers.alive(CAMERA)
+                camera_seen |= camera_alive
+                if lockstep and not image_ready and camera_seen and not camera_alive:
                     deadline = 0.0  # the camera is lost: no image of this tick will come
                 if (image_ready and terrain_ready) or time.monotonic() > deadline:
                     pending = None

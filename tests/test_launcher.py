@@ -216,30 +216,36 @@ def test_yaml_no_is_restart_no_and_env_defaults_expand() -> None:
 
 @pytest.mark.maths
 def test_default_launch_file_enables_levels_by_checkpoint(tmp_path: Path) -> None:
-    launch = parse_launch(
-        default_launch_text() + f"\nroot: {tmp_path}\n", "default.yaml", environ={"CNS_TASK": "alley"}
-    )
+    launch = parse_launch(default_launch_text() + f"\nroot: {tmp_path}\n", "default.yaml", environ={})
     assert launch.names == ("recorder", "sim", "cpg", "mid", "high", "camera")
     assert [s.name for s in launch.start_order()] == ["recorder", "sim", "cpg", "mid", "high", "camera"]
 
-    def running(record: bool | None = None) -> set[str]:
+    def running(launch: Any = launch, record: bool | None = None) -> set[str]:
         return {p.name for p in plan(launch, run="r", record=record) if p.skip is None}
 
     assert {"sim", "cpg"} <= running() and not running() & {"mid", "high", "camera"}
-    (tmp_path / "checkpoints/high/alley").mkdir(parents=True)
-    (tmp_path / "checkpoints/high/alley/policy.pt").write_bytes(b"")
+    student = tmp_path / "checkpoints/student/policy.pt"
+    student.parent.mkdir(parents=True)
+    student.write_bytes(b"")
     assert not running() & {"mid", "high", "camera"}  # high needs mid; the camera goes with high
+    high = {p.name: p for p in plan(launch, run="r")}["high"]
+    assert high.skip is not None and "mid" in high.skip
+    camera = {p.name: p for p in plan(launch, run="r")}["camera"]  # and the summary says why the camera is off
+    assert camera.skip == f"depends on high, which is skipped: {high.skip}"
     (tmp_path / "checkpoints/mid").mkdir(parents=True)
     (tmp_path / "checkpoints/mid/policy.pt").write_bytes(b"")
-    assert {"sim", "cpg", "mid", "high", "camera"} <= running()
-    assert {p.name: p for p in plan(launch, run="r")}["high"].argv[-1] == str(
+    assert {"sim", "cpg", "mid", "high", "camera"} <= running()  # the student by default, task or not
+    planned = {p.name: p for p in plan(launch, run="r")}
+    assert list(planned["high"].argv[-2:]) == ["--policy", str(student)]
+    assert list(planned["camera"].argv[-2:]) == ["--noise", "student"]
+    teacher_env = {"CNS_TASK": "alley", "CNS_HIGH_POLICY": "checkpoints/high/alley/policy.pt"}  # cns up --teacher
+    teacher = parse_launch(default_launch_text() + f"\nroot: {tmp_path}\n", "default.yaml", environ=teacher_env)
+    assert not running(teacher) & {"high", "camera"}  # no such teacher here
+    (tmp_path / "checkpoints/high/alley").mkdir(parents=True)
+    (tmp_path / "checkpoints/high/alley/policy.pt").write_bytes(b"")
+    assert {p.name: p for p in plan(teacher, run="r")}["high"].argv[-1] == str(
         tmp_path / "checkpoints/high/alley/policy.pt"
     )
-    no_task = parse_launch(default_launch_text() + f"\nroot: {tmp_path}\n", "default.yaml", environ={})
-    high = {p.name: p for p in plan(no_task, run="r")}["high"]  # a teacher needs a task's targets
-    assert high.skip == "enabled_if: CNS_TASK is not set (cns up --task sets it)"
-    camera = {p.name: p for p in plan(no_task, run="r")}["camera"]  # and the summary says why the camera is off
-    assert camera.skip == f"depends on high, which is skipped: {high.skip}"
     planned = {p.name: p for p in plan(launch, run="r", record=False)}
     assert planned["recorder"].skip == "recording is off"
     recorder = {p.name: p for p in plan(launch, run="r")}["recorder"]

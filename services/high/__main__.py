@@ -1,5 +1,6 @@
-"""``python -m services.high --checkpoint PATH`` (teacher policy), ``--student PATH`` (depth-image student, with
-the camera) or ``--commander [--z ZX ZY] [--delta-m L H GP GC WY] [--keyboard]`` (no network).
+"""``python -m services.high --policy PATH`` (a teacher or a student checkpoint: the file says which),
+``--checkpoint PATH`` (teacher policy), ``--student PATH`` (depth-image student, with the camera) or
+``--commander [--z ZX ZY] [--delta-m L H GP GC WY] [--keyboard]`` (no network).
 
 Exit codes: 0 after SIGINT/SIGTERM (or q in keyboard teleop), 2 for bad arguments or a
 missing/incompatible checkpoint (one line on stderr).
@@ -15,6 +16,7 @@ from pathlib import Path
 from services.bus.lifecycle import Stop, add_log_level, configure_logging
 from services.cpg.morphology import MORPH_NAMES, N_MORPH
 from services.high import commander, node, student_node
+from services.learning.checkpoint import CheckpointError, read_checkpoint
 
 HighModeConfig = node.HighConfig | student_node.StudentNodeConfig | commander.CommanderConfig
 """the settings of one of the three modes"""
@@ -26,6 +28,9 @@ def parse(argv: Sequence[str] | None = None) -> HighModeConfig:
         prog="python -m services.high", description="high level: teacher policy, student or commander"
     )
     mode = parser.add_mutually_exclusive_group(required=True)
+    mode.add_argument(
+        "--policy", type=Path, help="a teacher's or the student's checkpoint: its level (high, student) picks the mode"
+    )
     mode.add_argument("--checkpoint", type=Path, help="teacher policy checkpoint of level high")
     mode.add_argument(
         "--student", type=Path, help="depth-image student checkpoint (reads the camera; run it with --noise student)"
@@ -46,6 +51,15 @@ def parse(argv: Sequence[str] | None = None) -> HighModeConfig:
     add_log_level(parser)
     args = parser.parse_args(argv)
     configure_logging(args.log_level)
+    if args.policy is not None:
+        try:
+            level = read_checkpoint(args.policy)["level"]
+        except CheckpointError as e:
+            parser.exit(2, f"python -m services.high: {e}\n")
+        if level not in ("high", "student"):
+            why = f"a {level!r} policy, expected a teacher (high) or a student"
+            parser.exit(2, f"python -m services.high: {args.policy}: {why}\n")
+        args.student, args.checkpoint = (args.policy, None) if level == "student" else (None, args.policy)
     if args.checkpoint is not None or args.student is not None:
         if args.z is not None or args.delta_m is not None or args.keyboard:
             parser.error("--z, --delta-m and --keyboard belong to --commander")

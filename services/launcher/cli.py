@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from services.clitools import CliError, positive_float, standalone_main
-from services.launcher.config import LOCAL_HOST
+from services.launcher.config import LOCAL_HOST, STUDENT_CHECKPOINT
 
 if TYPE_CHECKING:
     from services.launcher.client import LauncherClient, ServiceStatus
@@ -56,8 +56,14 @@ def cmd_up(args: argparse.Namespace) -> int:
     from services.launcher.config import LaunchFileError, load_default, load_launch
     from services.launcher.supervisor import LauncherError, Supervisor, UpOptions
 
-    if args.task:  # the sim builds the course from these (services/sim/__main__.py), the launch file the teacher
+    if args.teacher and not args.task:
+        _fail("--teacher needs --task: a privileged teacher is trained for one task (checkpoints/high/<task>)")
+    if args.task:  # the sim builds the course from these (services/sim/__main__.py)
         os.environ.update({"CNS_TASK": args.task, "CNS_TASK_LEVEL": str(args.level), "CNS_TASK_SEED": str(args.seed)})
+    elif not args.terrain:  # no world asked for: the flat course with targets ahead
+        os.environ.update({"CNS_COURSE": "flat", "CNS_TASK_SEED": str(args.seed)})
+    # the high level of the default launch file: the student (camera + proprioception), or the task's teacher
+    os.environ["CNS_HIGH_POLICY"] = f"checkpoints/high/{args.task}/policy.pt" if args.teacher else STUDENT_CHECKPOINT
     if args.terrain:
         os.environ.update(
             {
@@ -195,7 +201,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         "up",
         help="start the services of a launch file and supervise them",
         description="Start the services of a launch file (default: services/launcher/default.yaml: sim, cpg, "
-        "and mid, high, camera where their checkpoints exist, plus the recorder) in dependency order, restart "
+        "and mid, high, camera where their checkpoints exist, plus the recorder; the high level runs the "
+        "depth-image student, on the task course of --task or else on a flat course with targets ahead) in "
+        "dependency order, restart "
         "them by their policy, and stop them all in reverse order on Ctrl-C, `cns down` or --duration. "
         "Format: docs/launcher.md.",
     )
@@ -211,7 +219,13 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     up.add_argument("--host", default=LOCAL_HOST, help="start the services of this host (default: local)")
     up.add_argument("--task", choices=["stairs", "gap", "alley", "slope"], help="the sim plays a task course")
     up.add_argument("--level", type=int, choices=range(1, 6), default=1, metavar="1..5", help="task level")
-    up.add_argument("--seed", type=int, default=0, help="seed of the task's targets")
+    up.add_argument("--seed", type=int, default=0, help="seed of the course's targets")
+    up.add_argument(
+        "--teacher",
+        action="store_true",
+        help="the high level runs the task's privileged teacher (checkpoints/high/<task>) instead of the "
+        "depth-image student (checkpoints/student)",
+    )
     up.add_argument("--terrain", metavar="FILE", help="the sim plays your height map (grayscale PNG or .npy)")
     up.add_argument("--scale-xy", type=positive_float, default=0.02, help="--terrain: metres per pixel")
     up.add_argument("--scale-z", type=positive_float, default=0.1, help="--terrain: metres for full white")

@@ -40,6 +40,8 @@ DEFAULT_FILE = "default.yaml"
 #: Repository root: the directory holding the ``services`` package (default ``root`` of a launch file).
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 #: Placeholders filled in ``command``, ``args``, ``env`` values and ``recording`` at launch.
+STUDENT_CHECKPOINT = "checkpoints/student/policy.pt"
+"""the depth-image student, relative to the repository root: the high level ``cns up`` runs unless --teacher"""
 PLACEHOLDERS = ("run", "run_dir", "root", "robot", "host", "recording", "python")
 
 _CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")

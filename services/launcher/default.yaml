@@ -2,9 +2,11 @@
 #
 # Always: the body (sim, the Zenoh hub) and the spinal cord (cpg). The learned levels only where
 # their checkpoints exist under `root` (default: the repository root): mid needs
-# checkpoints/mid/policy.pt, high needs mid and the teacher of the task `cns up --task T` plays,
-# checkpoints/high/T/policy.pt (no task: no high), the camera runs only together with high. The recorder writes runs/<run>.mcap (off with `cns up --no-record`); it is
-# optional, so a checkout without services.recorder still starts. Headless: no viewer; the camera
+# checkpoints/mid/policy.pt, high needs mid and its policy CNS_HIGH_POLICY: the depth-image student
+# checkpoints/student/policy.pt (`cns up`, on the task course or the flat course), or the task's
+# teacher checkpoints/high/T/policy.pt (`cns up --task T --teacher`); the camera runs only together
+# with high. The recorder writes runs/<run>.mcap (off with `cns up --no-record`); it is optional,
+# so a checkout without services.recorder still starts. Headless: no viewer; the camera
 # renders offscreen with MUJOCO_GL (egl unless set).
 #
 # Start together: every process is spawned at once (the `started` edges order the spawns, the stop
@@ -50,11 +52,11 @@ services:
     max_restarts: 10
     healthy_timeout_s: 60  # loads torch and the policy
 
-  high:
+  high:  # CNS_HIGH_POLICY: the student, or with `cns up --task T --teacher` the task's teacher
     module: services.high
-    args: ["--checkpoint", "{root}/checkpoints/high/${CNS_TASK:-no-task}/policy.pt"]
+    args: ["--policy", "{root}/${CNS_HIGH_POLICY:-checkpoints/student/policy.pt}"]
     depends_on: {mid: started}
-    enabled_if: {env_set: CNS_TASK, checkpoint_exists: "checkpoints/high/${CNS_TASK:-no-task}/policy.pt"}
+    enabled_if: {checkpoint_exists: "${CNS_HIGH_POLICY:-checkpoints/student/policy.pt}"}
     restart: on-failure
     backoff_s: 0.5
     max_restarts: 10
@@ -62,6 +64,7 @@ services:
 
   camera:
     module: services.camera
+    args: ["--noise", "student"]  # the noise the student was trained with (docs/student.md)
     depends_on: {sim: started, high: started}  # skipped whenever high is
     restart: on-failure
     backoff_s: 0.5

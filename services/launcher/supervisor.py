@@ -626,9 +626,7 @@ class Supervisor:
 
 
 def _task_targets() -> np.ndarray | None:
-    """The targets of the course ``cns up --task/--terrain`` asked for (the environment the sim reads), or None."""
-    if not (os.environ.get("CNS_TASK") or os.environ.get("CNS_TERRAIN")):
-        return None
+    """The targets of the course ``cns up`` asked for (the environment the sim reads), or None."""
     scene = tasks.scene_from_env()
     return None if scene is None else np.asarray(scene.targets_m, dtype=float)
 

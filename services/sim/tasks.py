@@ -268,6 +268,30 @@ def build_user(
     return scene_for("user", user_terrain(path, scale_xy_m, scale_z_m), 0, seed, ranges)
 
 
+FLAT_STRETCH_M = 1.0
+"""length of the flat course's empty stretch where the tasks have their obstacle [m]: the targets lie past it"""
+FLAT_GROUND_END_X_M = 50.0
+"""end of the flat course's ground [m]: far enough that a robot without a high level does not walk off it"""
+
+
+def flat_terrain() -> T.Terrain:
+    """Flat ground laid out like a task course (start at the origin facing +x), with no obstacle."""
+    end = OBSTACLE_X0_M + FLAT_STRETCH_M
+    x_range = (-1.0, FLAT_GROUND_END_X_M)
+    return T.Terrain(
+        "flat",
+        f"flat ground to x = {FLAT_GROUND_END_X_M:g} m, targets past x = {end:g} m",
+        T.ground_slabs(x_range),
+        obstacle_x_m=(OBSTACLE_X0_M, end),
+        extent_x_m=x_range,
+    )
+
+
+def build_flat(seed: int = 0, ranges: TargetRange = TARGETS) -> TaskScene:
+    """The flat course with its two targets drawn from ``seed`` (``cns up`` without a task)."""
+    return scene_for("flat", flat_terrain(), 0, seed, ranges)
+
+
 # -- the curriculum arena: every task and level in one model -----------------------------------------------------------
 
 
@@ -311,9 +335,10 @@ def curriculum_arena(tasks: tuple[Task | str, ...] = TASKS) -> Arena:
 
 
 def scene_from_env(environ: Mapping[str, str] | None = None) -> TaskScene | None:
-    """The world the launcher asked for (``cns up --task/--level/--seed/--terrain``), or None for flat
-    ground: ``CNS_TASK``, ``CNS_TASK_LEVEL``, ``CNS_TASK_SEED``, ``CNS_TERRAIN`` (+ ``CNS_TERRAIN_SCALE_XY``,
-    ``CNS_TERRAIN_SCALE_Z``). The sim and the camera both read it, so they see the same course."""
+    """The world the launcher asked for (``cns up --task/--level/--seed/--terrain``; ``cns up`` alone: the flat
+    course), or None for the robot's plain flat ground: ``CNS_TASK``, ``CNS_TASK_LEVEL``, ``CNS_TASK_SEED``,
+    ``CNS_TERRAIN`` (+ ``CNS_TERRAIN_SCALE_XY``, ``CNS_TERRAIN_SCALE_Z``), ``CNS_COURSE=flat``. The sim and the
+    camera both read it, so they see the same course."""
     env = os.environ if environ is None else environ
     seed = int(env.get("CNS_TASK_SEED", "0"))
     if env.get("CNS_TERRAIN"):
@@ -321,4 +346,6 @@ def scene_from_env(environ: Mapping[str, str] | None = None) -> TaskScene | None
         return build_user(env["CNS_TERRAIN"], scale_xy, scale_z, seed=seed)
     if env.get("CNS_TASK"):
         return build_task(env["CNS_TASK"], int(env.get("CNS_TASK_LEVEL", "1")), seed)
+    if env.get("CNS_COURSE") == "flat":
+        return build_flat(seed)
     return None

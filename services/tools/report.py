@@ -632,6 +632,8 @@ def _section_alley(inp: Inputs) -> list[str]:
         "curl up and enter the alley. Its width w_y decreases rapidly, its height h increases, and its ω_m is high … "
         "then the robot walks out of the alley, and the width returns to normal.”",
     )
+    if inp.quick:
+        return [*out, "Not part of the quick report (a bus recording; see docs/results.md).", ""]
     if "alley" not in inp.figures:
         return out + _missing(
             "Fig. 4d", "`cns up --task alley --level 5 --duration 60`, then `cns plot morph RUN.mcap`"
@@ -711,7 +713,7 @@ def _summary(inp: Inputs) -> list[str]:
         ("Fig. 4c", "proposed method per task and level", status("teachers" in inp.tasks)),
         ("Fig. 4c baselines", "NoAlpha, NoVpath, NoLpath, CPG-RL",
          f"{', '.join(base)} reproduced" if base else f"**{NOT_YET}**"),
-        ("Fig. 4d", "shape in the alley", status("alley" in inp.figures)),
+        ("Fig. 4d", "shape in the alley", "full report only" if inp.quick else status("alley" in inp.figures)),
         ("Methods §3.4", "high learns in ~1/3 of mid's time", status(bool(inp.learning))),
         ("Fig. 5", "broken leg, relearning", f"**{NOT_YET}**"),
         ("Fig. 6", "unknown worlds", f"**{NOT_YET}**"),
@@ -721,24 +723,25 @@ def _summary(inp: Inputs) -> list[str]:
 
 def render_markdown(inp: Inputs) -> str:
     """The whole report from ``inp`` alone (deterministic: the same inputs give the same bytes)."""
-    head = [
-        "# Results: the paper's figures and tables, reproduced",
-        "",
-        "Written by `cns report` (services/tools/report.py) from the shipped checkpoints and the evaluations recorded "
-        "beside them; do not edit by hand: `tests/test_report.py` checks that regenerating it from the recorded JSONs "
-        "gives this file. Paper: *Hierarchical learning control for autonomous robots inspired by central nervous "
-        "system* (arXiv 2408.03525). Each section quotes what the paper states, then what this code measures, with "
-        "the protocol that produced it and the JSON it came from.",
-        "",
-        "Regenerate: `cns report` (runs the Fig. 2b/2c, 2e and 3c protocols, about a minute, then reads everything), "
-        "`cns report --recorded-only` (reads only; after a new evaluation JSON is shipped), "
-        "`cns figure walk|osc|gaits` (one figure). Figures and the figure runs' JSONs are in docs/results/.",
-        "",
-    ]
+    head = ["# Results: the paper's figures and tables, reproduced", ""]
+    if not inp.quick:
+        head += [
+            "Written by `cns report` (services/tools/report.py) from the shipped checkpoints and the evaluations "
+            "recorded beside them; do not edit by hand: `tests/test_report.py` checks that regenerating it from the "
+            "recorded JSONs gives this file. Paper: *Hierarchical learning control for autonomous robots inspired by "
+            "central nervous system* (arXiv 2408.03525). Each section quotes what the paper states, then what this "
+            "code measures, with the protocol that produced it and the JSON it came from.",
+            "",
+            "Regenerate: `cns report` (runs the Fig. 2b/2c, 2e and 3c protocols, about a minute, then reads "
+            "everything), `cns report --recorded-only` (reads only; after a new evaluation JSON is shipped), "
+            "`cns figure walk|osc|gaits` (one figure). Figures and the figure runs' JSONs are in docs/results/.",
+            "",
+        ]
     if inp.quick:
         head += [
-            "> **QUICK REPORT** (`cns report --quick`): every number below comes from a reduced protocol run live "
-            "(named beside it): a smoke test of the pipeline, not a reproduction. The full report is docs/results.md.",
+            "> **QUICK REPORT** (`cns report --quick`): every evaluation below is a reduced protocol run live (named "
+            "beside it; the learning times are read from the shipped logs): a smoke test of the pipeline, not a "
+            "reproduction. The full report is docs/results.md.",
             "",
         ]
     body = [

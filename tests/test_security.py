@@ -128,6 +128,31 @@ def test_acl_from_the_topic_table() -> None:
     json.dumps(acl)  # what Zenoh is given
 
 
+@pytest.mark.maths
+@pytest.mark.parametrize("service", ["sim", "cpg", "mid", "high", "camera"])
+def test_every_input_in_the_code_is_in_the_topic_table(service: str) -> None:
+    """The ACL delivers a service only what the table lists as its inputs: an input read in the code but missing
+    there would go silent with the secure profile on."""
+    import re
+
+    from tests.stack import ROOT
+
+    code = "\n".join(p.read_text() for p in (ROOT / "services" / service).rglob("*.py"))
+    inputs = set(re.findall(r"\.input\(\s*\"([a-z_]+)\"", code))
+    assert inputs, f"no node.input(...) found under services/{service}"
+    missing = sorted(t for t in inputs if service not in load_topics()[t].subscribers)
+    assert not missing, f"services/{service} reads {missing}, not listed for it in schemas/topics.yaml"
+
+
+@pytest.mark.maths
+def test_docs_show_the_generated_list() -> None:
+    from services.bus.security import render_markdown
+    from tests.stack import ROOT
+
+    doc = (ROOT / "docs" / "security.md").read_text()
+    assert render_markdown() in doc, "docs/security.md is stale: paste services.bus.security.render_markdown()"
+
+
 # -- real peers on loopback ----------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def certs(tmp_path_factory: pytest.TempPathFactory) -> Path:

@@ -9,8 +9,8 @@
   (oscillator, pose solver, IK) and its CpgState message;
 - ``lockstep_rtf``: sim time over wall time of the real sim (lockstep clock) and cpg services;
 - with ``secure``, ``secure_hop_rtt_us``: the typed hop again with the secure profile (mutual TLS and the topic
-  table's access-control list on both sides, certificates made for the run), and ``secure_ratio_p50`` over the
-  plain hop of the same run (docs/security.md).
+  table's access-control list on both sides, certificates made for the run), taking turns with the plain hop
+  round trip by round trip, and ``secure_ratio_p50`` over it (docs/security.md).
 """
 
 from __future__ import annotations
@@ -114,36 +114,66 @@ def _raw_rtt(hub: str, n: int) -> list[float]:
         _stop(child)
 
 
-def _hop_rtt(hub: str, n: int, argv: tuple[str, ...], secure_dir: str | None = None) -> list[float]:
-    child = _spawn(hub, *argv, secure_dir=secure_dir)
+class _HopSide:
+    """The measuring side of one typed hop: the sim's node on its own hub, and the echo child it waits for."""
+
+    def __init__(self, argv: tuple[str, ...], secure_dir: str | None) -> None:
+        hub = _free_hub()
+        self.child = _spawn(hub, *argv, secure_dir=secure_dir)
+        try:
+            self.node = Node("sim", BusConfig(hub=hub, is_hub=True, secure_dir=secure_dir))
+        except BaseException:
+            _stop(self.child)
+            raise
+        self.clock = self.node.output("clock")
+        self.targets = self.node.input("joint_targets", rules=joint_target_rules(default_leg_geometry()))
+        self.watch = self.node.watch()
+
+    def ready(self) -> bool:
+        self.watch.poll()
+        self.node.heartbeat(0)
+        return self.watch.alive("cpg")
+
+    def round_trip_s(self, tick: int) -> float:
+        t0 = time.perf_counter()
+        self.clock.put(Clock(sim_time_s=tick * CPG_DT_S, mode=ClockMode.CLOCK_MODE_LOCKSTEP, dt_s=CPG_DT_S), tick)
+        while True:
+            msg = self.targets.wait(1.0)
+            if msg is None:
+                raise RuntimeError("the cpg side stopped answering")
+            if msg.header.sim_tick == tick:
+                break
+        dt = time.perf_counter() - t0
+        self.node.heartbeat(tick)
+        return dt
+
+    def close(self) -> None:
+        try:
+            self.node.close()
+        finally:
+            _stop(self.child)
+
+
+def _hop_rtts(n: int, argv: tuple[str, ...], secure_dirs: tuple[str | None, ...] = (None,)) -> list[list[float]]:
+    """Round trips of the typed hop, one list per entry of ``secure_dirs``; several hops take turns, one round trip
+    each, so a machine's load drifts through all of them alike."""
+    sides: list[_HopSide] = []
     try:
-        with Node("sim", BusConfig(hub=hub, is_hub=True, secure_dir=secure_dir)) as node:
-            clock = node.output("clock")
-            targets = node.input("joint_targets", rules=joint_target_rules(default_leg_geometry()))  # as the sim checks
-            watch = node.watch()
-            end = time.monotonic() + 30
-            while time.monotonic() < end:
-                watch.poll()
-                node.heartbeat(0)
-                if watch.alive("cpg"):
-                    break
-                time.sleep(0.02)
-            out = []
-            for tick in range(n + 50):
-                t0 = time.perf_counter()
-                clock.put(Clock(sim_time_s=tick * CPG_DT_S, mode=ClockMode.CLOCK_MODE_LOCKSTEP, dt_s=CPG_DT_S), tick)
-                while True:
-                    msg = targets.wait(1.0)
-                    if msg is None:
-                        raise RuntimeError("the cpg side stopped answering")
-                    if msg.header.sim_tick == tick:
-                        break
-                node.heartbeat(tick)
+        for d in secure_dirs:
+            sides.append(_HopSide(argv, d))
+        end = time.monotonic() + 30
+        while not all([side.ready() for side in sides]) and time.monotonic() < end:
+            time.sleep(0.02)
+        out: list[list[float]] = [[] for _ in sides]
+        for tick in range(n + 50):
+            for side, samples in zip(sides, out, strict=True):
+                dt = side.round_trip_s(tick)
                 if tick >= 50:  # warm-up
-                    out.append(time.perf_counter() - t0)
-            return out
+                    samples.append(dt)
+        return out
     finally:
-        _stop(child)
+        for side in sides:
+            side.close()
 
 
 def _lockstep_rtf(hub: str, ticks: int) -> float:
@@ -183,14 +213,16 @@ def _lockstep_rtf(hub: str, ticks: int) -> float:
 def bench_bus(n: int = 2000, ticks: int = 2000, secure: bool = False) -> dict:
     raw = _raw_rtt(_free_hub(), n)
     typed = ("-m", "services.bench.bus", "--echo", "typed")
-    hop = _hop_rtt(_free_hub(), n, typed)
     secured: dict[str, object] = {}
-    if secure:
+    if secure:  # the plain and the secure hop take turns: the same load for both
         with tempfile.TemporaryDirectory(prefix="cns-bench-certs-") as certs:
             make_certs(certs)
-            s = _percentiles(_hop_rtt(_free_hub(), n, typed, secure_dir=certs))
+            hop, hop_secure = _hop_rtts(n, typed, (None, certs))
+        s = _percentiles(hop_secure)
         secured = {"secure_hop_rtt_us": s, "secure_ratio_p50": round(s["p50"] / _percentiles(hop)["p50"], 3)}
-    service = _hop_rtt(_free_hub(), n, ("-m", "services.cpg"))
+    else:
+        (hop,) = _hop_rtts(n, typed)
+    (service,) = _hop_rtts(n, ("-m", "services.cpg"))
     rtf = _lockstep_rtf(_free_hub(), ticks)
     r, h = _percentiles(raw), _percentiles(hop)
     return {

@@ -293,3 +293,20 @@ def access_control(robot: str, table: TopicTable | None = None) -> dict[str, Any
             {"id": service, "rules": ["declare-any-subscription", "see-liveliness", *own], "subjects": [service]}
         )
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
+
+
+def render_markdown(robot: str = "phage", table: TopicTable | None = None) -> str:
+    """The list of ``access_control`` as a markdown table, one row per identity (docs/security.md)."""
+    table = table or load_topics()
+    rows = ["| identity | may put | may subscribe to | may query | answers |", "|---|---|---|---|---|"]
+    for service in table.services:
+        asks = [t for t in table if t.pattern == "query" and t.publisher == service]
+        answers = [t for t in table if t.pattern == "query" and service in t.subscribers]
+        cells = [
+            publishes(table, robot, service),
+            reads(table, robot, service),
+            [f"{table.prefix}/{robot}/{t.key.format(host='*')}" for t in asks],
+            [f"{table.prefix}/{robot}/{t.key.format(host='*')}" for t in answers],
+        ]
+        rows.append(f"| {service} | " + " | ".join(", ".join(f"`{k}`" for k in c) or "—" for c in cells) + " |")
+    return "\n".join(rows) + "\n"

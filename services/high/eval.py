@@ -363,8 +363,9 @@ def plot_tasks(result: dict[str, Any], out: Path) -> Path:
 FLAGS: tuple[Flag, ...] = (
     Flag(
         "policy",
-        help=f"a folder of teachers <folder>/<task>/policy.pt ({DEFAULT_TEACHERS}: the shipped ones), one high-level "
-        "checkpoint for every task, or 'scripted' (the reference controller)",
+        help=f"a folder of teachers <folder>/<task>/policy.pt ({DEFAULT_TEACHERS}: the shipped ones; "
+        "checkpoints/baselines/<name>: a Fig. 4c baseline's), one high-level checkpoint for every task, or 'scripted' "
+        "(the reference controller)",
     ),
     Flag("mid_checkpoint"),
     Flag("robots"),

@@ -156,6 +156,22 @@ def test_bad_input_is_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFixt
     assert not (tmp_path / "x.mp4").exists()
 
 
+@pytest.mark.stack
+def test_egl_failing_falls_back_to_osmesa(recording: Path, tmp_path: Path) -> None:
+    """EGL made to fail (a device id that is not a number): the render runs again with OSMesa; where OSMesa is
+    installed it writes the video, where not both failures end in one error line, exit code 2, no file."""
+    mp4 = tmp_path / "fallback.mp4"
+    args = ("render", str(recording), "--out", str(mp4), "--fps", "5", "--width", "64", "--height", "48", "--end", "1")
+    p = cns(*args, env={"MUJOCO_GL": "egl", "MUJOCO_EGL_DEVICE_ID": "not-a-number"})
+    assert "no offscreen GL with MUJOCO_GL=egl" in p.stderr and "trying MUJOCO_GL=osmesa" in p.stderr, p.stderr
+    if p.returncode == 0:
+        assert len(frames_of(mp4)) == 6
+    else:
+        assert p.returncode == 2
+        assert p.stderr.strip().splitlines()[-1].startswith("cns render: error: no offscreen GL with MUJOCO_GL=osmesa")
+        assert not mp4.exists()
+
+
 @pytest.mark.maths
 def test_depth_inset_near_bright_far_dark_and_size() -> None:
     d = np.tile(np.linspace(0.3, 3.0, 64, dtype=np.float32)[:, None], (1, 48))  # near at the top row

@@ -31,7 +31,8 @@ from tqdm import tqdm
 
 from services.clitools import CliError, positive_float, standalone_main
 from services.constants import CPG_DT_S
-from services.tools.render import RecordingError, RenderConfig, render
+from services.tools.render import RecordingError, RenderConfig, render, render_elsewhere
+from services.tools.video import GLUnavailable
 
 REST_S = 3.0
 """the stack runs and the video goes on this long past the final target [s of sim time]: the robot at rest"""
@@ -120,6 +121,14 @@ def _until_rest(proc: subprocess.Popen[bytes], duration_s: float) -> None:
                 stopping = True
 
 
+def _relative(path: str) -> str:
+    """``path`` relative to the working directory where it lies below it."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return path
+
+
 def summary_lines(cfg: DemoConfig, up: dict[str, object], video: str) -> list[str]:
     """The demo's summary for people: course crossed, time to goal, falls, services, files."""
     crossed, fell = bool(up.get("success")), up.get("fell")
@@ -137,7 +146,7 @@ def summary_lines(cfg: DemoConfig, up: dict[str, object], video: str) -> list[st
         f"  start-up: {up.get('startup_s')} s from launch to the start gate",
         f"  services: {', '.join(n for n in ran if n not in skipped)}"
         + (f" (skipped: {', '.join(skipped)})" if skipped else ""),
-        f"  recording: {up.get('recording')}",
+        f"  recording: {_relative(str(up.get('recording')))}",
         f"  video: {video}",
     ]
 
@@ -151,11 +160,17 @@ def run_demo(cfg: DemoConfig) -> int:
         raise CliError(f"cns up wrote no recording ({recording!r}); see {cfg.log}")
     ttg = up.get("time_to_goal_s")
     end_s = float(ttg) + REST_S if up.get("success") and isinstance(ttg, int | float) else None
+    render_cfg = RenderConfig(fps=cfg.fps, end_s=end_s)
     try:
-        r = render(str(recording), cfg.out, RenderConfig(fps=cfg.fps, end_s=end_s))
+        try:
+            r = render(str(recording), cfg.out, render_cfg)
+            video = f"{r.path} ({r.frames} frames, {r.width_px}x{r.height_px} at {r.fps} fps, {r.sim_s:.1f} s)"
+        except GLUnavailable as e:  # EGL failed: cns render with OSMesa in a fresh process
+            if render_elsewhere(str(recording), cfg.out, render_cfg, e) != 0:
+                raise CliError(f"the video could not be rendered; the recording is {recording}") from e
+            video = f"{cfg.out} (MUJOCO_GL=osmesa)"
     except RecordingError as e:
         raise CliError(str(e)) from e
-    video = f"{r.path} ({r.frames} frames, {r.width_px}x{r.height_px} at {r.fps} fps, {r.sim_s:.1f} s)"
     lines = summary_lines(cfg, up, video)
     lines.append(f"  wall time: {time.monotonic() - t0:.0f} s")
     print("\n".join(lines), flush=True)

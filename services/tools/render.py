@@ -19,7 +19,8 @@ A sim restarted during the run starts its ticks again at 0; each stream's ticks 
 the same as ``cns walk --video``'s.
 
 A missing file, one that is not MCAP, or a recording without body states is a ``RecordingError``: one line,
-``cns render`` exits with code 2.
+``cns render`` exits with code 2. Headless GL: ``MUJOCO_GL=egl`` unless set; where EGL cannot open a context,
+``cns render`` runs again in a fresh process with ``MUJOCO_GL=osmesa`` (``render_elsewhere``).
 """
 
 from __future__ import annotations
@@ -39,7 +40,14 @@ import mujoco
 
 from services.clitools import positive_float, standalone_main
 from services.constants import CPG_DT_S, N_JOINTS, WORLD_ENV, WORLD_METADATA
-from services.tools.video import TrackingCamera, TrackingVideo, frame_stride_ticks, progress_ticks, video_fps
+from services.tools.video import (
+    GLUnavailable,
+    TrackingCamera,
+    TrackingVideo,
+    frame_stride_ticks,
+    progress_ticks,
+    video_fps,
+)
 
 TOPICS = ("body_state", "proprioception", "depth")
 """the channels read (schemas/topics.yaml names)"""
@@ -364,6 +372,37 @@ def render(path: str | Path, out: str | Path, cfg: RenderConfig = RenderConfig()
     )
 
 
+# -- the OSMesa fallback -------------------------------------------------------------------------------
+def command_line(path: str | Path, out: str | Path, cfg: RenderConfig) -> list[str] | None:
+    """``cns render`` arguments that render ``cfg`` (None where ``cfg.world`` is not a task's, which has no flags)."""
+    argv = [str(path), "--out", str(out), "--fps", f"{cfg.fps:g}", "--width", str(cfg.width_px)]
+    argv += ["--height", str(cfg.height_px), "--start", f"{cfg.start_s:g}"]
+    if cfg.end_s is not None:
+        argv += ["--end", f"{cfg.end_s:g}"]
+    if cfg.robot is not None:
+        argv += ["--robot", cfg.robot]
+    if cfg.world is not None:
+        if set(cfg.world) - {"CNS_TASK", "CNS_TASK_LEVEL", "CNS_TASK_SEED"} or "CNS_TASK" not in cfg.world:
+            return None
+        argv += ["--task", cfg.world["CNS_TASK"], "--level", cfg.world.get("CNS_TASK_LEVEL", "1")]
+        argv += ["--seed", cfg.world.get("CNS_TASK_SEED", "0")]
+    return [*argv, "--quiet"] if not cfg.progress else argv
+
+
+def render_elsewhere(path: str | Path, out: str | Path, cfg: RenderConfig, why: GLUnavailable) -> int:
+    """EGL failed: the same render in a fresh process with ``MUJOCO_GL=osmesa`` (MuJoCo and PyOpenGL choose their
+    GL platform once per process); its exit code. Without EGL as the failed backend, or with a world that has no
+    flags, ``why`` as a ``RecordingError``."""
+    import subprocess
+
+    argv = command_line(path, out, cfg)
+    if os.environ.get("MUJOCO_GL", "egl") != "egl" or argv is None:
+        raise RecordingError(str(why)) from why
+    print(f"cns render: {why}; trying MUJOCO_GL=osmesa", file=sys.stderr, flush=True)
+    env = {**os.environ, "MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "osmesa"}
+    return subprocess.call([sys.executable, "-m", "services.tools.render", "render", *argv], env=env)
+
+
 # -- command line ------------------------------------------------------------------------------------
 def _size(text: str) -> int:
     try:
@@ -401,7 +440,10 @@ def run_render(args: argparse.Namespace) -> int:
         progress=not args.quiet,
     )
     try:
-        r = render(args.recording, args.out, cfg)
+        try:
+            r = render(args.recording, args.out, cfg)
+        except GLUnavailable as e:
+            return render_elsewhere(args.recording, args.out, cfg, e)
     except (RecordingError, OSError) as e:
         print(f"cns render: error: {e}", file=sys.stderr)
         return 2

@@ -45,6 +45,10 @@ MACRO_BLOCK_PX = 8
 """frame width and height are multiples of this (libx264's macro blocks; imageio would rescale otherwise)"""
 
 
+class GLUnavailable(RuntimeError):
+    """MuJoCo could not open an offscreen GL context with the chosen backend (one line)."""
+
+
 def frame_stride_ticks(fps: float) -> int:
     """Sim ticks between two frames for a wanted frame rate [Hz] (at least 1); the video's rate is
     ``video_fps(stride)``, the nearest one that samples whole ticks."""
@@ -91,7 +95,12 @@ class TrackingVideo:
         self.camera.azimuth, self.camera.elevation = camera.azimuth_deg, camera.elevation_deg
         self.decorate = decorate
         self.frames = 0
-        self._renderer = mujoco.Renderer(model, height, width)
+        try:  # before the writer: no empty file is left behind
+            self._renderer = mujoco.Renderer(model, height, width)
+        except Exception as e:  # by backend: ImportError, RuntimeError or mujoco.FatalError
+            first = (str(e).splitlines() or [type(e).__name__])[0]
+            backend = os.environ.get("MUJOCO_GL", "")
+            raise GLUnavailable(f"no offscreen GL with MUJOCO_GL={backend} ({type(e).__name__}: {first})") from e
         self._writer = imageio.get_writer(
             self.out, fps=fps, codec="libx264", quality=7, macro_block_size=MACRO_BLOCK_PX
         )

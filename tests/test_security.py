@@ -321,7 +321,8 @@ def test_launch_file_security_section_errors(section: str, why: str) -> None:
 @pytest.mark.stack
 def test_the_stack_walks_with_the_profile_on(tmp_path: Path) -> None:
     """`cns up --secure DIR` with the default launch file (sim, cpg, mid, the student, camera, recorder): it walks,
-    nothing fails, and the recorder (the identity that reads everything) got the joint targets and the depth."""
+    nothing fails, the recorder (the identity that reads everything) got the joint targets and the depth, and
+    `cns ps` reaches the launcher with the cli's certificate and not without one."""
     import subprocess
     import sys
 
@@ -342,17 +343,39 @@ def test_the_stack_walks_with_the_profile_on(tmp_path: Path) -> None:
         "PYTHONPATH": str(ROOT),
     }
     env.pop("CNS_SECURE_DIR", None)
+    cns = [sys.executable, "-m", "services.cli"]
     # the duration counts from the launch: on a loaded 2-core machine the learned levels take ~20 s to be healthy
-    up = subprocess.run(
-        [sys.executable, "-m", "services.cli", "up", "--secure", str(certs), "--duration", "40", "--json"],
+    up = subprocess.Popen(
+        [*cns, "up", "--secure", str(certs), "--duration", "40", "--json"],
         cwd=ROOT,
         env=env,
-        capture_output=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
         text=True,
-        timeout=150,
     )
-    assert up.returncode == 0, up.stderr[-3000:]
-    summary = json.loads(up.stdout)
+    try:
+        # while it runs: the cli identity reaches the launcher's control, no certificate does not
+        for _ in range(4):  # each try waits 5 s for a launcher: the first may come before it is up
+            ps = subprocess.run(
+                [*cns, "ps", "--json"],
+                cwd=ROOT,
+                env={**env, "CNS_SECURE_DIR": str(certs)},
+                capture_output=True,
+                text=True,
+            )
+            if ps.returncode == 0:
+                break
+        assert ps.returncode == 0, ps.stderr
+        assert {row["name"] for row in json.loads(ps.stdout)} >= {"sim", "cpg", "mid", "high", "camera"}
+        plain = subprocess.run([*cns, "ps", "--json"], cwd=ROOT, env=env, capture_output=True, text=True)
+        assert plain.returncode != 0 and "no launcher on the bus" in plain.stderr, plain
+        stdout, stderr = up.communicate(timeout=150)
+    finally:
+        if up.poll() is None:
+            up.kill()
+            up.communicate()
+    assert up.returncode == 0, stderr[-3000:]
+    summary = json.loads(stdout)
     assert summary["startup_s"] is not None, f"the start gate never opened: {summary}"
     assert summary["forward_m"] >= 1.0 and summary["fell"] is False, summary
     states = {n: (row["state"], row["restarts"]) for n, row in summary["services"].items()}

@@ -110,6 +110,9 @@ def test_quick_report_runs_and_quotes_its_jsons(tmp_path: Path) -> None:
     assert _row(md, "norm_ratio_min")[1] == f"{skills['norm_ratio_min']:.2f}"
 
     gaits = json.loads((figs / "fig3c_gaits.json").read_text())
+    assert [b["norm"] for b in gaits["by_norm"]] == [0.3333, 0.6667, 1.0]
+    for b in gaits["by_norm"]:
+        assert _row(md, f"{b['norm']:.2f}", f"{b['omega_m_rad_s']:.2f}")[2] == f"{b['step_hz']:.2f}"
     for s in gaits["skills"]:
         label = s["name"] + (" (shown)" if s["name"] in gaits["shown"] else "")
         assert _row(md, label)[4] == f"{s['step_hz']:.2f}"

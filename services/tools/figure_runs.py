@@ -8,10 +8,11 @@ JSON of what it measured, so that ``cns report`` can quote the numbers without r
   ``z_norm_low`` at ``fall_end_s`` and held there: ω_m = u(‖z‖) Ω falls, and α, θ and φ slow together. Measured
   rates are compared with eq. (1)'s: α̇ = ω_m / 2 (tripod locked, coupling 0), θ̇ = f(ω_i), r → f(μ_i); foot X and Z
   with eq. (4)'s stride l (r − 1) (amplitude-limited, docs/cpg.md) and −h + g_c, −h − g_p.
-- ``gaits`` (Fig. 3c): the shipped mid policy with the 8 unit skills ‖z‖ = 1, β = 0°, 45°, ..., 315° (z1..z8) on the
-  default morphology, ω_m = u(1) Ω; gait diagrams of z1, z3, z5, z7 (the paper's four) over the last
-  ``plot_window_s``, and per skill over the last ``stats_window_s``: step frequency, duty factor, the fraction of
-  ticks with k feet down, the fraction in an exact tripod.
+- ``gaits`` (Fig. 3c): the shipped mid policy with the 24 skills of ``cns eval skills`` (‖z‖ = 1/3, 2/3, 1 ×
+  β = 0°, 45°, ..., 315°; the unit skills are z1..z8) on the default morphology, ω_m = u(‖z‖) Ω; gait diagrams of
+  z1, z3, z5, z7 (the paper's four) over the last ``plot_window_s``, and per unit skill over the last
+  ``stats_window_s``: step frequency, duty factor, the fraction of ticks with k feet down, the fraction in an exact
+  tripod; per ‖z‖ the means over the 8 directions (Fig. 3b's "the motion frequency … increases" with ‖z‖).
 
 Choices where the paper is silent (docs/results.md says them): the (μ_i, ω_i) table, the ‖z‖ schedule, the windows.
 """
@@ -226,7 +227,7 @@ def _last_2s(window: tuple[float, float]) -> tuple[float, float]:
 # -- Fig. 3c -------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class GaitsFigureConfig:
-    """The Fig. 3c run of a mid policy: the 8 unit skills on the default morphology."""
+    """The Fig. 3c run of a mid policy: the 24 skills on the default morphology."""
 
     checkpoint: str = "checkpoints/mid/policy.pt"
     """mid policy checkpoint"""
@@ -273,16 +274,16 @@ def gait_stats(contact: np.ndarray) -> dict[str, Any]:
 def gaits_figure(cfg: GaitsFigureConfig, out_dir: Path) -> dict[str, Any]:
     """Run Fig. 3c's protocol (module docstring); writes ``fig3c_gaits.json`` and ``fig3c_gaits.png``."""
     from services.cpg.morphology import MORPH_DEFAULT
+    from services.cpg.oscillator import omega_max_from_z_norm
     from services.learning.checkpoint import load_policy
-    from services.mid.eval import SKILL_DIRECTIONS_DEG
+    from services.mid.eval import SKILL_DIRECTIONS_DEG, SKILL_NORMS, skill_table
     from services.mid.lsd import policy_observation
     from services.mid.policy_io import MID_SPEC
     from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 
     out_dir.mkdir(parents=True, exist_ok=True)
     policy = load_policy(cfg.checkpoint, MID_SPEC)
-    beta = np.radians(SKILL_DIRECTIONS_DEG)
-    z = np.stack([np.cos(beta), np.sin(beta)], axis=1)
+    z = skill_table()  # (24, 2): row 8 k + j has ‖z‖ = SKILL_NORMS[k], direction SKILL_DIRECTIONS_DEG[j]
     n = len(z)
     steps = round(cfg.seconds / (MID_PERIOD_TICKS * CPG_DT_S))
     with VecRuntime(RuntimeConfig(n_robots=n, seed=cfg.seed, nthread=2), morphology=MORPH_DEFAULT) as rt:
@@ -298,26 +299,42 @@ def gaits_figure(cfg: GaitsFigureConfig, out_dir: Path) -> dict[str, Any]:
         disp = rt.torso_xyz()[:, :2] - xy0
     contact = np.concatenate(blocks, axis=1)  # (n, ticks, 6)
     n_stats = round(cfg.stats_window_s / CPG_DT_S)
-    skills = []
-    for k in range(n):
-        skills.append(
+    rows = []
+    for i in range(n):
+        rows.append(
             {
-                "name": f"z{k + 1}",
-                "z": _list4(z[k]),
-                "direction_deg": SKILL_DIRECTIONS_DEG[k],
-                "displacement_m": _r4(float(np.linalg.norm(disp[k]))),
-                "heading_deg": round(math.degrees(math.atan2(disp[k, 1], disp[k, 0])), 2),
-                "fell": bool(fell[k]),
-                **gait_stats(contact[k, -n_stats:]),
+                "z": _list4(z[i]),
+                "norm": _r4(SKILL_NORMS[i // 8]),
+                "direction_deg": SKILL_DIRECTIONS_DEG[i % 8],
+                "displacement_m": _r4(float(np.linalg.norm(disp[i]))),
+                "heading_deg": round(math.degrees(math.atan2(disp[i, 1], disp[i, 0])), 2),
+                "fell": bool(fell[i]),
+                **gait_stats(contact[i, -n_stats:]),
+            }
+        )
+    unit0 = 2 * len(SKILL_DIRECTIONS_DEG)  # the unit skills z1..z8 are rows 16..23
+    skills = [{"name": f"z{j + 1}", **rows[unit0 + j]} for j in range(len(SKILL_DIRECTIONS_DEG))]
+    by_norm = []
+    for k, norm in enumerate(SKILL_NORMS):  # the paper: a longer z, a higher leg frequency and a longer path
+        group = rows[8 * k : 8 * k + 8]
+        by_norm.append(
+            {
+                "norm": _r4(norm),
+                "omega_m_rad_s": _r4(float(omega_max_from_z_norm(norm))),
+                "step_hz": _r4(float(np.mean([g["step_hz"] for g in group]))),
+                "duty_factor": _r4(float(np.mean([g["duty_factor"] for g in group]))),
+                "displacement_m": _r4(float(np.mean([g["displacement_m"] for g in group]))),
+                "falls": sum(g["fell"] for g in group),
             }
         )
     result: dict[str, Any] = {
-        "protocol": {**asdict(cfg), "morphology": _list4(MORPH_DEFAULT), "z_norm": 1.0},
+        "protocol": {**asdict(cfg), "morphology": _list4(MORPH_DEFAULT)},
         "legs": list(LEG_NAMES),
         "skills": skills,
+        "by_norm": by_norm,
         "shown": [f"z{k + 1}" for k in SHOWN_SKILLS],
     }
-    result["png"] = _plot_gaits(contact, skills, cfg, out_dir / "fig3c_gaits.png").name
+    result["png"] = _plot_gaits(contact[unit0:], skills, cfg, out_dir / "fig3c_gaits.png").name
     (out_dir / "fig3c_gaits.json").write_text(json.dumps(result, indent=2) + "\n")
     return result
 

@@ -468,6 +468,23 @@ def _section_skills(inp: Inputs) -> list[str]:
         )
     out += ["", "Per direction β (heading of ‖z‖ = 1; LSD chooses its own map of z to world direction):", ""]
     out += _table(("β [°]", "heading [°]", "disp. ‖z‖=1/3 [m]", "‖z‖=2/3 [m]", "‖z‖=1 [m]", "falls ‖z‖=1"), rows)
+    if inp.gaits is not None and "by_norm" in inp.gaits[1]:
+        gsrc, g = inp.gaits
+        out += [
+            "",
+            f"Leg frequency against ‖z‖ (`cns figure gaits`: the 24 skills on the default morphology, "
+            f"{g['protocol']['seconds']:g} s, means over the 8 directions, statistics over the last "
+            f"{g['protocol']['stats_window_s']:g} s; source `{gsrc}`):",
+            "",
+        ]
+        out += _table(
+            ("‖z‖", "ω_m [rad/s]", "steps/s per leg", "duty", "displacement [m]", "falls (of 8)"),
+            [
+                (_f(b["norm"]), _f(b["omega_m_rad_s"]), _f(b["step_hz"]), _f(b["duty_factor"]),
+                 _f(b["displacement_m"]), b["falls"])
+                for b in g["by_norm"]
+            ],
+        )  # fmt: skip
     out += ["", f"![Fig. 3b summary: mean final displacement per skill]({inp.figures.get('skills', '')})", ""]
     if "trajectories" in inp.figures:
         out += [f"![Fig. 3b: XY paths (cns eval skills)]({inp.figures['trajectories']})", ""]
@@ -488,8 +505,9 @@ def _section_gaits(inp: Inputs) -> list[str]:
     src, r = inp.gaits
     p = r["protocol"]
     out += [
-        f"**Here** (`cns figure gaits`; protocol: mid policy `{p['checkpoint']}`, the 8 unit skills z1..z8 "
-        f"(‖z‖ = 1, β = 0°, 45°, …), one robot each, default morphology, {p['seconds']:g} s, seed {p['seed']}; "
+        f"**Here** (`cns figure gaits`; protocol: mid policy `{p['checkpoint']}`, the 24 skills of Fig. 3b, one robot "
+        f"each, default morphology, {p['seconds']:g} s, seed {p['seed']}; below the 8 unit skills z1..z8 "
+        "(‖z‖ = 1, β = 0°, 45°, …); "
         f"statistics over the last {p['stats_window_s']:g} s of measured foot contact; source `{src}`). "
         "Feet down: the fraction of ticks with that many feet on the ground (2 = the paper's biped, 3 = tripod, "
         "4 = quadruped support); tripod: the stance set is exactly {LF, LH, RM} or {LM, RF, RH}.",

@@ -293,6 +293,28 @@ def test_another_services_certificate_cannot_read_the_depth_image(hub: tuple[Nod
             intruder.close()
 
 
+@pytest.mark.service
+def test_only_the_cli_may_query_the_launchers_control(hub: tuple[Node, str], certs: Path) -> None:
+    _, endpoint = hub
+    key = topic_key("launcher_control", ROBOT, host="local")
+    bus = BusConfig(hub=endpoint, secure_dir=str(certs))
+    intruder = _intruder(endpoint, tls_config(Identity.find(certs, "local", "mid")))
+    with Node("launcher", bus) as launcher, Node("cli", bus) as cli:
+        answers = launcher.session.declare_queryable(key, lambda q: q.reply(key, b"ok"))
+        try:
+            wait_for(lambda: _peers(intruder), 5.0, "the mid certificate's link (it is valid)")
+            wait_for(
+                lambda: [r for r in cli.session.get(key, timeout=1.0) if r.ok is not None],
+                10.0,
+                "the launcher's answer to the cli",
+            )
+            replies = list(intruder.get(topic_key("launcher_control", ROBOT, host="*"), timeout=1.0))
+            assert not [r for r in replies if r.ok is not None], "the launcher answered the mid identity"
+        finally:
+            answers.undeclare()
+            intruder.close()
+
+
 # -- the launch file's security: section -----------------------------------------------------------------------
 _LAUNCH = "services:\n  sim:\n    module: services.sim\n"
 

@@ -1,6 +1,6 @@
 """``cns demo`` (``make demo``): the whole stack on the bus crossing a task course, recorded, rendered, summarised.
 
-1. ``cns up --task alley --level 5 --seed 0 --duration 90 --json`` as a subprocess: sim, cpg, mid, high (the
+1. ``cns up --task alley --level 5 --seed 0 --duration 120 --json`` as a subprocess: sim, cpg, mid, high (the
    launch file's high level: the depth-image student, ``checkpoints/student/``) and camera as processes on Zenoh,
    and the recorder writing ``runs/<run>.mcap``; the services' output goes to ``runs/demo.log``. The demo watches
    the bus (the sim's ``privileged_terrain.final_reached`` and ``clock``) and stops the stack (SIGINT, as Ctrl-C)
@@ -37,9 +37,9 @@ from services.tools.video import GLUnavailable
 REST_S = 3.0
 """the stack runs and the video goes on this long past the final target [s of sim time]: the robot at rest"""
 DEMO_TASK, DEMO_LEVEL, DEMO_SEED = "alley", 5, 0
-DEMO_DURATION_S = 90.0
-"""``cns up --duration`` [s of wall time from launch], the longest the stack runs: start-up (up to 33 s on a busy
-2-core machine) + the crossing (25 s on the bus) with room to spare"""
+DEMO_DURATION_S = 120.0
+"""``cns up --duration`` [s of wall time from launch], the longest the stack runs: start-up (10 s on a quiet
+machine, 43 s on a 2-core one at load 21) + the crossing (25–42 s on the bus) with room to spare"""
 DEMO_FPS = 20.0
 """the video's frame rate [Hz]: smooth enough, and a third fewer frames than 30 (software GL renders 3-6 frames/s
 at 640 x 480 on a busy 2-core machine)"""

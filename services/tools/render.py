@@ -10,8 +10,9 @@ From a recording of ``services.recorder`` (``cns up`` writes one per run):
   angles of ``proprioception`` (the encoders; a broken leg reads its held angles), the latest of each at or before
   the frame's sim tick;
 - the inset: the latest ``depth`` image (``DepthImage``, decoded by ``services.camera.image.decode_depth``) at or
-  before the frame's tick, near = bright (colour map over [0, its far value]); no depth channel: no inset;
-- a text line: sim time since the first body state, the course, the level.
+  before the frame's tick, near = bright (``depth_inset``); no depth channel: no inset;
+- a text line: sim time since the first body state, the course, the level;
+- the view: ``COURSE_CAMERA`` follows the torso from behind, roofs drawn see-through (``see_through_roofs``).
 
 Frames are every ``frame_stride_ticks(fps)`` sim ticks, so the video plays in sim time (a lockstep run too).
 A sim restarted during the run starts its ticks again at 0; each stream's ticks are continued across the restart

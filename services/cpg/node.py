@@ -47,7 +47,7 @@ class CpgNodeConfig:
     """Settings of the cpg service."""
 
     variant: CpgVariant = CpgVariant.PAPER
-    """oscillator variant (paper, no_alpha, cpg_rl)"""
+    """oscillator variant (paper, no_alpha, frozen_alpha, cpg_rl; docs/baselines.md)"""
     seed: int = 0
     """seed of the initial phase noise (the draw of the in-process runtime's robot 0)"""
     z_norm: float = 0.5

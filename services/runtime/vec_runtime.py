@@ -49,7 +49,7 @@ class RuntimeConfig:
     scene: str = "flat"
     """scene name of services.robot.model.SCENES"""
     variant: CpgVariant = CpgVariant.PAPER
-    """CPG variant (paper, no_alpha, cpg_rl), for the baselines of Fig. 4c"""
+    """CPG variant (paper, no_alpha, frozen_alpha, cpg_rl), for the baselines of Fig. 4c"""
     z_norm: float = 0.5
     """initial ‖z‖ on the lateral pathway, sets ω_m = u(‖z‖) Ω"""
     phase_noise_rad: float = PHASE_NOISE_RAD

@@ -509,8 +509,9 @@ def _section_gaits(inp: Inputs) -> list[str]:
         f"each, default morphology, {p['seconds']:g} s, seed {p['seed']}; below the 8 unit skills z1..z8 "
         "(‖z‖ = 1, β = 0°, 45°, …); "
         f"statistics over the last {p['stats_window_s']:g} s of measured foot contact; source `{src}`). "
-        "Feet down: the fraction of ticks with that many feet on the ground (2 = the paper's biped, 3 = tripod, "
-        "4 = quadruped support); tripod: the stance set is exactly {LF, LH, RM} or {LM, RF, RH}.",
+        "Feet down: the fraction of ticks with that many feet on the ground (reading the paper's biped, tripod and "
+        "quadruped gaits as 2, 3 and 4 feet in support); tripod: the stance set is exactly {LF, LH, RM} or "
+        "{LM, RF, RH}.",
         "",
     ]
     rows = []

@@ -20,6 +20,7 @@ from services.high.teacher import HighSacConfig
 from services.high.train import TrainHighConfig, train_high
 from services.learning.checkpoint import CheckpointError, load_policy, random_policy_checkpoint
 from services.learning.sac import SacConfig
+from services.mid import eval as mid_eval
 from services.mid import train as mid_train
 from services.mid.lsd import LsdConfig
 from services.mid.policy_io import MID_SPEC, mid_spec
@@ -274,3 +275,12 @@ def test_a_baseline_loader_refuses_the_shipped_teacher_in_one_line() -> None:
         load_policy(teacher, pathways("noalpha").high_spec)
     assert "\n" not in str(e.value)
     assert load_policy(teacher, HIGH_SPEC).baseline is None  # a version 1 file: the proposed method's
+
+
+@pytest.mark.service
+def test_eval_skills_runs_a_no_alpha_mid_on_the_no_alpha_cpg(tmp_path: Path) -> None:
+    ckpt = random_policy_checkpoint(tmp_path / "mid.pt", mid_spec("no_alpha"), seed=0, hidden=(32, 32))
+    cfg = mid_eval.EvalSkillsConfig(checkpoint=str(ckpt), robots=24, seconds=0.6, out_dir=str(tmp_path), progress=False)
+    assert mid_eval.eval_skills(cfg)["cpg_variant"] == "no_alpha"
+    paper = random_policy_checkpoint(tmp_path / "paper.pt", MID_SPEC, seed=0, hidden=(32, 32))
+    assert mid_eval.eval_skills(replace(cfg, checkpoint=str(paper)))["cpg_variant"] == "paper"

@@ -16,7 +16,9 @@ JSON: per skill ``z``, ``norm``, ``direction_deg``, ``robots``, ``mean_displacem
 ``mean_final_xy_m`` (mean of xy_T − xy_0), ``heading_deg`` (direction of that mean), ``fall_rate``; and over all:
 - ``direction_coverage_deg``: 360° minus the largest angular gap between the headings of the 8 unit skills;
 - ``norm_ratio_min``: over the 8 directions, mean displacement at ‖z‖ = 1 over that at ‖z‖ = 1/3, the minimum;
-- ``fall_rate``: fraction of the ``robots`` robots that fell (tilt over 60° or torso below 2 cm) at any time.
+- ``fall_rate``: fraction of the ``robots`` robots that fell (tilt over 60° or torso below 2 cm) at any time;
+- ``cpg_variant``: the CPG the robots run, the one the checkpoint was trained on (its ``baseline`` tag: ``paper``,
+  or ``no_alpha`` for the NoAlpha baseline's mid policy, docs/baselines.md).
 Acceptance bars of the issue (with a trained policy, ``--robots 256``): coverage >= 270°, ratio >= 2,
 fall rate <= 0.05.
 """
@@ -93,12 +95,17 @@ def eval_skills(cfg: EvalSkillsConfig) -> dict[str, Any]:
     """Run the protocol of the module docstring; writes the outputs and returns the JSON dict."""
     from tqdm import tqdm
 
-    from services.learning.checkpoint import load_policy
+    from services.cpg.oscillator import CpgVariant
+    from services.learning.checkpoint import CheckpointError, load_policy, read_checkpoint
     from services.mid.lsd import direction_coverage_deg, policy_observation
-    from services.mid.policy_io import MID_SPEC
+    from services.mid.policy_io import mid_cpg_variant, mid_spec
     from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 
-    policy = load_policy(cfg.checkpoint, MID_SPEC)
+    try:  # the CPG the policy was trained on: the paper's, or the NoAlpha baseline's (docs/baselines.md)
+        variant = mid_cpg_variant(read_checkpoint(cfg.checkpoint)["baseline"])
+    except ValueError as e:
+        raise CheckpointError(cfg.checkpoint, str(e)) from e
+    policy = load_policy(cfg.checkpoint, mid_spec(variant))
     policy.batch_invariant = False  # one batched pass per step; bitwise batch invariance is not needed here
     out_dir = Path(cfg.out_dir) if cfg.out_dir else default_out(cfg.checkpoint)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -113,7 +120,8 @@ def eval_skills(cfg: EvalSkillsConfig) -> dict[str, Any]:
     gait_blocks = min(steps, math.ceil(cfg.gait_window_s / (MID_PERIOD_TICKS * CPG_DT_S)))
     n = n_main + n_gait
     t0 = time.perf_counter()
-    with VecRuntime(RuntimeConfig(n_robots=n, seed=cfg.seed, nthread=cfg.nthread), morphology=morph) as rt:
+    runtime = RuntimeConfig(n_robots=n, seed=cfg.seed, nthread=cfg.nthread, variant=CpgVariant(variant))
+    with VecRuntime(runtime, morphology=morph) as rt:
         rt.set_lateral(None, np.linalg.norm(z, axis=1))
         rt.reset()
         xy = np.empty((n, steps + 1, 2))
@@ -154,6 +162,7 @@ def eval_skills(cfg: EvalSkillsConfig) -> dict[str, Any]:
     ratios = [u["mean_displacement_m"] / max(t["mean_displacement_m"], 1e-9) for u, t in zip(unit, third, strict=True)]
     result: dict[str, Any] = {
         "checkpoint": str(cfg.checkpoint),
+        "cpg_variant": variant,
         "robots": n_main,
         "seconds": round(steps * MID_PERIOD_TICKS * CPG_DT_S, 3),
         "seed": cfg.seed,

@@ -66,6 +66,15 @@ def mid_spec(cpg_variant: str) -> PolicySpec:
     return PolicySpec("mid", MID_OBS_LAYOUT, MID_ACT_DIM, MID_BASELINE_OF_VARIANT[cpg_variant])
 
 
+def mid_cpg_variant(baseline: str | None) -> str:
+    """The CPG variant a mid checkpoint of ``baseline`` (its stored tag) was trained on; ValueError for a tag no mid
+    policy carries."""
+    for variant, tag in MID_BASELINE_OF_VARIANT.items():
+        if tag == baseline:
+            return variant
+    raise ValueError(f"no mid policy belongs to baseline {baseline!r}")
+
+
 #: ‖z‖ a fresh ``Cpg`` starts with (its ``z_norm`` default): ω_m before the first CpgState.
 CPG_INITIAL_Z_NORM = 0.5
 #: Bounds of s (34,) used for clipping, those of the skill environment's observation space.

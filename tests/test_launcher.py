@@ -501,6 +501,36 @@ def test_duration_json_summary(tmp_path: Path) -> None:
 
 
 @pytest.mark.stack
+def test_cns_up_alone_runs_the_student_on_the_flat_course() -> None:
+    """The default launch file with no task: every level and the camera run, the student (the default high level)
+    walks toward the flat course's targets, and the summary reports the course (success, time to goal)."""
+    env = {
+        **os.environ,
+        "CNS_ZENOH_HUB": f"tcp/127.0.0.1:{free_port()}",
+        "CNS_LAUNCHER_CONTROL": f"tcp/127.0.0.1:{free_port()}",
+    }
+    for key in ("CNS_TASK", "CNS_TERRAIN", "CNS_COURSE", "CNS_HIGH_POLICY"):
+        env.pop(key, None)
+    cmd = [sys.executable, "-m", "services.cli", "up", "--duration", "25", "--json", "--no-record"]
+    p = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        out, err = p.communicate(timeout=240)
+    finally:
+        if p.poll() is None:  # Ctrl-C: the launcher stops its services (each in its own session) before it exits
+            p.send_signal(signal.SIGINT)
+            try:
+                p.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    assert p.returncode == 0, err.decode()[-2000:]
+    summary = json.loads(out.decode().strip().splitlines()[-1])
+    states = {n: row["state"] for n, row in summary["services"].items()}
+    assert all(states[n] == "exited" for n in ("sim", "cpg", "mid", "high", "camera")), states
+    assert "success" in summary and "time_to_goal_s" in summary  # the flat course has targets
+    assert summary["fell"] is False and summary["forward_m"] > 0.5, summary
+
+
+@pytest.mark.stack
 def test_start_gate_holds_tick_0_until_every_service_is_healthy(tmp_path: Path) -> None:
     """The sim (``--start-gate``) publishes tick 0 and does not step until the slow service is healthy and the
     launcher opens the gate; then the tick advances. ``startup_s`` (launch to gate) is in the JSON."""

@@ -315,6 +315,33 @@ def test_only_the_cli_may_query_the_launchers_control(hub: tuple[Node, str], cer
             intruder.close()
 
 
+@pytest.mark.service
+def test_another_services_certificate_cannot_pose_as_a_live_service(hub: tuple[Node, str], certs: Path) -> None:
+    sim, endpoint = hub
+    intruder = _intruder(endpoint, tls_config(Identity.find(certs, "local", "mid")))
+    alive = sim.session.liveliness().declare_subscriber(
+        f"cns/{ROBOT}/alive/*", zenoh.handlers.FifoChannel(64), history=True
+    )
+    try:
+        wait_for(lambda: _peers(intruder), 5.0, "the mid certificate's link (it is valid)")
+        own = intruder.liveliness().declare_token(f"cns/{ROBOT}/alive/mid")
+        fake = intruder.liveliness().declare_token(f"cns/{ROBOT}/alive/cpg")
+        seen: set[str] = set()
+
+        def tokens() -> set[str]:
+            while (s := alive.try_recv()) is not None:
+                seen.add(str(s.key_expr).rsplit("/", 1)[-1])
+            return seen
+
+        wait_for(lambda: "mid" in tokens(), 5.0, "the mid identity's own token")
+        hold_for(lambda: "cpg" not in tokens(), 0.5, "a cpg token declared by the mid identity")
+        own.undeclare()
+        fake.undeclare()
+    finally:
+        alive.undeclare()
+        intruder.close()
+
+
 # -- the launch file's security: section -----------------------------------------------------------------------
 _LAUNCH = "services:\n  sim:\n    module: services.sim\n"
 
@@ -366,9 +393,9 @@ def test_the_stack_walks_with_the_profile_on(tmp_path: Path) -> None:
     }
     env.pop("CNS_SECURE_DIR", None)
     cns = [sys.executable, "-m", "services.cli"]
-    # the duration counts from the launch: on a loaded 2-core machine the learned levels take ~20 s to be healthy
+    # the duration counts from the launch: on a loaded 2-core machine the learned levels take 20-40 s to be healthy
     up = subprocess.Popen(
-        [*cns, "up", "--secure", str(certs), "--duration", "40", "--json"],
+        [*cns, "up", "--secure", str(certs), "--duration", "60", "--json"],
         cwd=ROOT,
         env=env,
         stdout=subprocess.PIPE,
@@ -391,11 +418,15 @@ def test_the_stack_walks_with_the_profile_on(tmp_path: Path) -> None:
         assert {row["name"] for row in json.loads(ps.stdout)} >= {"sim", "cpg", "mid", "high", "camera"}
         plain = subprocess.run([*cns, "ps", "--json"], cwd=ROOT, env=env, capture_output=True, text=True)
         assert plain.returncode != 0 and "no launcher on the bus" in plain.stderr, plain
-        stdout, stderr = up.communicate(timeout=150)
+        stdout, stderr = up.communicate(timeout=240)
     finally:
-        if up.poll() is None:
-            up.kill()
-            up.communicate()
+        if up.poll() is None:  # SIGTERM: the launcher stops its services (a SIGKILL would orphan them)
+            up.terminate()
+            try:
+                up.communicate(timeout=60)
+            except subprocess.TimeoutExpired:
+                up.kill()
+                up.communicate()
     assert up.returncode == 0, stderr[-3000:]
     summary = json.loads(stdout)
     assert summary["startup_s"] is not None, f"the start gate never opened: {summary}"

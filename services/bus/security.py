@@ -257,11 +257,12 @@ def access_control(robot: str, table: TopicTable | None = None) -> dict[str, Any
             [f"{prefix}/**"],
         ),
         _rule(
-            "see-liveliness",
-            ["liveliness_token", "liveliness_query", "declare_liveliness_subscriber", "reply"],
+            "see-liveliness",  # who is alive: anyone may ask and be told; a token is declared by its own service only
+            ["liveliness_query", "declare_liveliness_subscriber", "reply"],
             ["ingress", "egress"],
             [alive],
         ),
+        _rule("tell-liveliness", ["liveliness_token"], ["egress"], [alive]),
     ]
     subjects: list[dict[str, Any]] = []
     policies: list[dict[str, Any]] = []
@@ -290,7 +291,11 @@ def access_control(robot: str, table: TopicTable | None = None) -> dict[str, Any
                 own += [f"{service}-answers-{t.name}", f"{service}-is-asked-{t.name}"]
         subjects.append({"id": service, "cert_common_names": [service]})
         policies.append(
-            {"id": service, "rules": ["declare-any-subscription", "see-liveliness", *own], "subjects": [service]}
+            {
+                "id": service,
+                "rules": ["declare-any-subscription", "see-liveliness", "tell-liveliness", *own],
+                "subjects": [service],
+            }
         )
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
 

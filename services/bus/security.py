@@ -33,6 +33,7 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from schemas.topics import TopicTable, load_topics
+from services.clitools import CliError
 
 LOCAL_HOST = "local"
 """host name of a one-machine stack (the launcher's default ``--host``)"""
@@ -45,8 +46,9 @@ RECORDER = "recorder"
 """the service that reads every key of its robot (``cns/<robot>/**``)"""
 
 
-class SecurityError(ValueError):
-    """A secure-profile setting that cannot work (missing file, unknown identity); one readable line."""
+class SecurityError(CliError):
+    """A secure-profile setting that cannot work (missing file, unknown identity); one readable line (a ``cns``
+    command prints it as its error)."""
 
 
 @dataclass(frozen=True)

@@ -86,8 +86,9 @@ def cmd_up(args: argparse.Namespace) -> int:
     if launch.secure_dir is not None:
         from services.bus.security import Identity, SecurityError
 
-        try:
-            Identity.find(launch.secure_dir, args.host, "launcher")
+        try:  # every identity of this host, before anything starts
+            for name in ("launcher", *(s.bus_name for s in launch.services if s.host == args.host)):
+                Identity.find(launch.secure_dir, args.host, name)
         except SecurityError as e:
             _fail(str(e))
     options = UpOptions(host=args.host, duration_s=args.duration, record=args.record, json=args.json)

@@ -95,6 +95,24 @@ def test_missing_certificate_names_the_file(tmp_path: Path) -> None:
         bus.zenoh_config()
 
 
+@pytest.mark.service
+def test_cns_certs_command(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    from tests.stack import ROOT
+
+    cns = [sys.executable, "-m", "services.cli", "certs", "--out", str(tmp_path / "c")]
+    ok = subprocess.run([*cns, "--host", "body=10.77.0.1", "--json"], cwd=ROOT, capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stderr
+    out = json.loads(ok.stdout)
+    assert out["hosts"] == {"body": ["10.77.0.1"]}
+    assert len(out["files"]) == 2 + 2 * len(load_topics().services)
+    assert all(Path(f).is_file() for f in out["files"])
+    bad = subprocess.run([*cns, "--host", "body=10.77.0"], cwd=ROOT, capture_output=True, text=True)
+    assert bad.returncode == 2 and "is not an IP address" in bad.stderr and "Traceback" not in bad.stderr
+
+
 def _allowed(acl: dict, service: str, message: str, flow: str) -> list[str]:
     """Key expressions a subject may use for one message type and flow."""
     rules = {r["id"]: r for r in acl["rules"]}

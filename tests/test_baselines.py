@@ -92,19 +92,19 @@ def test_mid_spec_tags_the_no_alpha_mid_and_each_loader_refuses_the_other(tmp_pa
 def test_a_tiny_no_alpha_mid_training_saves_a_tagged_policy_on_the_no_alpha_cpg(tmp_path: Path) -> None:
     lsd = LsdConfig(
         n_robots=4,
-        episode_steps=30,
+        episode_steps=20,
         phi_hidden=(8, 8),
         sac=SacConfig(hidden=(16, 16)),
         batch_size=32,
         updates_per_step=1,
         buffer_capacity=2_000,
-        learning_starts=120,
+        learning_starts=64,
         seed=3,
         cpg_variant="no_alpha",
         nthread=1,
     )
     cfg = mid_train.TrainMidConfig(
-        name="tiny", runs_dir=str(tmp_path), total_env_steps=200, lsd=lsd, progress=False, save_replay=False
+        name="tiny", runs_dir=str(tmp_path), total_env_steps=128, lsd=lsd, progress=False, save_replay=False
     )
     out = mid_train.train_mid(cfg, command="cns train mid --cpg-variant no_alpha")
     policy = load_policy(out["policy"], mid_spec("no_alpha"))

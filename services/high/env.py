@@ -91,6 +91,7 @@ from services.robot.model import FULL_PHYSICS
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
 from services.sim import tasks as K
 from services.sim.contacts import obstacle_geoms
+from services.sim.damage import leg_index
 from services.sim.scanner import HeightScanConfig, HeightScanner
 from services.sim.targets import (
     EPISODE_S,
@@ -149,9 +150,13 @@ class HighEnvConfig:
     """simulate robots that reached the final target on, at rest, until the episode's time is up (module docstring)"""
     baseline: str | None = None
     """the Fig. 4c baseline (``baselines.Baseline``: noalpha, novpath, nolpath, cpgrl), None: the proposed method"""
+    broken_legs: tuple[str, ...] = ()
+    """legs broken on every robot for the whole run (Fig. 5; ``services.sim.damage``: held folded, read as such)"""
 
     def __post_init__(self) -> None:
         pathways(self.baseline)  # ValueError for an unknown baseline
+        for leg in self.broken_legs:
+            leg_index(leg)  # ValueError (one line) for an unknown leg
         if self.n_robots < 1:
             raise ValueError(f"n_robots must be >= 1, got {self.n_robots}")
         if not self.tasks:
@@ -265,6 +270,8 @@ class HighTaskEnv:
         self.model = build_model(self.arena.terrain)
         runtime = RuntimeConfig(n_robots=self.n, seed=cfg.seed, nthread=cfg.nthread, variant=self.pathways.cpg_variant)
         self.rt = VecRuntime(runtime, model=self.model)
+        for leg in cfg.broken_legs:  # Fig. 5: the damage stays over resets (``LegDamage`` is the runtime's)
+            self.rt.damage.set(leg, True)
         self.scanner = HeightScanner(self.model, cfg.scan)
         self.n_heights = cfg.scan.nx * cfg.scan.ny
         self.obs_dim = high_obs_dim(self.n_heights)

@@ -50,6 +50,7 @@ from typing import Any
 
 import numpy as np
 
+from services.constants import LEG_NAMES
 from services.flags import ConfigCommand, Flag, apply_flags, one_line_errors
 from services.learning import runs
 from services.runtime.episode import mean_time_to_goal_s, rate
@@ -99,6 +100,8 @@ class EvalTasksConfig:
     """tqdm progress bar (only where stderr is a terminal)"""
     rest: bool = False
     """robots that reached the goal rest there until the episode's end; reports falls and drift at rest"""
+    broken_legs: tuple[str, ...] = ()
+    """legs broken on every robot (Fig. 5; held folded)"""
     env_overrides: dict[str, Any] = field(default_factory=dict)
     """extra ``HighEnvConfig`` fields (tests, experiments)"""
 
@@ -161,6 +164,7 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     high = {t: loaded[path] for t, path in teachers.items()}
     env_cfg_kw = dict(cfg.env_overrides)
     env_cfg_kw["baseline"] = pw.baseline
+    env_cfg_kw["broken_legs"] = tuple(cfg.broken_legs)
     if cfg.rest:
         env_cfg_kw["rest_after_success"] = True
     from services.sim.scanner import HeightScanConfig
@@ -266,6 +270,8 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
         result["camera_noise"] = runs.config_to_dict(STUDENT_NOISE)
     if cfg.rest:
         result["rest"] = True
+    if cfg.broken_legs:
+        result["broken_legs"] = list(cfg.broken_legs)
     result["png"] = str(plot_tasks(result, out_dir / "tasks.png"))
     result["json"] = str(out_dir / "tasks.json")
     (out_dir / "tasks.json").write_text(json.dumps(result, indent=2) + "\n")
@@ -378,6 +384,7 @@ FLAGS: tuple[Flag, ...] = (
     Flag("out_dir", "--out"),
     Flag("nthread", "--physics-threads"),
     Flag("rest"),
+    Flag("broken_legs", "--broken-leg", choices=LEG_NAMES, unique=True),
 )
 """the flags of ``cns eval tasks``, from ``EvalTasksConfig``"""
 

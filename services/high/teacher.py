@@ -44,7 +44,7 @@ from services.high.baselines import pathways
 from services.high.curriculum import Curriculum
 from services.high.env import COLLISION_FORCES, HighEnvConfig, HighStep, HighTaskEnv
 from services.high.policy_io import HIGH_OBS_LAYOUT
-from services.learning.checkpoint import Policy
+from services.learning.checkpoint import Policy, load_policy
 from services.learning.obs_norm import ObsNormaliser, layout_slice
 from services.learning.replay import ReplayBuffer
 from services.learning.sac import Sac, SacBatch, SacConfig, SacTrainer
@@ -127,6 +127,12 @@ class HighSacConfig:
     """train a Fig. 4c baseline instead of the proposed method's teacher (noalpha, novpath, nolpath, cpgrl;
     docs/baselines.md): its CPG, its action and its pathways, the recipe otherwise unchanged"""
 
+    broken_legs: tuple[str, ...] = ()
+    """legs broken in every episode (Fig. 5; ``services.sim.damage``: held folded, read as such)"""
+    init_from: str = ""
+    """a teacher checkpoint whose actor and observation normalisation the run starts from (relearning after damage,
+    Fig. 5); the critics start fresh: ``sac.actor_delay_updates`` lets them learn the actor's values first"""
+
     def __post_init__(self) -> None:
         K.Task(self.task)  # ValueError for an unknown task
         pathways(self.baseline)  # ValueError for an unknown baseline
@@ -191,6 +197,7 @@ class TeacherTrainer(SacTrainer[HighSacConfig]):
             heading=cfg.heading,  # type: ignore[arg-type]
             collision_force=cfg.collision_force,  # type: ignore[arg-type]
             baseline=cfg.baseline,
+            broken_legs=tuple(cfg.broken_legs),
         )
         self.env = HighTaskEnv(mid_policy, env_cfg, level=self.curriculum.levels)
         self.horizon = self.env.max_decisions  # T
@@ -213,6 +220,8 @@ class TeacherTrainer(SacTrainer[HighSacConfig]):
         )
         self.sac = Sac(self.obs_dim, self.act_dim, cfg.sac, critic_obs_dim=self.obs_dim + self.critic_extra)
         self.normalise = ObsNormaliser(self.obs_dim, cfg.obs_norm_clip)  # fitted by the first update
+        if cfg.init_from:
+            self._start_from(cfg.init_from)
         self.decisions = 0  # transitions collected
         self.episodes = 0  # episodes finished
         self.last_metrics: dict[str, float] = {}
@@ -223,6 +232,23 @@ class TeacherTrainer(SacTrainer[HighSacConfig]):
         self._obs = self.env.observation()
 
     # -- networks --------------------------------------------------------------------------------
+    def _start_from(self, path: str) -> None:
+        """The actor and the frozen observation normalisation of a trained policy (``init_from``); CheckpointError /
+        ValueError (one line) for a checkpoint of another method or size."""
+        start = load_policy(path, pathways(self.cfg.baseline).high_spec)
+        if (start.obs_dim, start.act_dim) != (self.obs_dim, self.act_dim):
+            raise ValueError(
+                f"{path}: obs/action sizes {start.obs_dim}/{start.act_dim}, the run has {self.obs_dim}/{self.act_dim}"
+            )
+        try:
+            self.sac.actor.load_state_dict(start.actor.state_dict())
+        except RuntimeError as e:
+            raise ValueError(f"{path}: the actor does not fit this run's network: {str(e).splitlines()[0]}") from e
+        if start.obs_norm is not None:
+            self.normalise.mean = torch.as_tensor(start.obs_norm.mean, dtype=torch.float32)
+            self.normalise.std = torch.as_tensor(start.obs_norm.std, dtype=torch.float32)
+            self.normalise.fitted = True  # the actor's own normalisation: not refitted on the warm-up
+
     def _fix_obs_norm(self) -> None:
         """Mean and std of o over the warm-up decisions (see the module docstring), frozen from here on."""
         self.normalise.fit(

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from services.constants import HIGH_PERIOD_TICKS
+from services.constants import HIGH_PERIOD_TICKS, LEG_NAMES
 from services.flags import ConfigCommand, Flag, one_line_errors, print_summary, run_config
 from services.learning import runs
 from services.learning.run_dir import Curves, PolicyToSave, RunDir, RunSettings, Speed, StateFormat, load_state
@@ -403,6 +403,9 @@ def flags() -> tuple[Flag, ...]:
         Flag("teacher.sac.gamma"),
         Flag("teacher.sac.tau"),
         Flag("teacher.sac.init_alpha", "--alpha"),
+        Flag("teacher.sac.actor_delay_updates"),
+        Flag("teacher.broken_legs", "--broken-leg", choices=LEG_NAMES, unique=True),
+        Flag("teacher.init_from"),
         Flag("torch_threads"),
         Flag("checkpoint_every_s"),
         Flag("log_every_decisions", "--log-every"),

@@ -60,7 +60,7 @@ def cmd_up(args: argparse.Namespace) -> int:
         _fail("--teacher needs --task: a privileged teacher is trained for one task (checkpoints/high/<task>)")
     if args.task:  # the sim builds the course from these (services/sim/__main__.py)
         os.environ.update({"CNS_TASK": args.task, "CNS_TASK_LEVEL": str(args.level), "CNS_TASK_SEED": str(args.seed)})
-    elif not args.terrain:  # no world asked for: the flat course with targets ahead
+    elif not args.terrain and not args.file:  # the default stack with no world asked for: the flat course, targets
         os.environ.update({"CNS_COURSE": "flat", "CNS_TASK_SEED": str(args.seed)})
     # the high level of the default launch file: the student (camera + proprioception), or the task's teacher
     os.environ["CNS_HIGH_POLICY"] = f"checkpoints/high/{args.task}/policy.pt" if args.teacher else STUDENT_CHECKPOINT

@@ -1,8 +1,8 @@
 """``cns train student``: the depth-image student distilled from the four teachers by DAgger (Methods, second
 stage; Ross et al. 2011; eq. (19)–(20)).
 
-N robots walk all four tasks at once (round robin over stairs, gap, alley, slope; level 5, the most difficult, in
-half the episodes, levels 1–4 in the rest),
+N robots walk the most difficult level of all four tasks at once (round robin over stairs, gap, alley, slope;
+other levels with ``levels``),
 each labelled by the shipped teacher of its task (``checkpoints/high/<task>/policy.pt``, deterministic). Every
 decision: the cameras render the robots that are running (noisy, ``STUDENT_NOISE``), the teachers label the
 privileged observations (action a_T, height samples h, headings d), and the robot acts with the teacher's action
@@ -80,9 +80,9 @@ class StudentAlgoConfig:
 
     n_robots: int = 32
     """robots collecting together (a multiple of 4 keeps the tasks balanced)"""
-    levels: tuple[int, ...] = (1, 2, 3, 4, 5, 5, 5, 5)
-    """levels an episode is drawn from, uniformly (a repeated level counts more: the default gives level 5 half the
-    episodes, the most difficult, and 1–4 the rest, so that the easy courses are not unseen; docs/student.md)"""
+    levels: tuple[int, ...] = (5,)
+    """levels an episode is drawn from, uniformly (a repeated level counts more); the default is the most difficult
+    level, as in the paper; ``1 2 3 4 5 5 5 5`` (level 5 half the episodes) was tried, docs/student.md"""
     seed: int = 0
     """seed of the network, the arena's noise and targets, and the camera noise"""
     teachers: str = DEFAULT_TEACHERS
@@ -142,6 +142,9 @@ def config_from_dict(d: dict[str, Any]) -> TrainStudentConfig:
     """Inverse of ``runs.config_to_dict``; an unknown key is an error."""
     from services.high.student import StudentNetConfig
 
+    student = d.get("student")
+    if isinstance(student, dict) and "level" in student:  # stored before ``levels`` (student-v1): one level
+        d = {**d, "student": {**{k: v for k, v in student.items() if k != "level"}, "levels": [student["level"]]}}
     cfg: TrainStudentConfig = runs.build_config(
         TrainStudentConfig, d, {"student": StudentAlgoConfig, "net": StudentNetConfig}
     )
@@ -503,8 +506,8 @@ def run_train_student(args: argparse.Namespace) -> int:
 
 
 HELP = "distil the depth-image student from the four teachers (DAgger, eq. (19)–(20))"
-DESCRIPTION = """DAgger over the shipped teachers (checkpoints/high/<task>/policy.pt) on all four tasks at once
-(level 5 in half the episodes, 1–4 in the rest; --levels): the student reads the noisy head-camera depth image
+DESCRIPTION = """DAgger over the shipped teachers (checkpoints/high/<task>/policy.pt) on all four tasks at once,
+level 5 (other levels: --levels): the student reads the noisy head-camera depth image
 and the proprioception, predicts the height samples and the target headings, and the action
 (services/high/student.py). Writes
 runs/student/<name>/ (policy.pt, train_state.pt for --resume, log.csv, curves.png)."""

@@ -19,10 +19,12 @@ from typing import Any
 
 import zenoh
 
+from schemas.clock_pb2 import Clock, ClockMode
 from schemas.heartbeat_pb2 import Heartbeat, ServiceState
 from schemas.topics import key as topic_key
 from services.bus.config import BusConfig
 from services.bus.node import Input, Node
+from services.constants import CPG_DT_S
 from tests.messages import home_proprioception
 from tests.stack import ROOT, free_port, wait_for
 
@@ -95,7 +97,9 @@ class Bus:
 
 @contextmanager
 def service(bus: Bus, *args: str) -> Iterator[subprocess.Popen[str]]:
-    """A service subprocess on the test bus, killed (and waited for) on the way out."""
+    """A service subprocess on the test bus, killed (and waited for) on the way out. Once it is up, the test's sim
+    tells it the clock mode (a realtime Clock, until the service counts it): the levels decide only once they
+    know it, as a real sim publishes its Clock every tick."""
     proc = subprocess.Popen(
         [sys.executable, "-m", *args],
         env=bus.env(),
@@ -112,6 +116,9 @@ def service(bus: Bus, *args: str) -> Iterator[subprocess.Popen[str]]:
             POLL_S,
         )
         assert proc.poll() is None, proc.communicate()[1]
+        if bus.beat is not None and "clock" in bus.beat.received:  # it listens to the clock
+            realtime = Clock(sim_time_s=0.0, mode=ClockMode.CLOCK_MODE_REALTIME, dt_s=CPG_DT_S)
+            bus.wait_counted("received", "clock", lambda: bus.out["clock"].put(realtime, 0), "the realtime Clock")
         yield proc
     finally:
         if proc.poll() is None:

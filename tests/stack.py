@@ -8,7 +8,8 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -120,6 +121,19 @@ class Stack:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+@contextmanager
+def cpu_burners(n: int) -> Iterator[list[subprocess.Popen[bytes]]]:
+    """``n`` processes that each keep one core busy (a pure-Python spin) for the ``with`` block: a loaded machine,
+    as CI's neighbours or a training beside the stack make it (issue 17: lockstep under load)."""
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        yield procs
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait(5)
 
 
 def steady_mid_checkpoint(tmp_path: Path) -> Path:

@@ -53,7 +53,7 @@ def test_mid_service(tmp_path: Path, mid_bus: Bus) -> None:
         cmd = next_message(commands, tick, f"the CpgCommand of tick {tick}")
         assert np.array_equal(np.array([*cmd.mu, *cmd.omega]), action(tick, z)), f"tick {tick}"
 
-    args = ("--checkpoint", str(ckpt), "--z", "0.3", "0.4", "--skill-wait-s", "10")
+    args = ("--checkpoint", str(ckpt), "--z", "0.3", "0.4")
     with service(bus, "services.mid", *args) as proc:
         bus.wait_counted("received", "cpg_state", lambda: bus.out["cpg_state"].put(state, 11), "the CpgState")
         decide(12, (0.3, 0.4))  # before any Skill: the --z default
@@ -84,8 +84,9 @@ def test_mid_service(tmp_path: Path, mid_bus: Bus) -> None:
 
             # lockstep: on a high-level tick the decision waits for that tick's Skill
             z2 = (0.1, -0.7)
+            clocks = bus.counter("received", "clock")  # the realtime one of ``service``
             bus.out["clock"].put(Clock(sim_time_s=0.6, mode=ClockMode.CLOCK_MODE_LOCKSTEP, dt_s=0.005), 120)
-            wait_for(lambda: bus.counter("received", "clock") >= 1, WAIT_S, "the Clock", POLL_S)
+            wait_for(lambda: bus.counter("received", "clock") > clocks, WAIT_S, "the Clock", POLL_S)
             seen = bus.counter("received", "proprioception")
             bus.out["clock"].put(Clock(sim_time_s=0.6, mode=ClockMode.CLOCK_MODE_LOCKSTEP, dt_s=0.005), 120)
             bus.out["proprioception"].put(home_proprioception(120), 120)
@@ -95,7 +96,8 @@ def test_mid_service(tmp_path: Path, mid_bus: Bus) -> None:
                 "the Proprioception of tick 120",
                 POLL_S,
             )
-            assert commands.poll() is None  # still waiting for the Skill
+            early = commands.poll()  # a copy of tick 48's command may come (lockstep repeats an answer while the
+            assert early is None or early.header.sim_tick == 48  # sim stands at its tick): none of 120, it waits
             skill_out.put(Skill(z=z2), 120)
             cmd = next_message(commands, 120, "the CpgCommand of tick 120")
             assert np.array_equal(np.array([*cmd.mu, *cmd.omega]), action(120, z2))

@@ -13,7 +13,7 @@ import pytest
 from services.bus.node import Input
 from services.runtime.observations import up_z
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
-from tests.stack import ROOT, Stack, steady_mid_checkpoint, wait_for, wait_sim_s
+from tests.stack import ROOT, Stack, cpu_burners, steady_mid_checkpoint, wait_for, wait_sim_s
 
 pytestmark = pytest.mark.stack
 
@@ -30,14 +30,19 @@ def _run_inprocess(ticks: int, seed: int) -> np.ndarray:
         return rt.torso_xyz()[0].copy()
 
 
-def _run_to_end(sim: subprocess.Popen, body: Input, timeout_s: float = 120.0) -> Any:
-    """The last BodyState of a lockstep sim that stops by itself at --max-ticks (asserts that it did)."""
+def _run_to_end(sim: subprocess.Popen, body: Input, stall_s: float = 60.0) -> Any:
+    """The last BodyState of a lockstep sim that stops by itself at --max-ticks (asserts that it did). No wall-time
+    cap on the run (a busy machine makes lockstep slow, not wrong): it fails only when the sim stands still for
+    ``stall_s``."""
     last = None
-    end = time.monotonic() + timeout_s
-    while sim.poll() is None and time.monotonic() < end:
+    last_progress_s = time.monotonic()
+    while sim.poll() is None and time.monotonic() - last_progress_s < stall_s:
         m = body.wait(0.2)
+        if m is not None and (last is None or m.header.sim_tick != last.header.sim_tick):
+            last_progress_s = time.monotonic()
         last = m if m is not None else last
-    assert sim.returncode == 0
+    tick = last.header.sim_tick if last is not None else None
+    assert sim.returncode == 0, f"the lockstep sim stood still at tick {tick} for {stall_s:.0f} s"
     return last
 
 
@@ -295,8 +300,9 @@ def test_lockstep_parity_with_a_teacher_on_a_task_course() -> None:
 
 def test_lockstep_parity_with_the_student_and_the_camera_on_a_task_course() -> None:
     """sim + cpg + mid + high (the shipped student) + camera in lockstep on alley level 5 vs the same robot in
-    process: torso within 1e-6 m after 20 s. The camera renders the image of each decision tick and nothing between
-    (its noise stream then draws what ``RobotCameras`` draws in process), the student waits for it."""
+    process, with two CPU-burning processes beside them: torso within 1e-6 m after 20 s. The camera renders the
+    image of each decision tick and nothing between (its noise stream then draws what ``RobotCameras`` draws in
+    process), the student waits for it."""
     from dataclasses import replace
 
     import torch
@@ -308,7 +314,8 @@ def test_lockstep_parity_with_the_student_and_the_camera_on_a_task_course() -> N
     task, level, task_seed, seed, camera_seed, ticks = "alley", 5, 0, 0, 7, 4000
     student_ckpt = ROOT / "checkpoints/student/policy.pt"
     world = {"CNS_TASK": task, "CNS_TASK_LEVEL": str(level), "CNS_TASK_SEED": str(task_seed)}  # the camera's course
-    with Stack() as st:
+    # two cores kept busy beside the five services (issue 17, item 3): slow, never another robot
+    with cpu_burners(2), Stack() as st:
         body = st.probe.input("body_state")
         sim = st.start(
             "sim", "--clock", "lockstep", "--max-ticks", str(ticks), "--seed", str(seed),
@@ -320,7 +327,7 @@ def test_lockstep_parity_with_the_student_and_the_camera_on_a_task_course() -> N
         st.start("mid", "--checkpoint", str(ROOT / "checkpoints/mid/policy.pt"), "--expect", "high")
         st.start("cpg", "--seed", str(seed), "--expect", "mid,high")
         st.start("high", "--policy", str(student_ckpt))
-        last = _run_to_end(sim, body, timeout_s=240.0)
+        last = _run_to_end(sim, body)
     net, _ = load_student(student_ckpt)
     torch.set_num_threads(1)  # as the high service runs it
     cams: dict[str, RobotCameras] = {}

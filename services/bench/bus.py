@@ -7,10 +7,17 @@
   does no CPG maths, so this is what our message layer costs on top of Zenoh;
 - ``service_hop_rtt_us``: the same hop answered by the real cpg service, i.e. plus one CPG step
   (oscillator, pose solver, IK) and its CpgState message;
-- ``lockstep_rtf``: sim time over wall time of the real sim (lockstep clock) and cpg services;
+- ``lockstep_rtf``: sim time over wall time of the real sim (lockstep clock), cpg and mid services (the shipped
+  mid policy, ``checkpoints/mid/policy.pt``);
+- ``inprocess_rtf``: the same robot in one process, the same run: ``VecRuntime`` with one robot, its CPG and the same
+  mid policy every 12 ticks, and ``lockstep_vs_inprocess`` = lockstep_rtf / inprocess_rtf (issue 17);
 - with ``secure``, ``secure_hop_rtt_us``: the typed hop again with the secure profile (mutual TLS and the topic
   table's access-control list on both sides, certificates made for the run), taking turns with the plain hop
   round trip by round trip, and ``secure_ratio_p50`` over it (docs/security.md).
+
+``bench_realtime`` (``cns bench bus --clock realtime``) instead runs the whole stack of ``cns up`` in realtime (sim on
+alley level 5, cpg, mid, the student and the camera) and reports the jitter of the sim's 200 Hz loop: the period
+between consecutive ticks from the sim's own send stamps (``Header.send_time_ns``), p50 / p99 / max [ms].
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import zenoh
@@ -31,10 +39,11 @@ from schemas.joint_targets_pb2 import JointTargets
 from services.bus.config import BusConfig
 from services.bus.node import Node
 from services.bus.security import make_certs
-from services.constants import CPG_DT_S
+from services.constants import CPG_DT_S, MID_PERIOD_TICKS
 from services.robot.model import default_leg_geometry
 from services.sim.node import joint_target_rules
 
+ROOT = Path(__file__).resolve().parents[2]
 PAYLOAD_BYTES = 160  # about one JointTargets message
 
 
@@ -44,8 +53,10 @@ def _free_hub() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
-def _spawn(hub: str, *argv: str, secure_dir: str | None = None) -> subprocess.Popen[bytes]:
-    env = {**os.environ, "CNS_ZENOH_HUB": hub}
+def _spawn(
+    hub: str, *argv: str, secure_dir: str | None = None, env: dict[str, str] | None = None
+) -> subprocess.Popen[bytes]:
+    env = {**os.environ, **(env or {}), "CNS_ZENOH_HUB": hub}
     env.pop("CNS_SECURE_DIR", None)
     env.pop("CNS_HOST", None)
     if secure_dir is not None:
@@ -176,9 +187,34 @@ def _hop_rtts(n: int, argv: tuple[str, ...], secure_dirs: tuple[str | None, ...]
             side.close()
 
 
+MID_CHECKPOINT = ROOT / "checkpoints/mid/policy.pt"
+
+
+def _inprocess_rtf(ticks: int) -> float:
+    """Sim time over wall time of one robot in process: the runtime's CPG and physics, the mid policy every 12
+    ticks (one thread, as the services run torch)."""
+    import torch
+
+    from services.learning.checkpoint import load_policy
+    from services.mid.lsd import policy_observation
+    from services.mid.node import DEFAULT_Z
+    from services.mid.policy_io import MID_SPEC
+    from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
+
+    torch.set_num_threads(1)
+    mid = load_policy(MID_CHECKPOINT, MID_SPEC)
+    z = np.asarray(DEFAULT_Z, dtype=float)[None]
+    with VecRuntime(RuntimeConfig(n_robots=1, seed=0)) as rt:
+        t0 = time.perf_counter()
+        while rt.tick < ticks:
+            rt.cpg.set_action(np.asarray(mid(policy_observation(rt, z)[0]), dtype=float)[None])
+            rt.step_ticks(MID_PERIOD_TICKS)
+        return rt.tick * CPG_DT_S / (time.perf_counter() - t0)
+
+
 def _lockstep_rtf(hub: str, ticks: int) -> float:
     sim = _spawn(hub, "-m", "services.sim", "--clock", "lockstep", "--max-ticks", str(ticks))
-    cpg = None
+    cpg = mid = None
     try:
         with Node("bench", BusConfig(hub=hub)) as node:
             clock, watch = node.input("clock"), node.watch()
@@ -189,7 +225,8 @@ def _lockstep_rtf(hub: str, ticks: int) -> float:
                     break
                 node.heartbeat(0)
                 time.sleep(0.02)
-            cpg = _spawn(hub, "-m", "services.cpg")
+            mid = _spawn(hub, "-m", "services.mid", "--checkpoint", str(MID_CHECKPOINT))
+            cpg = _spawn(hub, "-m", "services.cpg", "--expect", "mid")
             t_first = tick_first = None
             end = time.monotonic() + 120
             last = 0
@@ -205,8 +242,9 @@ def _lockstep_rtf(hub: str, ticks: int) -> float:
             raise RuntimeError("the lockstep stack did not run")
         return (last - tick_first) * CPG_DT_S / (t_last - t_first)
     finally:
-        if cpg is not None:
-            _stop(cpg)
+        for p in (cpg, mid):
+            if p is not None:
+                _stop(p)
         _stop(sim)
 
 
@@ -224,6 +262,7 @@ def bench_bus(n: int = 2000, ticks: int = 2000, secure: bool = False) -> dict:
         (hop,) = _hop_rtts(n, typed)
     (service,) = _hop_rtts(n, ("-m", "services.cpg"))
     rtf = _lockstep_rtf(_free_hub(), ticks)
+    inprocess = _inprocess_rtf(ticks)
     r, h = _percentiles(raw), _percentiles(hop)
     return {
         **secured,
@@ -232,8 +271,63 @@ def bench_bus(n: int = 2000, ticks: int = 2000, secure: bool = False) -> dict:
         "service_hop_rtt_us": _percentiles(service),
         "ratio_p50": round(h["p50"] / r["p50"], 3),
         "lockstep_rtf": round(rtf, 2),
+        "inprocess_rtf": round(inprocess, 2),
+        "lockstep_vs_inprocess": round(rtf / inprocess, 3),
         "round_trips": n,
         "lockstep_ticks": ticks,
+    }
+
+
+def bench_realtime(seconds: float = 20.0) -> dict:
+    """The jitter of the realtime sim's 200 Hz loop with every service of ``cns up`` running (module docstring)."""
+    hub = _free_hub()
+    world = ("--task", "alley", "--level", "5")
+    env_world = {"CNS_TASK": "alley", "CNS_TASK_LEVEL": "5"}
+    procs = [_spawn(hub, "-m", "services.sim", *world)]
+    try:
+        with Node("bench", BusConfig(hub=hub)) as node:
+            clock, watch = node.input("clock"), node.watch()
+            procs += [
+                _spawn(hub, "-m", "services.camera", "--noise", "student", env=env_world),
+                _spawn(hub, "-m", "services.cpg"),
+                _spawn(hub, "-m", "services.mid", "--checkpoint", str(MID_CHECKPOINT)),
+                _spawn(hub, "-m", "services.high", "--policy", str(ROOT / "checkpoints/student/policy.pt")),
+            ]
+            names = ("sim", "camera", "cpg", "mid", "high")
+            end = time.monotonic() + 120
+            while time.monotonic() < end and not all(watch.alive(n) for n in names):
+                watch.poll()
+                node.heartbeat(0)
+                time.sleep(0.05)
+            if not all(watch.alive(n) for n in names):
+                raise RuntimeError(f"not every service came up: {[n for n in names if not watch.alive(n)]}")
+            stamps: list[tuple[int, int]] = []  # (tick, send_time_ns) of every Clock seen
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                node.heartbeat(0)
+                for m in clock.poll_all():
+                    stamps.append((int(m.header.sim_tick), int(m.header.send_time_ns)))
+                time.sleep(0.002)
+    finally:
+        for p in reversed(procs):
+            _stop(p)
+    ticks = np.asarray([t for t, _ in stamps])
+    sent_ns = np.asarray([s for _, s in stamps], dtype=np.int64)
+    consecutive = np.diff(ticks) == 1  # a period is measured between two ticks seen one after the other
+    period_ms = np.diff(sent_ns)[consecutive] / 1e6
+    if period_ms.size < 100:
+        raise RuntimeError(f"only {period_ms.size} tick periods seen in {seconds} s")
+    return {
+        "clock": "realtime",
+        "seconds": seconds,
+        "services": list(names),
+        "tick_period_ms": {
+            "p50": round(float(np.percentile(period_ms, 50)), 3),
+            "p99": round(float(np.percentile(period_ms, 99)), 3),
+            "max": round(float(period_ms.max()), 3),
+        },
+        "periods": int(period_ms.size),
+        "ticks_missed": int((~consecutive).sum()),  # pairs not seen back to back (the probe's ring overran)
     }
 
 

@@ -68,9 +68,14 @@ class BusBench:
     """lockstep ticks for the real-time factor"""
     secure: bool = False
     """also the typed hop with the secure profile (mutual TLS + access control, docs/security.md) and its ratio"""
+    clock: str = "lockstep"
+    """lockstep: round trips and real-time factors; realtime: the jitter of the sim's 200 Hz loop with sim, cpg,
+    mid, the student and the camera running"""
+    seconds: float = 20.0
+    """realtime: how long the tick periods are measured [s]"""
 
     def __post_init__(self) -> None:
-        require(self, at_least_one=("round_trips", "ticks"))
+        require(self, positive=("seconds",), at_least_one=("round_trips", "ticks"))
 
 
 def measure(name: str, cfg: PhysicsBench | TrainBench | CameraBench | BusBench) -> dict:
@@ -87,8 +92,10 @@ def measure(name: str, cfg: PhysicsBench | TrainBench | CameraBench | BusBench) 
         from services.bench.camera import bench_camera
 
         return bench_camera(seconds=cfg.seconds, sizes=(1, 64), nthread=cfg.threads)
-    from services.bench.bus import bench_bus
+    from services.bench.bus import bench_bus, bench_realtime
 
+    if cfg.clock == "realtime":
+        return bench_realtime(cfg.seconds)
     return bench_bus(n=cfg.round_trips, ticks=cfg.ticks, secure=cfg.secure)
 
 
@@ -141,11 +148,19 @@ COMMANDS: tuple[ConfigCommand, ...] = (
     ConfigCommand(
         "bus",
         BusBench,
-        lambda: (Flag("round_trips"), Flag("ticks"), Flag("secure")),
+        lambda: (
+            Flag("round_trips"),
+            Flag("ticks"),
+            Flag("secure"),
+            Flag("clock", choices=("lockstep", "realtime")),
+            Flag("seconds"),
+        ),
         _run,
-        "Zenoh round trips (raw vs our sim->cpg->sim hop) and the lockstep real-time factor",
-        "Raw zenoh-python ping-pong, the same hop through cns's bus layer and through the real cpg service, and "
-        "the real-time factor of the lockstep sim + cpg stack, all in one run on loopback.",
+        "Zenoh round trips (raw vs our sim->cpg->sim hop), lockstep vs in-process speed; --clock realtime: jitter",
+        "Raw zenoh-python ping-pong, the same hop through cns's bus layer and through the real cpg service, the "
+        "real-time factor of the lockstep sim + cpg + mid stack and of the same robot in one process, all in one run "
+        "on loopback. --clock realtime: the tick period of the realtime sim (p50, p99, max) with every service of "
+        "cns up running.",
         "one-line JSON",
     ),
 )

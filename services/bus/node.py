@@ -31,6 +31,7 @@ import zenoh
 from google.protobuf.message import DecodeError, Message
 
 from schemas import message_class
+from schemas.clock_pb2 import ClockMode
 from schemas.heartbeat_pb2 import Heartbeat, ServiceState
 from schemas.topics import key as topic_key
 from schemas.topics import liveliness_key, load_topics
@@ -41,8 +42,14 @@ M = TypeVar("M", bound=Message)
 log = logging.getLogger("cns.bus")
 
 HEARTBEAT_PERIOD_S = 0.1  # 10 Hz
+REPEAT_PERIOD_S = 0.1  # lockstep: an answer the sim still waits for goes out again this often (as the sim's tick)
 #: A peer whose heartbeat is older than this is lost (3 missed beats): hangs are seen within 0.5 s.
 HEARTBEAT_TIMEOUT_S = 0.3
+#: Lockstep: a level being waited for is hung only after this long without a heartbeat. The sim stands at its
+#: tick meanwhile, so a late beat costs nothing but time, while giving up on a level that is merely slow (a busy
+#: machine starves a process for tenths of a second) makes another robot; a dead process still drops its
+#: liveliness token within milliseconds (issue 17, item 3).
+LOCKSTEP_HEARTBEAT_TIMEOUT_S = 3.0
 
 
 def now_ns() -> int:
@@ -67,14 +74,31 @@ class Output(Generic[M]):
             key_expr, congestion_control=zenoh.CongestionControl.DROP, express=express
         )
         self.sent = 0
+        self.repeated = 0  # puts by ``repeat``, not in ``sent``
+        self._last: tuple[int | None, bytes, float] | None = None  # (tick, payload, monotonic time of the put)
 
     def put(self, msg: M, sim_tick: int | None = None) -> None:
         if not isinstance(msg, self.cls):
             raise TypeError(f"{self.key} carries {self.cls.__name__}, got {type(msg).__name__}")
         if sim_tick is not None:
             stamp(msg, sim_tick)
-        self._pub.put(msg.SerializeToString())
+        payload = msg.SerializeToString()
+        self._pub.put(payload)
         self.sent += 1
+        self._last = (sim_tick, payload, time.monotonic())
+
+    def repeat(self, sim_tick: int, period_s: float = REPEAT_PERIOD_S) -> bool:
+        """Lockstep: put the last message again if it is stamped ``sim_tick`` and went out over ``period_s`` ago;
+        whether it did. A put can be lost (a peer whose subscription has not reached this session yet, a full
+        queue under DROP congestion) while the sim stands at its tick until the answer arrives; the receivers
+        take the message stamped with their tick, so a copy is harmless there. Not for realtime: a LateralCommand
+        applies δm_p once per message."""
+        if self._last is None or self._last[0] != sim_tick or time.monotonic() - self._last[2] < period_s:
+            return False
+        self._pub.put(self._last[1])
+        self._last = (sim_tick, self._last[1], time.monotonic())
+        self.repeated += 1
+        return True
 
     def close(self) -> None:
         self._pub.undeclare()
@@ -282,14 +306,24 @@ class PeerWatch:
             p = self.peers.setdefault(name, PeerStatus())
             p.last_beat_s, p.state, p.beats, p.pid, p.host = time.monotonic(), hb.state, p.beats + 1, hb.pid, hb.host
 
-    def alive(self, name: str) -> bool:
-        """Up and not hung; call ``poll`` first."""
+    def alive(self, name: str, lockstep: bool = False) -> bool:
+        """Up and not hung (a heartbeat within ``timeout_s``; in lockstep within ``LOCKSTEP_HEARTBEAT_TIMEOUT_S``);
+        call ``poll`` first."""
         p = self.peers.get(name)
-        return p is not None and p.alive_token and time.monotonic() - p.last_beat_s < self.timeout_s
+        timeout_s = max(self.timeout_s, LOCKSTEP_HEARTBEAT_TIMEOUT_S) if lockstep else self.timeout_s
+        return p is not None and p.alive_token and time.monotonic() - p.last_beat_s < timeout_s
 
     def close(self) -> None:
         self._live.undeclare()
         self._beats.undeclare()
+
+
+def is_lockstep(clock: Input, timeout_s: float = LOCKSTEP_HEARTBEAT_TIMEOUT_S) -> bool:
+    """Whether the sim's latest Clock (an ``Input`` of topic clock, polled) says lockstep and is at most
+    ``timeout_s`` old. In lockstep the sim repeats its tick's Clock every 0.1 s while it waits, so only a sim that
+    is gone (or starved for that long) lets it age; a realtime sim's Clock replaces it at once."""
+    c = clock.latest
+    return c is not None and c.mode == ClockMode.CLOCK_MODE_LOCKSTEP and clock.age_s() < timeout_s
 
 
 class Node:

@@ -30,13 +30,12 @@ import mujoco
 import numpy as np
 
 from schemas.body_state_pb2 import BodyState
-from schemas.clock_pb2 import Clock, ClockMode
 from schemas.depth_image_pb2 import DepthImage
 from schemas.heartbeat_pb2 import ServiceState
 from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
 from services.bus.lifecycle import Stop, stop_on_signals
-from services.bus.node import Input, Node
+from services.bus.node import Node, is_lockstep
 from services.camera.depth import (
     RENDERERS,
     CameraConfig,
@@ -152,12 +151,6 @@ def main(cfg: CameraServiceConfig, stop: Stop | None = None) -> int:
     return 0
 
 
-def _lockstep(clock_in: Input, timeout_s: float) -> bool:
-    """Whether the sim's latest (fresh) Clock says lockstep."""
-    c: Clock | None = clock_in.latest
-    return c is not None and c.mode == ClockMode.CLOCK_MODE_LOCKSTEP and clock_in.age_s() < timeout_s
-
-
 def _decision_frame(body: BodyState | None, prop: Proprioception | None, last_tick: int) -> bool:
     """Lockstep: whether the latest body state and proprioception are both of a new decision tick (the sim stands
     there until the high level has decided, so this is the image the student waits for)."""
@@ -186,7 +179,7 @@ def _loop(node: Node, camera: DepthCamera, cfg: CameraServiceConfig, stop: Stop)
         body: BodyState | None = body_in.latest
         if body is not None:
             sim_tick = body.header.sim_tick
-        if _lockstep(clock_in, cfg.stale_after_s):  # the image of each decision tick, nothing between
+        if is_lockstep(clock_in):  # the image of each decision tick, nothing between
             prop_now: Proprioception | None = prop_in.latest
             if body is not None and prop_now is not None and _decision_frame(body, prop_now, last_decision_tick):
                 camera.set_pose(body, np.asarray(prop_now.joint_pos))

@@ -16,7 +16,9 @@ Inputs and fallbacks
 
 Lockstep (the clock says so): at t = 12k the cpg waits for the mid command stamped t while mid is
 alive, at t = 120k likewise for the high level, so the bus stack computes exactly what the
-in-process runtime computes. ``expect`` names levels to wait for before tick 0.
+in-process runtime computes. A level counts as lost there only without its liveliness token or after
+``LOCKSTEP_HEARTBEAT_TIMEOUT_S`` without a heartbeat: a slow machine is waited for, never answered with neutral
+commands. ``expect`` names levels to wait for before tick 0.
 
 Bumpless start: a cpg that starts while the sim is already running (a restart) blends from the
 measured joint angles to its own targets over ``ramp_s``, so the targets never jump.
@@ -24,6 +26,8 @@ measured joint angles to its own targets over ``ramp_s``, so the targets never j
 
 from __future__ import annotations
 
+import logging
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,12 +38,15 @@ from schemas.heartbeat_pb2 import ServiceState
 from schemas.joint_targets_pb2 import JointTargets
 from services.bus.config import BusConfig
 from services.bus.lifecycle import Stop, stop_on_signals
-from services.bus.node import Input, Node, PeerWatch
+from services.bus.node import Input, Node, Output
 from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
 from services.cpg.cpg import Cpg, draw_initial
 from services.cpg.oscillator import CpgVariant, OscillatorState
 from services.cpg.rules import LATERAL_COMMAND_RULES
 from services.robot.model import default_leg_geometry
+
+log = logging.getLogger("cns.cpg")
+SLOW_LEVEL_S = 10.0  # lockstep: a live level this slow to answer is worth a line in the log (not an error)
 
 
 @dataclass(frozen=True)
@@ -54,27 +61,32 @@ class CpgNodeConfig:
     """‖z‖ until the high level speaks, sets ω_m"""
     expect: tuple[str, ...] = ()
     """lockstep: levels (mid, high) that must be alive before tick 0 is answered"""
-    level_timeout_s: float = 5.0
-    """lockstep: longest wait for a live level's command of a decision tick [s]; a dead or hung level ends the wait
-    at once (liveliness, heartbeat), so this only bounds a level that lives but does not answer"""
     ramp_s: float = 1.0
     """bumpless start: blend time from the measured joint angles to the CPG's targets [s]"""
     bus: BusConfig = field(default_factory=BusConfig.from_env)
     """where the service sits on the bus (CNS_ZENOH_HUB, CNS_ROBOT, ...)"""
 
 
-def _command_for(inp: Input, tick: int, level: str, watch: PeerWatch, lockstep: bool, timeout_s: float, stop: Stop):
-    """The newest command of a level; in lockstep, the one stamped ``tick`` (waits while it lives)."""
+def _command_for(inp: Input, tick: int, level: str, node: Node, lockstep: bool, stop: Stop, state_out: Output):
+    """The newest command of a level; in lockstep, the one stamped ``tick``, waited for as long as the level lives
+    (``PeerWatch.alive(lockstep=True)``): a slow level is no lost one. Heartbeats go on meanwhile, so the levels
+    that wait on this one in turn (the sim) do not take the cpg for hung."""
     msg = inp.poll()
     if not lockstep:
         return msg
-    waited = 0.0
-    while (msg is None or msg.header.sim_tick != tick) and waited < timeout_s and not stop.requested:
+    watch = node.watch()
+    since_s, told = time.monotonic(), False
+    while (msg is None or msg.header.sim_tick != tick) and not stop.requested:
+        if not told and time.monotonic() - since_s > SLOW_LEVEL_S:
+            log.warning("lockstep: waiting %.0f s for the %s command of tick %d (alive)", SLOW_LEVEL_S, level, tick)
+            told = True
+        node.heartbeat(tick)
+        state_out.repeat(tick)  # CpgState(t), when the mid level waits for it too (``Output.repeat``)
         watch.poll()
-        if not watch.alive(level):
+        if not watch.alive(level, lockstep=True):
+            log.warning("lockstep: %s lost while the cpg waited for its command of tick %d", level, tick)
             return None
         msg = inp.wait(0.01)
-        waited += 0.01
     return msg if msg is not None and msg.header.sim_tick == tick else None
 
 
@@ -111,19 +123,19 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
                 last_tick = -1
             lockstep = clock.mode == ClockMode.CLOCK_MODE_LOCKSTEP
             watch.poll()
-            if lockstep and last_tick < 0 and not all(watch.alive(s) for s in cfg.expect):
+            if lockstep and last_tick < 0 and not all(watch.alive(s, lockstep) for s in cfg.expect):
                 continue  # wait for the expected levels; the sim repeats tick t
             if last_tick < 0 and t > 0:  # joining a running sim: start from the measured joint angles
                 if prop_in.latest is None:
                     continue
                 ramp_from, ramp_k = np.asarray(prop_in.latest.joint_pos, dtype=float), 0
                 cpg.skip_soft_start()  # the blend from the measured joints replaces it
-            mid_alive, high_alive = watch.alive("mid"), watch.alive("high")
+            mid_alive, high_alive = watch.alive("mid", lockstep), watch.alive("high", lockstep)
             before = _inputs(cpg)
             if not high_alive:
                 high_in.poll()  # nobody should be talking: drain and count whatever arrives
             elif not lockstep or t % HIGH_PERIOD_TICKS == 0:
-                lat = _command_for(high_in, t, "high", watch, lockstep, cfg.level_timeout_s, stop)
+                lat = _command_for(high_in, t, "high", node, lockstep, stop, out_state)
                 if lat is not None:
                     cpg.set_lateral(np.asarray(lat.delta_m_p)[None], float(lat.z_norm))
                     cpg.set_rest(lat.rest)
@@ -140,7 +152,7 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
                 mid_in.poll()
                 cpg.set_neutral_action()
             elif not lockstep or t % MID_PERIOD_TICKS == 0:
-                cmd = _command_for(mid_in, t, "mid", watch, lockstep, cfg.level_timeout_s, stop)
+                cmd = _command_for(mid_in, t, "mid", node, lockstep, stop, out_state)
                 if cmd is not None:
                     cpg.set_action(np.concatenate([cmd.mu, cmd.omega])[None])
             if spec is not None and spec[0] == t and _same(before, _inputs(cpg)):

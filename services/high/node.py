@@ -34,6 +34,7 @@ DEGRADED while holding.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -49,7 +50,7 @@ from schemas.proprioception_pb2 import Proprioception
 from schemas.skill_pb2 import Skill
 from services.bus.config import BusConfig
 from services.bus.lifecycle import Stop, loop_state, stop_on_signals
-from services.bus.node import Node, Output
+from services.bus.node import Node, Output, is_lockstep
 from services.constants import HIGH_PERIOD_TICKS
 from services.cpg.morphology import N_MORPH
 from services.cpg.rules import CPG_STATE_RULES
@@ -61,7 +62,6 @@ from services.high.policy_io import (
     high_observation_vector,
     split_action,
 )
-from services.mid.node import is_lockstep
 from services.mid.policy_io import DecisionGate, clip_to_unit_disk, load_service_policy, proprio_vector
 
 log = logging.getLogger("cns.high")
@@ -113,6 +113,13 @@ def publish_decision(lateral_out: Output, skill_out: Output, action: np.ndarray,
     return clip_to_unit_disk(z)
 
 
+def repeat_decision(lateral_out: Output, skill_out: Output, tick: int) -> None:
+    """Lockstep: the decision of ``tick`` again (both pathways, in order) while the sim still stands there
+    (``Output.repeat``: a lost put would stall the levels that wait for it)."""
+    if lateral_out.repeat(tick):
+        skill_out.repeat(tick, period_s=0.0)
+
+
 def publish_hold(lateral_out: Output, skill_out: Output, last_z: np.ndarray | None, tick: int, rest: bool) -> None:
     """The hold of the module docstring: the last z and ‖z‖ again with δm_p = 0 (shape kept); nothing before the
     first decision (``last_z`` None)."""
@@ -129,7 +136,8 @@ class HighConfig:
     terrain_wait_s: float = 0.2
     """longest wait [s] after a decision tick's proprioception for its PrivilegedTerrain, then hold"""
     lockstep_wait_s: float = 5.0
-    """lockstep: longest wait [s] for the decision tick's PrivilegedTerrain, then hold (a slow sim is waited for)"""
+    """lockstep, before the sim's first PrivilegedTerrain: longest wait [s] for it, then hold (a sim without a task
+    publishes none); once one came, the terrain of each decision tick is waited for while the sim lives"""
     poll_period_s: float = 0.002
     """sleep between two polls of the inputs [s]"""
     sim_timeout_s: float = 0.5
@@ -166,24 +174,34 @@ def main(cfg: HighConfig, stop: Stop | None = None) -> int:
         lateral_out = node.output("lateral_command")
         skill_out = node.output("skill")
         gate = DecisionGate(HIGH_PERIOD_TICKS, catch_up=cfg.catch_up)
-        pending: tuple[Proprioception, float, bool] | None = None  # decision tick's s, deadline, lockstep
+        pending: tuple[Proprioception, float, bool] | None = None  # decision tick's s, since [s], lockstep
+        peers = node.watch()
         last_z: np.ndarray | None = None
         holding, resting, terrain_error, tick = False, False, "", 0
         while not stop_event.is_set():
             cpg_in.poll()
             terrain_in.poll()
             clock_in.poll()
+            peers.poll()
             if (prop := prop_in.poll()) is not None:
                 tick = prop.header.sim_tick
                 if gate.due(tick):
-                    lockstep = is_lockstep(clock_in, cfg.sim_timeout_s)
-                    wait_s = cfg.lockstep_wait_s if lockstep else cfg.terrain_wait_s
-                    pending = (prop, time.monotonic() + wait_s, lockstep)
+                    pending = (prop, time.monotonic(), False)
             if pending is not None:
-                prop, deadline, lockstep = pending
+                prop, since_s, lockstep = pending
+                lockstep = lockstep or is_lockstep(clock_in)  # once lockstep, always for this decision
+                pending = (prop, since_s, lockstep)
                 t = prop.header.sim_tick
                 terrain = terrain_in.latest
                 fresh = terrain is not None and terrain.header.sim_tick // HIGH_PERIOD_TICKS == t // HIGH_PERIOD_TICKS
+                if not lockstep:
+                    deadline = since_s + cfg.terrain_wait_s
+                elif terrain is None:  # a sim that never published terrain may have no task
+                    deadline = since_s + cfg.lockstep_wait_s
+                else:  # the sim publishes it with the tick: wait while the sim lives
+                    deadline = math.inf if peers.alive("sim", lockstep=True) else 0.0
+                if clock_in.latest is None:  # the sim's first Clock says which mode this is: wait for it
+                    deadline = math.inf
                 if fresh or time.monotonic() > deadline:
                     pending = None
                     decided = False
@@ -200,6 +218,8 @@ def main(cfg: HighConfig, stop: Stop | None = None) -> int:
                     holding = not decided
                     if holding:  # hold: same z, shape kept (δm_p = 0)
                         publish_hold(lateral_out, skill_out, last_z, t, resting)
+            elif prop_in.latest is not None and is_lockstep(clock_in):  # the sim still stands at the decided tick
+                repeat_decision(lateral_out, skill_out, prop_in.latest.header.sim_tick)
             waiting = prop_in.age_s() > cfg.sim_timeout_s
             node.set_state(loop_state(terrain_error, waiting, degraded=holding), terrain_error)
             node.heartbeat(tick)

@@ -1,9 +1,10 @@
 """The high-level service running the depth-image student (Methods, second stage; eq. (19)–(20)), 1.67 Hz.
 
 ``python -m services.high --student PATH``. On each tick with ``sim_tick % 120 == 0`` the service waits (up to
-``StudentNodeConfig.depth_wait_s``; in lockstep, known from the sim's Clock however late it comes, up to
-``lockstep_depth_wait_s`` unless a camera seen before is lost: the sim stands at the tick meanwhile, so the image is
-the one of the tick) for a ``depth`` image rendered at that tick or later, builds s exactly as the
+``StudentNodeConfig.depth_wait_s``; in lockstep, known from the sim's Clock however late it comes, as long as a
+camera seen before lives, ``PeerWatch.alive(lockstep=True)``, and up to ``lockstep_depth_wait_s`` for a camera not
+seen yet: the sim stands at the tick meanwhile, so the image is the one of the tick) for a ``depth`` image rendered
+at that tick or later, builds s exactly as the
 teacher does (``proprio_vector`` of the tick's Proprioception and the latest CpgState, clipped: ``clip_proprio``, the
 first 34 values of the teacher's observation), computes â^h = ``student_action(net, depth[None], s[None])`` (the
 student's own headings d̂, no privileged input) and publishes it like the teacher (``node.publish_decision``:
@@ -12,8 +13,8 @@ LateralCommand and Skill, stamped with the tick).
 No privileged terrain: of ``PrivilegedTerrain`` the service reads only ``final_reached``, the rest at the goal
 (docs/high.md, "Rest at the goal"): once it is set, every decision is the teacher's rest command (``REST_ACTION``
 with the rest flag), with or without an image. When the sim publishes terrain the decision also waits for the
-terrain of its tick (within the same ``depth_wait_s``), so the rest starts on the tick it does in process; a sim
-that publishes none is not waited for.
+terrain of its tick (within the same ``depth_wait_s``; in lockstep while the sim lives), so the rest starts on the
+tick it does in process; a sim that publishes none is not waited for.
 
 Degradation (brief §4; docs/bus.md, row "camera"): when no image of the tick arrived within ``depth_wait_s`` the
 newest image is used if it is at most ``depth_stale_s`` old (realtime; in lockstep only the image of the tick);
@@ -40,15 +41,14 @@ from schemas.privileged_terrain_pb2 import PrivilegedTerrain
 from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
 from services.bus.lifecycle import Stop, loop_state, stop_on_signals
-from services.bus.node import Node
+from services.bus.node import Node, is_lockstep
 from services.camera.image import decode_depth
 from services.constants import HIGH_PERIOD_TICKS
 from services.cpg.rules import CPG_STATE_RULES
-from services.high.node import publish_decision, publish_hold
+from services.high.node import publish_decision, publish_hold, repeat_decision
 from services.high.policy_io import REST_ACTION
 from services.high.student import StudentNet, load_student, student_action
 from services.learning.checkpoint import CheckpointError
-from services.mid.node import is_lockstep
 from services.mid.policy_io import DecisionGate, clip_proprio, proprio_vector
 
 log = logging.getLogger("cns.high")
@@ -68,7 +68,8 @@ class StudentNodeConfig:
     depth_stale_s: float = 0.5
     """an image older than this [s] at the decision is not used: the camera is lost, hold the last decision"""
     lockstep_depth_wait_s: float = 5.0
-    """in lockstep: longest wait [s] for the image of the decision tick while the camera is alive"""
+    """in lockstep: longest wait [s] for the image of the decision tick from a camera not seen alive yet (a camera
+    seen alive is waited for while it lives)"""
     poll_period_s: float = 0.002
     """sleep between two polls of the inputs [s]"""
     sim_timeout_s: float = 0.5
@@ -142,19 +143,26 @@ def main(cfg: StudentNodeConfig, stop: Stop | None = None) -> int:
             if pending is not None:
                 prop, since_s, lockstep = pending
                 # looked at again while waiting: the sim's first Clock may come after its first proprioception
-                lockstep = lockstep or is_lockstep(clock_in, cfg.sim_timeout_s)
+                lockstep = lockstep or is_lockstep(clock_in)
                 pending = (prop, since_s, lockstep)
-                deadline = since_s + (cfg.lockstep_depth_wait_s if lockstep else cfg.depth_wait_s)
                 t = prop.header.sim_tick
                 image: DepthImage | None = depth_in.latest
                 terrain: PrivilegedTerrain | None = terrain_in.latest
                 image_ready = image is not None and image.header.sim_tick >= t
                 terrain_ready = terrain is None or same_period(terrain.header.sim_tick, t)
-                camera_alive = peers.alive(CAMERA)
-                camera_seen |= camera_alive
-                if lockstep and not image_ready and camera_seen and not camera_alive:
-                    deadline = 0.0  # the camera is lost: no image of this tick will come
-                if (image_ready and terrain_ready) or time.monotonic() > deadline:
+                camera_seen |= peers.alive(CAMERA)
+                if lockstep:  # each input waited for while it can still come
+                    image_can_come = (
+                        peers.alive(CAMERA, lockstep=True)
+                        if camera_seen
+                        else time.monotonic() < since_s + cfg.lockstep_depth_wait_s
+                    )
+                    done = (image_ready or not image_can_come) and (
+                        terrain_ready or not peers.alive("sim", lockstep=True)
+                    )
+                else:
+                    done = (image_ready and terrain_ready) or time.monotonic() > since_s + cfg.depth_wait_s
+                if done and clock_in.latest is not None:  # the sim's first Clock says which mode this is
                     pending = None
                     resting |= terrain is not None and terrain.final_reached  # at the goal: rest from now on
                     recent = not lockstep and depth_in.age_s() <= cfg.depth_stale_s
@@ -173,6 +181,8 @@ def main(cfg: StudentNodeConfig, stop: Stop | None = None) -> int:
                     holding = not decided
                     if holding:  # camera lost: the last decision again (z, ‖z‖), shape kept
                         publish_hold(lateral_out, skill_out, last_z, t, resting)
+            elif prop_in.latest is not None and is_lockstep(clock_in):  # the sim still stands at the decided tick
+                repeat_decision(lateral_out, skill_out, prop_in.latest.header.sim_tick)
             waiting = prop_in.age_s() > cfg.sim_timeout_s
             node.set_state(loop_state(error, waiting, degraded=holding), error)
             node.heartbeat(tick)

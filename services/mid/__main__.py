@@ -1,4 +1,4 @@
-"""``python -m services.mid --checkpoint PATH [--z ZX ZY] [--skill-wait-s S] [--expect high]``: the mid-level service.
+"""``python -m services.mid --checkpoint PATH [--z ZX ZY] [--expect high]``: the mid-level service.
 
 Exit codes: 0 after SIGINT/SIGTERM, 2 for bad arguments or a missing/incompatible checkpoint (one
 line on stderr).
@@ -28,12 +28,6 @@ def parse(argv: Sequence[str] | None = None) -> MidConfig:
         help=f"skill z until the high level sends one, in the unit disk (default {DEFAULT_Z[0]} {DEFAULT_Z[1]})",
     )
     parser.add_argument(
-        "--skill-wait-s",
-        type=float,
-        default=MidConfig.__dataclass_fields__["lockstep_skill_wait_s"].default,
-        help="lockstep: longest wait for the Skill of a high-level tick while the high level is alive [s]",
-    )
-    parser.add_argument(
         "--expect", default="", help="comma-separated levels (high) to wait for before the first decision in lockstep"
     )
     add_log_level(parser)
@@ -43,7 +37,6 @@ def parse(argv: Sequence[str] | None = None) -> MidConfig:
         return MidConfig(
             checkpoint=args.checkpoint,
             default_z=(args.z[0], args.z[1]),
-            lockstep_skill_wait_s=args.skill_wait_s,
             expect=tuple(x for x in args.expect.split(",") if x),
         )
     except ValueError as e:

@@ -14,8 +14,10 @@ heartbeat missed) the last z is kept and the state is DEGRADED (brief §4).
 
 Lockstep parity: every decision waits for the CpgState of its tick; on high-level ticks
 (``sim_tick % 120 == 0``), in lockstep mode (Clock.mode) and while the high level is alive, it also
-waits (at most ``lockstep_skill_wait_s``) for the Skill of that tick, since in process the high
-level decides first and the mid level acts with the new z. ``MidConfig.expect`` names levels (``high``) that
+waits for the Skill of that tick, since in process the high level decides first and the mid level acts with
+the new z. Both waits last as long as the level waited for lives (``PeerWatch.alive(lockstep=True)``: its
+liveliness token, and a heartbeat within ``LOCKSTEP_HEARTBEAT_TIMEOUT_S``), not a fixed time: the sim stands
+meanwhile, and a slow machine must not make another robot. ``MidConfig.expect`` names levels (``high``) that
 must be alive before the first decision in lockstep: a mid level that answered tick 0 before the high level
 joined would have acted with ``default_z`` where in process the high level's first z acts, and the cpg (waiting
 for the same levels, ``--expect``) would take that command.
@@ -30,18 +32,16 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from schemas.clock_pb2 import ClockMode
 from schemas.heartbeat_pb2 import ServiceState
 from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
 from services.bus.lifecycle import Stop, loop_state, stop_on_signals
-from services.bus.node import Input, Node
+from services.bus.node import Node, is_lockstep
 from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
 from services.cpg.rules import CPG_STATE_RULES
 from services.mid.policy_io import (
@@ -73,8 +73,6 @@ class MidConfig:
     """no proprioception for this long [s]: the sim is absent, state WAITING"""
     catch_up: bool = True
     """act on the first tick read of a period whose first tick was overwritten unread (realtime)"""
-    lockstep_skill_wait_s: float = 5.0
-    """longest wait [s] for the Skill of a high-level tick in lockstep mode while high is alive"""
     expect: tuple[str, ...] = ()
     """lockstep: levels (high) that must be alive before the first decision (waited for as long as it takes)"""
     torch_threads: int = 1
@@ -88,17 +86,11 @@ class MidConfig:
         zx, zy = self.default_z
         if not (math.isfinite(zx) and math.isfinite(zy) and math.hypot(zx, zy) <= 1.0):
             raise ValueError(f"default_z {self.default_z} must lie in the unit disk")
-        for name in ("poll_period_s", "sim_timeout_s", "lockstep_skill_wait_s"):
+        for name in ("poll_period_s", "sim_timeout_s"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.torch_threads < 1:
             raise ValueError(f"torch_threads must be >= 1, got {self.torch_threads}")
-
-
-def is_lockstep(clock: Input, timeout_s: float) -> bool:
-    """Whether the sim's latest (fresh) Clock says lockstep."""
-    c = clock.latest
-    return c is not None and c.mode == ClockMode.CLOCK_MODE_LOCKSTEP and clock.age_s() < timeout_s
 
 
 def main(cfg: MidConfig, stop: Stop | None = None) -> int:
@@ -117,7 +109,7 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> int:
         gate = DecisionGate(MID_PERIOD_TICKS, catch_up=cfg.catch_up)
         z = np.asarray(cfg.default_z, dtype=float)
         skill_seen = False
-        pending: tuple[Proprioception, float] | None = None  # decision waiting for its Skill, deadline
+        pending: tuple[Proprioception, bool] | None = None  # decision waiting for its inputs, lockstep
         action_error = ""
         tick = 0
         while not stop_event.is_set():
@@ -129,27 +121,34 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> int:
             if (prop := prop_in.poll()) is not None:
                 tick = prop.header.sim_tick
                 if gate.due(tick):
-                    pending = prop, deadline = prop, time.monotonic() + cfg.lockstep_skill_wait_s
+                    pending = prop, False
             high_alive = peers.alive("high")
             if pending is not None:
-                prop, deadline = pending
+                prop, lockstep = pending
                 t = prop.header.sim_tick
-                lockstep = is_lockstep(clock_in, cfg.sim_timeout_s)
-                waiting_for_level = lockstep and command_out.sent == 0 and not all(peers.alive(s) for s in cfg.expect)
-                if waiting_for_level:  # before the first decision: the Skill wait starts once they are alive
-                    pending = prop, deadline = prop, time.monotonic() + cfg.lockstep_skill_wait_s
+                # once lockstep, always for this decision: a Clock that ages while the sim stands is no realtime
+                lockstep = lockstep or is_lockstep(clock_in)
+                pending = prop, lockstep
+                # the sim's first Clock says which mode this is: a mid level that joins while the sim repeats tick 0
+                # may hear the tick's proprioception first. Before the first decision in lockstep: the expected
+                # levels and the cpg (whose CpgState(0) carries the high level's first m_p), as long as it takes.
+                waiting_for_level = clock_in.latest is None or (
+                    lockstep and command_out.sent == 0 and not all(peers.alive(s) for s in (*cfg.expect, "cpg"))
+                )
                 wait_for_skill = (
                     t % HIGH_PERIOD_TICKS == 0
-                    and high_alive
                     and lockstep
+                    and peers.alive("high", lockstep=True)
                     and (skill_in.latest is None or skill_in.latest.header.sim_tick != t)
                 )
                 # lockstep: s ends with the m_p, ω_m in effect at tick t, which CpgState(t) carries (the
                 # cpg publishes it before it waits for this command)
                 wait_for_cpg = (
-                    lockstep and peers.alive("cpg") and (cpg_in.latest is None or cpg_in.latest.header.sim_tick != t)
+                    lockstep
+                    and peers.alive("cpg", lockstep=True)
+                    and (cpg_in.latest is None or cpg_in.latest.header.sim_tick != t)
                 )
-                if not waiting_for_level and (not (wait_for_skill or wait_for_cpg) or time.monotonic() > deadline):
+                if not (waiting_for_level or wait_for_skill or wait_for_cpg):
                     pending = None
                     try:
                         command = action_to_cpg_command(policy(mid_observation(prop, cpg_in.latest, z)))
@@ -159,11 +158,18 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> int:
                     else:
                         action_error = ""
                         command_out.put(command, t)
+            elif prop_in.latest is not None and is_lockstep(clock_in):  # the sim still stands at the decided tick
+                command_out.repeat(prop_in.latest.header.sim_tick)
             waiting = prop_in.age_s() > cfg.sim_timeout_s
             node.set_state(loop_state(action_error, waiting, degraded=skill_seen and not high_alive), action_error)
             node.heartbeat(tick)
             stop_event.wait(cfg.poll_period_s)
         node.set_state(ServiceState.SERVICE_STATE_STOPPING)
         node.heartbeat(tick, force=True)
-        log.info("stopping after %d commands (%d late decisions)", command_out.sent, gate.late_decisions)
+        log.info(
+            "stopping after %d commands (%d late decisions, %d repeated in lockstep)",
+            command_out.sent,
+            gate.late_decisions,
+            command_out.repeated,
+        )
     return 0

@@ -7,7 +7,8 @@ ones when the cpg is silent, so the robot stands instead of collapsing (brief §
 Clocks
 - ``realtime``: steps at 200 Hz of wall time with the latest targets, as a robot would;
 - ``lockstep``: steps tick t -> t+1 only when the joint targets stamped t have arrived. It waits
-  for the cpg's first answer; once the cpg has been seen and is then lost, it steps with the held
+  for the cpg's first answer; once the cpg has been seen and is then lost (no liveliness token, or
+  ``LOCKSTEP_HEARTBEAT_TIMEOUT_S`` without a heartbeat: a slow cpg is waited for), it steps with the held
   targets every ``lockstep_timeout_s``. In lockstep the bus stack reproduces the in-process
   runtime (``VecRuntime``) for the same seed: same model, same initial noise
   (``cpg.draw_initial``: the joint draw comes first in the seed's stream), same per-step physics, same sensor timing.
@@ -219,7 +220,7 @@ def main(cfg: SimConfig, stop: Stop | None = None) -> int:
                 body.damage.set(leg, cmd.broken, np.asarray(cmd.fixed_joint_pos) if cmd.fixed_joint_pos else None)
                 body.apply(body.data.ctrl[body.index.actuator].copy())  # at once, also on held targets
             watch.poll()
-            cpg_alive = watch.alive("cpg")
+            cpg_alive = watch.alive("cpg", lockstep=cfg.clock == "lockstep")
             cpg_seen |= cpg_alive
             if cfg.clock == "lockstep":
                 msg = targets.wait(cfg.lockstep_timeout_s)

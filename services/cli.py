@@ -235,13 +235,16 @@ def build_parser() -> argparse.ArgumentParser:
     add_train_mid(trs)
     add_train_high(trs)
     add_train_student(trs)
-    ev = sub.add_parser("eval", help="evaluate trained policies (skills: Fig. 3b; tasks: Fig. 4c)")
+    ev = sub.add_parser("eval", help="evaluate trained policies (skills: Fig. 3b; tasks: Fig. 4c; worlds: Fig. 6)")
     evs = ev.add_subparsers(dest="eval", metavar="WHAT")
     evs.required = True
     add_eval_skills(evs)
     from services.high.eval import add_commands as add_eval_tasks
 
     add_eval_tasks(evs)
+    from services.high.worlds import add_commands as add_eval_worlds
+
+    add_eval_worlds(evs)
     from services.tools.morph_plot import add_commands as add_plot_morph
 
     pl = sub.add_parser("plot", help="figures from recordings (morph: the morphology curves of Fig. 4d)")

@@ -25,15 +25,15 @@ _sym_db = _symbol_database.Default()
 from schemas import header_pb2 as schemas_dot_header__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x13schemas/clock.proto\x12\x06\x63ns.v1\x1a\x14schemas/header.proto\"j\n\x05\x43lock\x12\x1e\n\x06header\x18\x01 \x01(\x0b\x32\x0e.cns.v1.Header\x12\x12\n\nsim_time_s\x18\x02 \x01(\x01\x12\x1f\n\x04mode\x18\x03 \x01(\x0e\x32\x11.cns.v1.ClockMode\x12\x0c\n\x04\x64t_s\x18\x04 \x01(\x01*Y\n\tClockMode\x12\x1a\n\x16\x43LOCK_MODE_UNSPECIFIED\x10\x00\x12\x17\n\x13\x43LOCK_MODE_REALTIME\x10\x01\x12\x17\n\x13\x43LOCK_MODE_LOCKSTEP\x10\x02\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x13schemas/clock.proto\x12\x06\x63ns.v1\x1a\x14schemas/header.proto\"\x7f\n\x05\x43lock\x12\x1e\n\x06header\x18\x01 \x01(\x0b\x32\x0e.cns.v1.Header\x12\x12\n\nsim_time_s\x18\x02 \x01(\x01\x12\x1f\n\x04mode\x18\x03 \x01(\x0e\x32\x11.cns.v1.ClockMode\x12\x0c\n\x04\x64t_s\x18\x04 \x01(\x01\x12\x13\n\x0b\x62lock_ticks\x18\x05 \x01(\r*Y\n\tClockMode\x12\x1a\n\x16\x43LOCK_MODE_UNSPECIFIED\x10\x00\x12\x17\n\x13\x43LOCK_MODE_REALTIME\x10\x01\x12\x17\n\x13\x43LOCK_MODE_LOCKSTEP\x10\x02\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'schemas.clock_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_CLOCKMODE']._serialized_start=161
-  _globals['_CLOCKMODE']._serialized_end=250
+  _globals['_CLOCKMODE']._serialized_start=182
+  _globals['_CLOCKMODE']._serialized_end=271
   _globals['_CLOCK']._serialized_start=53
-  _globals['_CLOCK']._serialized_end=159
+  _globals['_CLOCK']._serialized_end=180
 # @@protoc_insertion_point(module_scope)

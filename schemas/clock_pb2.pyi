@@ -17,13 +17,15 @@ CLOCK_MODE_REALTIME: ClockMode
 CLOCK_MODE_LOCKSTEP: ClockMode
 
 class Clock(_message.Message):
-    __slots__ = ("header", "sim_time_s", "mode", "dt_s")
+    __slots__ = ("header", "sim_time_s", "mode", "dt_s", "block_ticks")
     HEADER_FIELD_NUMBER: _ClassVar[int]
     SIM_TIME_S_FIELD_NUMBER: _ClassVar[int]
     MODE_FIELD_NUMBER: _ClassVar[int]
     DT_S_FIELD_NUMBER: _ClassVar[int]
+    BLOCK_TICKS_FIELD_NUMBER: _ClassVar[int]
     header: _header_pb2.Header
     sim_time_s: float
     mode: ClockMode
     dt_s: float
-    def __init__(self, header: _Optional[_Union[_header_pb2.Header, _Mapping]] = ..., sim_time_s: _Optional[float] = ..., mode: _Optional[_Union[ClockMode, str]] = ..., dt_s: _Optional[float] = ...) -> None: ...
+    block_ticks: int
+    def __init__(self, header: _Optional[_Union[_header_pb2.Header, _Mapping]] = ..., sim_time_s: _Optional[float] = ..., mode: _Optional[_Union[ClockMode, str]] = ..., dt_s: _Optional[float] = ..., block_ticks: _Optional[int] = ...) -> None: ...

@@ -25,7 +25,7 @@ _sym_db = _symbol_database.Default()
 from schemas import header_pb2 as schemas_dot_header__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1bschemas/joint_targets.proto\x12\x06\x63ns.v1\x1a\x14schemas/header.proto\"@\n\x0cJointTargets\x12\x1e\n\x06header\x18\x01 \x01(\x0b\x32\x0e.cns.v1.Header\x12\x10\n\x08position\x18\x02 \x03(\x01\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1bschemas/joint_targets.proto\x12\x06\x63ns.v1\x1a\x14schemas/header.proto\"O\n\x0cJointTargets\x12\x1e\n\x06header\x18\x01 \x01(\x0b\x32\x0e.cns.v1.Header\x12\x10\n\x08position\x18\x02 \x03(\x01\x12\r\n\x05ticks\x18\x03 \x01(\rb\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -33,5 +33,5 @@ _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'schemas.joint_targets_pb2',
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
   _globals['_JOINTTARGETS']._serialized_start=61
-  _globals['_JOINTTARGETS']._serialized_end=125
+  _globals['_JOINTTARGETS']._serialized_end=140
 # @@protoc_insertion_point(module_scope)

@@ -8,9 +8,11 @@ from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
 DESCRIPTOR: _descriptor.FileDescriptor
 
 class JointTargets(_message.Message):
-    __slots__ = ("header", "position")
+    __slots__ = ("header", "position", "ticks")
     HEADER_FIELD_NUMBER: _ClassVar[int]
     POSITION_FIELD_NUMBER: _ClassVar[int]
+    TICKS_FIELD_NUMBER: _ClassVar[int]
     header: _header_pb2.Header
     position: _containers.RepeatedScalarFieldContainer[float]
-    def __init__(self, header: _Optional[_Union[_header_pb2.Header, _Mapping]] = ..., position: _Optional[_Iterable[float]] = ...) -> None: ...
+    ticks: int
+    def __init__(self, header: _Optional[_Union[_header_pb2.Header, _Mapping]] = ..., position: _Optional[_Iterable[float]] = ..., ticks: _Optional[int] = ...) -> None: ...

@@ -47,6 +47,23 @@ def test_the_sim_refuses_joint_targets_outside_the_joint_ranges_of_its_model() -
     assert reason is not None and reason.startswith("JointTargets.position[2] = ")
 
 
+def test_a_block_of_joint_targets_is_checked_row_by_row() -> None:
+    """Lockstep blocks (``JointTargets.ticks``, issue 17): ticks x 18 values, every row inside the joint ranges,
+    at most one high-level period long."""
+    geo = default_leg_geometry()
+    sim_check = Checker(JointTargets.DESCRIPTOR, joint_target_rules(geo))
+    row = list(0.5 * (geo.joint_low_rad + geo.joint_high_rad).reshape(-1))
+    assert sim_check(stamp(JointTargets(position=row * 12, ticks=12), 24)) is None
+    assert check(stamp(JointTargets(position=row * 12 + [0.0], ticks=12), 24)) == (
+        "JointTargets.position: 217 values, expected 216 (12 x 18)"
+    )
+    q = row * 12
+    q[5 * 18 + 1] = float(geo.joint_low_rad[0, 1]) - 0.01  # tick 5 of the block, LF femur
+    reason = sim_check(stamp(JointTargets(position=q, ticks=12), 24))
+    assert reason is not None and reason.startswith(f"JointTargets.position[{5 * 18 + 1}] = ")
+    assert check(stamp(JointTargets(position=row * 121, ticks=121), 24)) == "JointTargets.ticks = 121 > 120"
+
+
 def test_cpg_mid_and_high_rules() -> None:
     lateral = Checker(LateralCommand.DESCRIPTOR, LATERAL_COMMAND_RULES)
     assert lateral(stamp(LateralCommand(delta_m_p=[0.0] * 5, z_norm=0.5), 1)) is None

@@ -46,11 +46,15 @@ def _run_to_end(sim: subprocess.Popen, body: Input, stall_s: float = 60.0) -> An
     return last
 
 
-def test_lockstep_reproduces_the_inprocess_runtime() -> None:
+@pytest.mark.parametrize("block_ticks", [1, 12])
+def test_lockstep_reproduces_the_inprocess_runtime(block_ticks: int) -> None:
+    """One round trip per tick, or one per mid period (the cpg's targets as a block, ``--block-ticks 12``, the
+    default): the same robot."""
     ticks, seed = 2000, 3  # 10 s of sim time
     with Stack() as st:
         body = st.probe.input("body_state")
-        sim = st.start("sim", "--clock", "lockstep", "--max-ticks", str(ticks), "--seed", str(seed))
+        lockstep = ("--clock", "lockstep", "--max-ticks", str(ticks), "--block-ticks", str(block_ticks))
+        sim = st.start("sim", *lockstep, "--seed", str(seed))
         st.wait_alive("sim")  # the probe is on the bus before the run starts (the sim waits for the cpg)
         st.start("cpg", "--seed", str(seed))
         last = _run_to_end(sim, body)

@@ -20,9 +20,10 @@ import numpy as np
 from google.protobuf.descriptor import Descriptor, FieldDescriptor
 from google.protobuf.message import Message
 
-from services.constants import LEG_NAMES, N_JOINTS, N_LEGS
+from services.constants import HIGH_PERIOD_TICKS, LEG_NAMES, N_JOINTS, N_LEGS
 
 _FLOATS = (FieldDescriptor.TYPE_DOUBLE, FieldDescriptor.TYPE_FLOAT)
+MAX_ROWS = HIGH_PERIOD_TICKS  # a block covers at most one high-level period (Rule.rows)
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,9 @@ class Rule:
     low: float | tuple[float, ...] = -math.inf
     high: float | tuple[float, ...] = math.inf
     optional: bool = False
+    rows: str = ""
+    """the integer field that counts rows (empty: one): the field holds max(rows, 1) rows of ``size`` values, each
+    row checked against low / high (JointTargets: a block of ticks)"""
 
 
 @dataclass(frozen=True)
@@ -46,7 +50,7 @@ class Rules:
 
 #: What the schemas and services.constants fix, checked for every receiver.
 GENERIC: dict[str, dict[str, Rule]] = {
-    "JointTargets": {"position": Rule(N_JOINTS)},
+    "JointTargets": {"position": Rule(N_JOINTS, rows="ticks")},
     "CpgCommand": {"mu": Rule(N_LEGS, -1.0, 1.0), "omega": Rule(N_LEGS, -1.0, 1.0)},
     "Proprioception": {
         "joint_pos": Rule(N_JOINTS, -math.pi, math.pi),
@@ -118,10 +122,16 @@ class Checker:
         for field_name, repeated, rule, low, high in plan.ranged:
             raw = getattr(msg, field_name)
             values = np.asarray(raw, dtype=float) if repeated else np.asarray([raw])
-            if rule.size is not None and values.size != rule.size:
+            n_rows = max(int(getattr(msg, rule.rows)), 1) if rule.rows else 1
+            if n_rows > MAX_ROWS:
+                return f"{name}.{rule.rows} = {n_rows} > {MAX_ROWS}"
+            if rule.size is not None and values.size != rule.size * n_rows:
                 if rule.optional and values.size == 0:
                     continue
-                return f"{name}.{field_name}: {values.size} values, expected {rule.size}"
+                per_row = f" ({n_rows} x {rule.size})" if n_rows > 1 else ""
+                return f"{name}.{field_name}: {values.size} values, expected {rule.size * n_rows}{per_row}"
+            if n_rows > 1:
+                low, high = np.tile(low, n_rows), np.tile(high, n_rows)
             bad = np.flatnonzero((values < low) | (values > high))
             if bad.size:
                 k = int(bad[0])

@@ -14,6 +14,12 @@ Inputs and fallbacks
   ‖z‖ sets ω_m, ``rest`` stands at the home stance (``Cpg.set_rest``); while the high level is lost the last
   morphology, ω_m and rest stay.
 
+Blocks (lockstep, ``Clock.block_ticks`` > 1, the sim's default 12): the cpg answers tick t with the targets of
+every tick up to the next mid decision in one JointTargets (``ticks``; pose and IK once over the block,
+``Cpg.targets``, as the in-process runtime computes a mid period), the sim steps through them and asks again
+there, so there is one round trip per mid period instead of one per tick (issue 17, item 2). CpgState then goes
+out once per block, for its first tick.
+
 Lockstep (the clock says so): at t = 12k the cpg waits for the mid command stamped t while mid is
 alive, at t = 120k likewise for the high level, so the bus stack computes exactly what the
 in-process runtime computes. A level counts as lost there only without its liveliness token or after
@@ -99,7 +105,7 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
         mid_in, high_in = node.input("cpg_command"), node.input("lateral_command", rules=LATERAL_COMMAND_RULES)
         out_q, out_state = node.output("joint_targets"), node.output("cpg_state", express=False)
         watch = node.watch()
-        last_tick, last_msg = -1, None
+        last_start, last_tick, last_msg = -1, -1, None  # the last answer: first and last tick it covers
         ramp_from: np.ndarray | None = None
         ramp_ticks = max(1, round(cfg.ramp_s * 200))
         ramp_k = 0
@@ -116,11 +122,13 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
                     node.set_state(ServiceState.SERVICE_STATE_WAITING)
                 continue
             t = int(clock.header.sim_tick)
-            if t == last_tick and last_msg is not None:  # the sim asks again: answer again
+            if t == last_start and last_msg is not None:  # the sim asks again: answer again
                 out_q.put(last_msg, t)
                 continue
-            if t < last_tick:  # the sim restarted: start over, bumplessly
-                last_tick = -1
+            if last_start < t <= last_tick:  # a tick of the last block: the sim steps through it, nothing to answer
+                continue
+            if t < last_start:  # the sim restarted: start over, bumplessly
+                last_start = last_tick = -1
             lockstep = clock.mode == ClockMode.CLOCK_MODE_LOCKSTEP
             watch.poll()
             if lockstep and last_tick < 0 and not all(watch.alive(s, lockstep) for s in cfg.expect):
@@ -155,26 +163,36 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
                 cmd = _command_for(mid_in, t, "mid", node, lockstep, stop, out_state)
                 if cmd is not None:
                     cpg.set_action(np.concatenate([cmd.mu, cmd.omega])[None])
-            if spec is not None and spec[0] == t and _same(before, _inputs(cpg)):
+            # lockstep: the targets up to the next mid decision in one block, as far as the sim takes them
+            n = min(max(int(clock.block_ticks), 1), MID_PERIOD_TICKS - t % MID_PERIOD_TICKS) if lockstep else 1
+            if n > 1:  # pose and IK once over the block, as the in-process runtime computes a mid period
+                block = cpg.targets(n)[0][0]
+            elif spec is not None and spec[0] == t and _same(before, _inputs(cpg)):
                 _, (cpg.state, cpg.ticks_since_start, cpg.rest_ticks), q = spec  # computed ahead (open loop)
+                block = q[None]
             else:
-                q = cpg.step()[0]
-            if ramp_from is not None:
-                ramp_k += 1
-                w = min(1.0, ramp_k / ramp_ticks)
-                q = (1.0 - w) * ramp_from + w * q
-                if w >= 1.0:
-                    ramp_from = None
-            last_msg = JointTargets(position=q.tolist())
+                block = cpg.step()
+            rows = []
+            for q in block:
+                if ramp_from is not None:
+                    ramp_k += 1
+                    w = min(1.0, ramp_k / ramp_ticks)
+                    q = (1.0 - w) * ramp_from + w * q
+                    if w >= 1.0:
+                        ramp_from = None
+                rows.append(q)
+            last_msg = JointTargets(position=np.concatenate(rows).tolist(), ticks=n if n > 1 else 0)
             out_q.put(last_msg, t)
             if not mid_decides:
-                out_state.put(state_msg, t)
-            last_tick = t
-            # speculate tick t+1 with the inputs held; used unless a command changes them first
-            saved = cpg.state.copy(), cpg.ticks_since_start.copy(), cpg.rest_ticks.copy()
-            q_next = cpg.step()[0]
-            spec = (t + 1, (cpg.state, cpg.ticks_since_start, cpg.rest_ticks), q_next)
-            cpg.state, cpg.ticks_since_start, cpg.rest_ticks = saved
+                out_state.put(state_msg, t)  # a block's CpgState: of its first tick only
+            last_start, last_tick = t, t + n - 1
+            if n == 1:  # speculate tick t+1 with the inputs held; used unless a command changes them first
+                saved = cpg.state.copy(), cpg.ticks_since_start.copy(), cpg.rest_ticks.copy()
+                q_next = cpg.step()[0]
+                spec = (t + 1, (cpg.state, cpg.ticks_since_start, cpg.rest_ticks), q_next)
+                cpg.state, cpg.ticks_since_start, cpg.rest_ticks = saved
+            else:
+                spec = None
             node.set_state(ServiceState.SERVICE_STATE_RUNNING if mid_alive else ServiceState.SERVICE_STATE_DEGRADED)
         node.set_state(ServiceState.SERVICE_STATE_STOPPING)
         node.heartbeat(max(last_tick, 0), force=True)

@@ -55,6 +55,7 @@ from services.mid.policy_io import (
 )
 
 log = logging.getLogger("cns.mid")
+IDLE_WAIT_S = 0.05  # longest sleep without a decision pending (heartbeats come from this loop, at 10 Hz)
 
 DEFAULT_Z = (0.5, 0.0)  # [-] forward at half speed; ‖z‖ = 0.5 is the cpg's initial ω_m setting
 
@@ -112,13 +113,15 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> int:
         pending: tuple[Proprioception, bool] | None = None  # decision waiting for its inputs, lockstep
         action_error = ""
         tick = 0
+        woke: Proprioception | None = None  # what the idle wait below received
         while not stop_event.is_set():
             peers.poll()
             cpg_in.poll()
             clock_in.poll()
             if (skill := skill_in.poll()) is not None:
                 z, skill_seen = skill_z(skill), True
-            if (prop := prop_in.poll()) is not None:
+            prop, woke = (woke if woke is not None else prop_in.poll()), None
+            if prop is not None:
                 tick = prop.header.sim_tick
                 if gate.due(tick):
                     pending = prop, False
@@ -163,7 +166,10 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> int:
             waiting = prop_in.age_s() > cfg.sim_timeout_s
             node.set_state(loop_state(action_error, waiting, degraded=skill_seen and not high_alive), action_error)
             node.heartbeat(tick)
-            stop_event.wait(cfg.poll_period_s)
+            if pending is None:  # idle: sleep until the next proprioception (woken at once when it comes)
+                woke = prop_in.wait(IDLE_WAIT_S)
+            else:  # a decision waits for the Skill or CpgState of its tick: look again soon
+                stop_event.wait(cfg.poll_period_s)
         node.set_state(ServiceState.SERVICE_STATE_STOPPING)
         node.heartbeat(tick, force=True)
         log.info(

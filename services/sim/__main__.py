@@ -7,6 +7,7 @@ import os
 import sys
 from collections.abc import Sequence
 
+from services.constants import MID_PERIOD_TICKS
 from services.sim.damage import leg_index
 from services.sim.node import SimConfig, main
 from services.sim.tasks import build_task, scene_from_env
@@ -25,6 +26,15 @@ def parse(argv: Sequence[str] | None = None) -> SimConfig:
     p.add_argument("--task", choices=["stairs", "gap", "alley", "slope"], help="task course instead of flat ground")
     p.add_argument("--level", type=int, choices=range(1, 6), default=1, metavar="1..5", help="task level")
     p.add_argument("--task-seed", type=int, default=0, help="seed of the task's targets")
+    p.add_argument(
+        "--block-ticks",
+        type=int,
+        choices=range(1, 121),
+        default=MID_PERIOD_TICKS,
+        metavar="1..120",
+        help=f"lockstep: step up to N ticks on one block of targets from the cpg (default {MID_PERIOD_TICKS}, one mid "
+        "period; 1: one round trip per tick)",
+    )
     p.add_argument(
         "--start-gate", action="store_true", help="hold tick 0 until the launcher opens the start gate (cns up)"
     )
@@ -45,6 +55,7 @@ def parse(argv: Sequence[str] | None = None) -> SimConfig:
         broken_legs=tuple(a.broken_leg),
         world=world,
         start_gate=a.start_gate,
+        block_ticks=a.block_ticks,
     )
 
 

@@ -6,7 +6,10 @@ ones when the cpg is silent, so the robot stands instead of collapsing (brief §
 
 Clocks
 - ``realtime``: steps at 200 Hz of wall time with the latest targets, as a robot would;
-- ``lockstep``: steps tick t -> t+1 only when the joint targets stamped t have arrived. It waits
+- ``lockstep``: steps tick t -> t+1 only when the joint targets of tick t have arrived. The cpg may answer a block
+  of ticks at once (``JointTargets.ticks``, at most ``Clock.block_ticks``: a mid period by default, since the CPG
+  is open loop between mid commands); the sim then steps through the block, publishing every tick as usual, and
+  asks again at the first tick after it (issue 17, item 2). It waits
   for the cpg's first answer; once the cpg has been seen and is then lost (no liveliness token, or
   ``LOCKSTEP_HEARTBEAT_TIMEOUT_S`` without a heartbeat: a slow cpg is waited for), it steps with the held
   targets every ``lockstep_timeout_s``. In lockstep the bus stack reproduces the in-process
@@ -32,6 +35,7 @@ import numpy as np
 from schemas.body_state_pb2 import BodyState
 from schemas.clock_pb2 import Clock, ClockMode
 from schemas.heartbeat_pb2 import ServiceState
+from schemas.joint_targets_pb2 import JointTargets
 from schemas.privileged_terrain_pb2 import PrivilegedTerrain
 from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
@@ -39,7 +43,7 @@ from services.bus.gate import StartGate
 from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Node
 from services.bus.validate import Rule, Rules
-from services.constants import CPG_DT_S, HIGH_PERIOD_TICKS, N_JOINTS, N_LEGS
+from services.constants import CPG_DT_S, HIGH_PERIOD_TICKS, MID_PERIOD_TICKS, N_JOINTS, N_LEGS
 from services.robot.frames import yaw_from_quat
 from services.robot.geometry import LegGeometry
 from services.robot.initial import JOINT_NOISE_RAD, draw_joint_noise, reset_to_home
@@ -78,6 +82,8 @@ class SimConfig:
     """uniform noise on the initial joint angles [rad], as the in-process runtime draws it"""
     start_gate: bool = False
     """hold tick 0 until the launcher of this host opens the start gate (services.bus.gate; ``cns up``)"""
+    block_ticks: int = MID_PERIOD_TICKS
+    """lockstep: the most ticks stepped on one block of targets (``Clock.block_ticks``; 1: one answer per tick)"""
     bus: BusConfig = field(default_factory=lambda: BusConfig.from_env(is_hub=True))
     """where the service sits on the bus; the sim is the hub (it listens on CNS_ZENOH_HUB)"""
 
@@ -86,7 +92,17 @@ def joint_target_rules(geometry: LegGeometry) -> Rules:
     """The sim's own check of JointTargets: each of the 18 targets inside its joint's range [rad] of the
     MJCF, so an out-of-range command never reaches an actuator (the bus alone knows only the size)."""
     low, high = tuple(geometry.joint_low_rad.reshape(-1)), tuple(geometry.joint_high_rad.reshape(-1))
-    return Rules({"position": Rule(N_JOINTS, low, high)})
+    return Rules({"position": Rule(N_JOINTS, low, high, rows="ticks")})
+
+
+def target_row(msg: JointTargets | None, tick: int) -> np.ndarray | None:
+    """The 18 targets [rad] ``msg`` holds for ``tick`` (one tick, or a row of a block), None if it covers it not."""
+    if msg is None:
+        return None
+    i = tick - int(msg.header.sim_tick)
+    if not 0 <= i < max(int(msg.ticks), 1):
+        return None
+    return np.asarray(msg.position[i * N_JOINTS : (i + 1) * N_JOINTS], dtype=np.float64)
 
 
 class Body:
@@ -190,6 +206,7 @@ def main(cfg: SimConfig, stop: Stop | None = None) -> int:
     """Run the sim until SIGINT/SIGTERM, ``stop`` or ``cfg.max_ticks``; exit code 0."""
     body = Body(cfg)
     mode = ClockMode.CLOCK_MODE_LOCKSTEP if cfg.clock == "lockstep" else ClockMode.CLOCK_MODE_REALTIME
+    block_ticks = cfg.block_ticks if cfg.clock == "lockstep" else 0
     with stop_on_signals(stop) as stop, Node("sim", cfg.bus) as node:
         out_clock = node.output("clock")
         out_prop, out_body = node.output("proprioception", express=False), node.output("body_state", express=False)
@@ -200,7 +217,8 @@ def main(cfg: SimConfig, stop: Stop | None = None) -> int:
 
         def publish() -> None:
             t = body.tick
-            out_clock.put(Clock(sim_time_s=t * CPG_DT_S, mode=mode, dt_s=CPG_DT_S), t)  # first: it paces the cpg
+            clock = Clock(sim_time_s=t * CPG_DT_S, mode=mode, dt_s=CPG_DT_S, block_ticks=block_ticks)
+            out_clock.put(clock, t)  # first: it paces the cpg
             out_prop.put(body.proprioception(), t)
             out_body.put(body.body_state(), t)
             if t % HIGH_PERIOD_TICKS == 0 and (terrain := body.privileged_terrain()) is not None:
@@ -211,6 +229,7 @@ def main(cfg: SimConfig, stop: Stop | None = None) -> int:
         if cfg.start_gate:
             _hold_until_gate(node, publish, stop)
         cpg_seen = False
+        block: JointTargets | None = None  # lockstep: the newest targets, one tick or a block of them
         next_s = time.monotonic()
         last_publish_s = time.monotonic()
         while not stop.requested and (cfg.max_ticks <= 0 or body.tick < cfg.max_ticks):
@@ -223,9 +242,12 @@ def main(cfg: SimConfig, stop: Stop | None = None) -> int:
             cpg_alive = watch.alive("cpg", lockstep=cfg.clock == "lockstep")
             cpg_seen |= cpg_alive
             if cfg.clock == "lockstep":
-                msg = targets.wait(cfg.lockstep_timeout_s)
-                if msg is not None and msg.header.sim_tick == body.tick:
-                    body.apply(np.asarray(msg.position))
+                row = target_row(block, body.tick)
+                if row is None and (msg := targets.wait(cfg.lockstep_timeout_s)) is not None:
+                    block = msg
+                    row = target_row(block, body.tick)
+                if row is not None:
+                    body.apply(row)
                 elif cpg_alive or not cpg_seen:
                     if time.monotonic() - last_publish_s > 0.1:  # late joiners still get tick t
                         publish()
@@ -238,8 +260,8 @@ def main(cfg: SimConfig, stop: Stop | None = None) -> int:
                     node.set_state(ServiceState.SERVICE_STATE_DEGRADED)  # cpg lost: hold the last targets
             else:
                 msg = targets.poll()
-                if msg is not None:
-                    body.apply(np.asarray(msg.position))
+                if msg is not None:  # realtime: one tick's targets (the first row of a block)
+                    body.apply(np.asarray(msg.position[:N_JOINTS]))
                 node.set_state(ServiceState.SERVICE_STATE_RUNNING if cpg_alive else ServiceState.SERVICE_STATE_DEGRADED)
                 next_s += CPG_DT_S
                 delay = next_s - time.monotonic()

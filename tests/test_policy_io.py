@@ -83,11 +83,16 @@ def test_high_observation_and_commands() -> None:
 
 
 def test_teleop_keys() -> None:
-    t = Teleop(CommanderConfig(z=(0.5, 0.0)))
+    t = Teleop(CommanderConfig(z=(0.5, 0.0)))  # no skill map: z points along the path
     assert split_keys("w\x1b[A\x1b[Da+") == ["w", "\x1b[A", "\x1b[D", "a", "+"]
-    for k in split_keys("w\x1b[A\x1b[Da++"):
+    for k in split_keys("w\x1b[A\x1b[Da++]]"):
         assert t.key(k)
-    assert t.z_norm == pytest.approx(0.7) and math.degrees(t.heading_rad) == pytest.approx(30.0)
-    assert t.next_delta()[4] == 1.0 and t.next_delta()[4] == 1.0 and t.next_delta()[4] == 0.0
+    assert t.z_norm == pytest.approx(0.7) and math.degrees(t.path_rad) == pytest.approx(30.0)
+    assert np.allclose(t.z_for(math.radians(30.0)), [0.7, 0.0])  # the torso already faces the path
+    assert t.next_delta()[4] == 1.0 and t.next_delta()[4] == 1.0 and t.next_delta()[4] == 0.0  # two wider steps
+    t.key("s")  # backward: against the path
+    assert np.allclose(t.z_for(math.radians(30.0)), [-0.7, 0.0])
     t.key(" ")
-    assert np.allclose(t.z, 0.0) and not t.key("q")
+    assert np.allclose(t.z_for(0.0), 0.0)
+    t.key("w")  # walks on at the last speed
+    assert t.z_norm == pytest.approx(0.7) and not t.backward and not t.key("q")

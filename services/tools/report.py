@@ -40,6 +40,7 @@ RECORDED: dict[str, str] = {
     "skills": "checkpoints/mid/skills.json",
     "teachers": "checkpoints/high/eval_teachers.json",
     "scripted": "checkpoints/high/eval_scripted.json",
+    "worlds": "docs/results/fig6/worlds.json",  # `cns eval worlds --json --out docs/results/fig6` (the student)
 }
 STUDENT_GLOB = ("checkpoints/student", "eval_*.json")
 #: the baselines of Fig. 4c (issue 15): folder name under checkpoints/baselines -> the paper's name
@@ -76,6 +77,10 @@ class QuickProtocol:
     """Fig. 4c runs"""
     task_levels: tuple[int, ...] = (1, 5)
     """Fig. 4c levels (the easiest and the hardest)"""
+    worlds_robots: int = 2
+    """robots per unknown world (Fig. 6)"""
+    worlds_s: float = 3.0
+    """Fig. 6 episode [s]"""
 
 
 QUICK = QuickProtocol()
@@ -93,6 +98,8 @@ class Inputs:
     tasks: dict[str, tuple[str, dict[str, Any]]] = field(default_factory=dict)
     """Fig. 4c methods in column order: teachers, scripted, student(s)"""
     baselines: dict[str, tuple[str, dict[str, Any]] | None] = field(default_factory=dict)
+    worlds: tuple[str, dict[str, Any]] | None = None
+    """Fig. 6: ``cns eval worlds`` of the student"""
     learning: list[tuple[str, str, str, float]] = field(default_factory=list)
     """(what, run name, log path, wall time [s]) of each shipped training run"""
     figures: dict[str, str] = field(default_factory=dict)
@@ -158,6 +165,7 @@ def collect_recorded(root: Path = Path("."), fig_dir: Path | None = None) -> Inp
             inp.tasks[f"student {p.stem.removeprefix('eval_')}"] = got
     for name in BASELINES:
         inp.baselines[name] = _named(root, BASELINE_EVAL.replace("<name>", name))
+    inp.worlds = _named(root, RECORDED["worlds"])
     inp.learning = _learning(root)
     return inp
 
@@ -212,6 +220,13 @@ def collect_quick(fig_dir: Path, q: QuickProtocol = QUICK, say: Callable[[str], 
             inp.tasks[key] = got
     for name in BASELINES:
         inp.baselines.setdefault(name, None)
+    if Path(DEFAULT_STUDENT).is_file():
+        from services.high.worlds import EvalWorldsConfig, eval_worlds
+
+        say(f"quick: Fig. 6 unknown worlds ({q.worlds_robots} robots x {q.worlds_s:g} s x 1 run)")
+        out = fig_dir / "worlds"
+        eval_worlds(EvalWorldsConfig(robots=q.worlds_robots, seconds=q.worlds_s, out_dir=str(out), progress=False))
+        inp.worlds = (f"{shown}/worlds/worlds.json", json.loads((out / "worlds.json").read_text()))
     inp.learning = _learning(Path("."))
     return inp
 
@@ -260,6 +275,8 @@ def figure_links(inp: Inputs, fig_dir: Path, md_dir: Path) -> dict[str, str]:
         links["tasks"] = rel(fig_dir / "fig4c_tasks.png")
     if not inp.quick and Path(FIG4D_PNG).is_file():
         links["alley"] = rel(Path(FIG4D_PNG))
+    if not inp.quick and inp.worlds is not None and Path(inp.worlds[1]["png"]).is_file():
+        links["worlds"] = rel(Path(inp.worlds[1]["png"]))  # drawn by cns eval worlds beside its JSON
     return links
 
 
@@ -692,7 +709,7 @@ def _section_learning(inp: Inputs) -> list[str]:
     return out
 
 
-def _section_missing() -> list[str]:
+def _section_damage_and_worlds(inp: Inputs) -> list[str]:
     out = ["## Fig. 5 and Fig. 6 — limb damage and unknown worlds", ""]
     out += _paper(
         "Results §2.5, *Results of rapid recovery of movement in case of limb damage*",
@@ -700,21 +717,41 @@ def _section_missing() -> list[str]:
         "middle, and hind legs are broken, respectively … After the failure of the middle leg, the other five legs of "
         "the robot adjust their gait … the robot's gait frequency decreases.”",
     )
+    rows = [
+        ("Fig. 5a: gap success with a front, middle, hind leg broken, before and after relearning",
+         f"**{NOT_YET}** as a shipped result: `cns train high --broken-leg` runs; first measurements, no policy "
+         "shipped: docs/broken_leg.md (issue 16 item 1)"),
+        ("Fig. 5b, 5c: gait map and foot X, healthy vs LM broken", f"**{NOT_YET}** (issue 16 item 1)"),
+    ]  # fmt: skip
+    out += [*_table(("piece", "status"), rows), ""]
     out += _paper(
         "Results §2.6, *Results of unknown environment adaption*",
         "“The robot can move independently on the outdoor dirt ground and cross the stone path … climb the stone "
         "bridge … drill into an irregularly shaped cave and quickly climb the curb … navigate autonomously in "
         "multi-objective combined terrain without being affected by limb fracture.”",
     )
-    rows = [
-        ("Fig. 5a: gap success with a front, middle, hind leg broken, before and after relearning",
-         f"**{NOT_YET}**: `cns train high --broken-leg` (issue 16 item 1)"),
-        ("Fig. 5b, 5c: gait map and foot X, healthy vs LM broken", f"**{NOT_YET}** (issue 16 item 1)"),
-        ("Fig. 6a: zero-shot on rough ground, curb, cave, stone bridge, combined course (+ broken leg)",
-         f"**{NOT_YET}**: `cns eval worlds` (issue 16 item 2)"),
-        ("Fig. 6b, 6c: morphology and skill traces on the curb", f"**{NOT_YET}** (issue 16 item 2)"),
-    ]  # fmt: skip
-    return [*out, *_table(("piece", "status"), rows), ""]
+    if inp.worlds is None:
+        return out + _missing("Fig. 6a: zero-shot in the unknown worlds", "`cns eval worlds --json`") + [
+            *_table(("piece", "status"), [("Fig. 6b, 6c: morphology and skill traces", f"**{NOT_YET}**")]),
+            "",
+        ]
+    path, r = inp.worlds
+    out += [
+        f"Fig. 6a: the {r['policy_kind']} zero-shot, camera in the loop ({_tasks_protocol(r)}, a reduced protocol; "
+        f"`cns eval worlds`, from `{path}`). Progress: the way made to the final target at the end of the episode "
+        "(1 = on it).",
+        "",
+    ]
+    rows2 = []
+    for w, c in r["worlds"].items():
+        legs = f" ({', '.join(c['broken_legs'])} broken)" if c["broken_legs"] else ""
+        rows2.append((f"{w}{legs}", success_cell(c, r["runs"]), _f(c["progress_mean"]), _f(c["fall_rate"]),
+                      _f(c["time_to_goal_s"], 1)))  # fmt: skip
+    out += [*_table(("world", "success", "progress", "falls", "time to goal [s]"), rows2), ""]
+    if not inp.quick and "worlds" in inp.figures:
+        out += [f"![Fig. 6a]({inp.figures['worlds']})", ""]
+    out += [*_table(("piece", "status"), [("Fig. 6b, 6c: morphology and skill traces", f"**{NOT_YET}**")]), ""]
+    return out
 
 
 def _summary(inp: Inputs) -> list[str]:
@@ -735,7 +772,7 @@ def _summary(inp: Inputs) -> list[str]:
         ("Fig. 4d", "shape in the alley", "full report only" if inp.quick else status("alley" in inp.figures)),
         ("Methods §3.4", "high learns in ~1/3 of mid's time", status(bool(inp.learning))),
         ("Fig. 5", "broken leg, relearning", f"**{NOT_YET}**"),
-        ("Fig. 6", "unknown worlds", f"**{NOT_YET}**"),
+        ("Fig. 6", "unknown worlds", "Fig. 6a measured (below)" if inp.worlds is not None else f"**{NOT_YET}**"),
     ]  # fmt: skip
     return [*_table(("paper", "claim", "status"), rows), ""]
 
@@ -772,7 +809,7 @@ def render_markdown(inp: Inputs) -> str:
         *_section_tasks(inp),
         *_section_alley(inp),
         *_section_learning(inp),
-        *_section_missing(),
+        *_section_damage_and_worlds(inp),
     ]
     return "\n".join(head + body).rstrip("\n") + "\n"
 

@@ -128,8 +128,12 @@ def test_quick_report_runs_and_quotes_its_jsons(tmp_path: Path) -> None:
     for name in BASELINES:
         if not (ROOT / f"checkpoints/baselines/{name}").is_dir():
             assert NOT_YET in _row(md, BASELINES[name])[2]
-    for piece in ("Fig. 5a", "Fig. 6a"):
-        assert any(line.startswith(f"| {piece}") and NOT_YET in line for line in md.splitlines()), piece
+    assert any(line.startswith("| Fig. 5a") and NOT_YET in line for line in md.splitlines())
+    worlds = json.loads((figs / "worlds" / "worlds.json").read_text())
+    assert "2 robots × 3 s × 1 run, a reduced protocol" in md
+    for w, c in worlds["worlds"].items():
+        label = w + (f" ({', '.join(c['broken_legs'])} broken)" if c["broken_legs"] else "")
+        assert _row(md, label)[1:3] == [f"{c['success_mean']:.2f}", f"{c['progress_mean']:.2f}"]
 
 
 def _tripod_contact(seconds: float, hz: float) -> np.ndarray:

@@ -624,7 +624,14 @@ def _section_tasks(inp: Inputs) -> list[str]:
         if src_b is None:
             status = f"**{NOT_YET}** (issue 15): no {BASELINE_EVAL}"
         else:
+            have = [t for t in TEACHER_TASKS if t in src_b[1]["tasks"]]
             status = f"in the table above ({_tasks_protocol(src_b[1])})"
+            if len(have) < len(TEACHER_TASKS):
+                gone = [t for t in TEACHER_TASKS if t not in have]
+                status = (
+                    f"{', '.join(have)} in the table above ({_tasks_protocol(src_b[1])}); "
+                    f"{', '.join(gone)}: **{NOT_YET}**"
+                )
         base_rows.append((label, f"`{name}`", status))
     out += ["Baselines of Fig. 4c:", "", *_table(("baseline", "<name>", "status"), base_rows), ""]
     out += _level5_margin(inp)
@@ -758,7 +765,11 @@ def _summary(inp: Inputs) -> list[str]:
     def status(ok: bool) -> str:
         return "reproduced (below)" if ok else f"**{NOT_YET}**"
 
-    base = [BASELINES[n] for n, s in inp.baselines.items() if s is not None]
+    base = []
+    for n, src in inp.baselines.items():
+        if src is not None:
+            have = [t for t in TEACHER_TASKS if t in src[1]["tasks"]]
+            base.append(BASELINES[n] + ("" if len(have) == len(TEACHER_TASKS) else f" ({', '.join(have)} only)"))
     rows = [
         ("Fig. 2b, 2c", "CPG alone: tripod, forward and backward", status(inp.walk is not None)),
         ("Fig. 2d", "shapes from m_p", f"**{NOT_YET}** (no figure)"),

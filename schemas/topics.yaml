@@ -67,7 +67,7 @@ topics:
     publisher: cpg
     subscribers: [sim]
     latest: true
-    doc: 18 joint position targets; the sim holds the last ones when the cpg is lost
+    doc: 18 joint position targets (in lockstep a block of ticks x 18, one per mid period); the sim holds the last ones when the cpg is lost
 
   - name: cpg_state
     key: cpg/state

@@ -509,7 +509,7 @@ def test_cns_up_alone_runs_the_student_on_the_flat_course() -> None:
         "CNS_ZENOH_HUB": f"tcp/127.0.0.1:{free_port()}",
         "CNS_LAUNCHER_CONTROL": f"tcp/127.0.0.1:{free_port()}",
     }
-    for key in ("CNS_TASK", "CNS_TERRAIN", "CNS_COURSE", "CNS_HIGH_POLICY"):
+    for key in ("CNS_TASK", "CNS_ENV", "CNS_TERRAIN", "CNS_COURSE", "CNS_HIGH_POLICY"):
         env.pop(key, None)
     cmd = [sys.executable, "-m", "services.cli", "up", "--duration", "25", "--json", "--no-record"]
     p = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)

@@ -426,3 +426,13 @@ def test_obstacle_geoms_are_obstacles_walls_and_roofs_not_ground() -> None:
     assert not any(n.startswith("ground") or n == "floor" for n in names)
     robot = m.geom_bodyid > 0
     assert not contacts.obstacle_geoms(m)[robot].any()
+
+
+def test_the_launchers_world_variables_pick_an_unknown_environment() -> None:
+    """``cns up --env cave --seed 3`` sets CNS_ENV and CNS_TASK_SEED; the sim and the camera build the same world."""
+    scene = K.scene_from_env({"CNS_ENV": "cave", "CNS_TASK_SEED": "3"})
+    assert scene is not None and scene.name == "cave"
+    again = K.build_environment("cave", 3)
+    assert np.array_equal(scene.targets_m, again.targets_m) and scene.terrain.description == again.terrain.description
+    assert K.scene_from_env({"CNS_TASK": "gap", "CNS_TASK_LEVEL": "2"}).name == "gap"
+    assert K.scene_from_env({}) is None

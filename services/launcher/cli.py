@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, NoReturn
 
 from services.clitools import CliError, positive_float, standalone_main
 from services.launcher.config import LOCAL_HOST, STUDENT_CHECKPOINT
+from services.sim.environments import ENVIRONMENTS
 
 if TYPE_CHECKING:
     from services.launcher.client import LauncherClient, ServiceStatus
@@ -58,8 +59,12 @@ def cmd_up(args: argparse.Namespace) -> int:
 
     if args.teacher and not args.task:
         _fail("--teacher needs --task: a privileged teacher is trained for one task (checkpoints/high/<task>)")
+    if sum(bool(x) for x in (args.task, args.env, args.terrain)) > 1:
+        _fail("choose one of --task, --env and --terrain")
     if args.task:  # the sim builds the course from these (services/sim/__main__.py)
         os.environ.update({"CNS_TASK": args.task, "CNS_TASK_LEVEL": str(args.level), "CNS_TASK_SEED": str(args.seed)})
+    elif args.env:  # an unknown environment of Fig. 6 (sim and camera read it alike)
+        os.environ.update({"CNS_ENV": args.env, "CNS_TASK_SEED": str(args.seed)})
     elif not args.terrain and not args.file:  # the default stack with no world asked for: the flat course, targets
         os.environ.update({"CNS_COURSE": "flat", "CNS_TASK_SEED": str(args.seed)})
     # the high level of the default launch file: the student (camera + proprioception), or the task's teacher
@@ -226,6 +231,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="the high level runs the task's privileged teacher (checkpoints/high/<task>) instead of the "
         "depth-image student (checkpoints/student)",
+    )
+    up.add_argument(
+        "--env", choices=ENVIRONMENTS, help="the sim plays an unknown environment of Fig. 6 (the student zero-shot)"
     )
     up.add_argument("--terrain", metavar="FILE", help="the sim plays your height map (grayscale PNG or .npy)")
     up.add_argument("--scale-xy", type=positive_float, default=0.02, help="--terrain: metres per pixel")

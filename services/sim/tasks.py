@@ -335,12 +335,14 @@ def curriculum_arena(tasks: tuple[Task | str, ...] = TASKS) -> Arena:
 
 
 def scene_from_env(environ: Mapping[str, str] | None = None) -> TaskScene | None:
-    """The world the launcher asked for (``cns up --task/--level/--seed/--terrain``; ``cns up`` alone: the flat
-    course), or None for the robot's plain flat ground: ``CNS_TASK``, ``CNS_TASK_LEVEL``, ``CNS_TASK_SEED``,
-    ``CNS_TERRAIN`` (+ ``CNS_TERRAIN_SCALE_XY``, ``CNS_TERRAIN_SCALE_Z``), ``CNS_COURSE=flat``. The sim and the
-    camera both read it, so they see the same course."""
+    """The world the launcher asked for (``cns up --task/--level/--seed/--env/--terrain``; ``cns up`` alone: the flat
+    course), or None for the robot's plain flat ground: ``CNS_ENV``, ``CNS_TASK``, ``CNS_TASK_LEVEL``,
+    ``CNS_TASK_SEED``, ``CNS_TERRAIN`` (+ ``CNS_TERRAIN_SCALE_XY``, ``CNS_TERRAIN_SCALE_Z``), ``CNS_COURSE=flat``.
+    The sim and the camera both read it, so they see the same course."""
     env = os.environ if environ is None else environ
     seed = int(env.get("CNS_TASK_SEED", "0"))
+    if env.get("CNS_ENV"):  # cns up --env: an unknown environment of Fig. 6
+        return build_environment(env["CNS_ENV"], seed)
     if env.get("CNS_TERRAIN"):
         scale_xy, scale_z = float(env.get("CNS_TERRAIN_SCALE_XY", "0.02")), float(env.get("CNS_TERRAIN_SCALE_Z", "0.1"))
         return build_user(env["CNS_TERRAIN"], scale_xy, scale_z, seed=seed)

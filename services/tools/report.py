@@ -53,6 +53,11 @@ LEARNING_RUNS: tuple[tuple[str, str], ...] = (
     ("student (DAgger)", "checkpoints/student"),
 )
 FIG4D_PNG = "docs/alley_morph_teacher.png"  # Fig. 4d from a bus recording (docs/high.md), not redrawn here
+FIG6B_PNG = "docs/results/fig6/curb_morph.png"  # Fig. 6b from a bus recording of the student on the curb
+FIG6B_HOW = (
+    "`cns up --env curb --duration 40 --json` (the student and the camera as processes, realtime; that run: success "
+    "in 17.6 s, no fall), then `cns plot morph runs/<run>.mcap --out docs/results/fig6/curb_morph.png`"
+)
 
 
 @dataclass(frozen=True)
@@ -275,6 +280,8 @@ def figure_links(inp: Inputs, fig_dir: Path, md_dir: Path) -> dict[str, str]:
         links["tasks"] = rel(fig_dir / "fig4c_tasks.png")
     if not inp.quick and Path(FIG4D_PNG).is_file():
         links["alley"] = rel(Path(FIG4D_PNG))
+    if not inp.quick and Path(FIG6B_PNG).is_file():
+        links["curb"] = rel(Path(FIG6B_PNG))
     if not inp.quick and inp.worlds is not None and Path(inp.worlds[1]["png"]).is_file():
         links["worlds"] = rel(Path(inp.worlds[1]["png"]))  # drawn by cns eval worlds beside its JSON
     return links
@@ -757,7 +764,13 @@ def _section_damage_and_worlds(inp: Inputs) -> list[str]:
     out += [*_table(("world", "success", "progress", "falls", "time to goal [s]"), rows2), ""]
     if not inp.quick and "worlds" in inp.figures:
         out += [f"![Fig. 6a]({inp.figures['worlds']})", ""]
-    out += [*_table(("piece", "status"), [("Fig. 6b, 6c: morphology and skill traces", f"**{NOT_YET}**")]), ""]
+    if "curb" in inp.figures:
+        out += [f"Fig. 6b: the shape while climbing the curb, from a bus recording: {FIG6B_HOW}.", "",
+                f"![Fig. 6b]({inp.figures['curb']})", ""]  # fmt: skip
+        rest = [("Fig. 6c: skill traces", f"**{NOT_YET}**")]
+    else:
+        rest = [("Fig. 6b, 6c: morphology and skill traces", f"**{NOT_YET}**")]
+    out += [*_table(("piece", "status"), rest), ""]
     return out
 
 

@@ -170,8 +170,6 @@ def _loop(node: Node, camera: DepthCamera, cfg: CameraServiceConfig, stop: Stop)
     period_s = 1.0 / cfg.hz
     next_frame_s = time.monotonic()
     sim_tick, frames, last_decision_tick = 0, 0, -1
-    last_image: DepthImage | None = None
-    last_put_s = -float("inf")
     while not stop.is_set():
         body_in.poll()  # every loop, so that garbage is counted as it comes
         prop_in.poll()
@@ -183,13 +181,11 @@ def _loop(node: Node, camera: DepthCamera, cfg: CameraServiceConfig, stop: Stop)
             prop_now: Proprioception | None = prop_in.latest
             if body is not None and prop_now is not None and _decision_frame(body, prop_now, last_decision_tick):
                 camera.set_pose(body, np.asarray(prop_now.joint_pos))
-                last_image = camera.message(camera.render(), sim_tick)
-                depth_out.put(last_image, sim_tick)
-                frames, last_decision_tick, last_put_s = frames + 1, sim_tick, time.monotonic()
+                depth_out.put(camera.message(camera.render(), sim_tick), sim_tick)
+                frames, last_decision_tick = frames + 1, sim_tick
                 node.set_state(ServiceState.SERVICE_STATE_RUNNING)
-            elif last_image is not None and sim_tick == last_decision_tick and time.monotonic() - last_put_s > 0.1:
-                depth_out.put(last_image, sim_tick)  # the sim still stands there: a late high level gets it too
-                last_put_s = time.monotonic()
+            else:  # the sim still stands at the image's tick: again every 0.1 s, a late high level gets it too
+                depth_out.repeat(sim_tick)
             node.heartbeat(sim_tick)
             if cfg.max_frames is not None and frames >= cfg.max_frames:
                 break

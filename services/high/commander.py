@@ -253,7 +253,8 @@ def main(cfg: CommanderConfig, stop: Stop | None = None) -> int:
                     _show(teleop.status(tick))
                 if (prop := prop_in.poll()) is not None:
                     tick = prop.header.sim_tick
-                    teleop.observe_yaw(float(yaw_from_quat(np.asarray(prop.imu_quat)[None])[0]))
+                    if cfg.keyboard:  # the torso's yaw, for the steering of the next decision
+                        teleop.observe_yaw(float(yaw_from_quat(np.asarray(prop.imu_quat)[None])[0]))
                     if gate.due(tick):
                         z = teleop.z_for() if cfg.keyboard else np.asarray(cfg.z)
                         publish_command(lateral_out, skill_out, teleop.next_delta(), z, tick)

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from services.constants import HIGH_PERIOD_TICKS, LEG_NAMES, MID_PERIOD_TICKS
+from services.constants import CPG_DT_S, HIGH_PERIOD_TICKS, LEG_NAMES, MID_PERIOD_TICKS
 from services.flags import ConfigCommand, Flag, apply_flags, one_line_errors
 from services.high.eval import DEFAULT_MID_CHECKPOINT, STUDENT, student_checkpoint
 from services.runtime.episode import mean_time_to_goal_s, rate
@@ -123,7 +123,7 @@ def _run_world(cfg: EvalWorldsConfig, world: str, seed: int, decide: Any, mid: A
     targets = np.broadcast_to(scene.targets_m, (n, 2, 2)).copy()
     success, fell = np.zeros(n, bool), np.zeros(n, bool)
     progress, t_goal = np.zeros(n), np.full(n, np.nan)
-    ticks = round(cfg.seconds / 0.005)
+    ticks = round(cfg.seconds / CPG_DT_S)
     cams = RobotCameras.for_terrain(scene.terrain, noise=replace(STUDENT_NOISE, seed=seed)) if student else None
     try:
         with VecRuntime(RuntimeConfig(n_robots=n, seed=seed, nthread=cfg.nthread), model=model) as rt:
@@ -143,7 +143,7 @@ def _run_world(cfg: EvalWorldsConfig, world: str, seed: int, decide: Any, mid: A
                     rt.set_lateral(delta, z_norm, rest=success.copy())
                 rt.cpg.set_action(np.asarray(mid(policy_observation(rt, z)), dtype=np.float64))
                 rt.step_ticks(min(MID_PERIOD_TICKS, ticks - rt.tick))
-                time_s = rt.tick * 0.005
+                time_s = rt.tick * CPG_DT_S  # [s]
                 out = episode_outcome(time_s, start_xy, rt.torso_xyz(), rt.torso_quat(), targets, cfg.seconds)
                 new = ~(success | fell)
                 progress[new] = out.progress[new]

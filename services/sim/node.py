@@ -41,7 +41,7 @@ from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
 from services.bus.gate import StartGate
 from services.bus.lifecycle import Stop, stop_on_signals
-from services.bus.node import Node
+from services.bus.node import REPEAT_PERIOD_S, Node
 from services.bus.validate import Rule, Rules
 from services.constants import CPG_DT_S, HIGH_PERIOD_TICKS, MID_PERIOD_TICKS, N_JOINTS, N_LEGS
 from services.robot.frames import yaw_from_quat
@@ -249,7 +249,7 @@ def main(cfg: SimConfig, stop: Stop | None = None) -> int:
                 if row is not None:
                     body.apply(row)
                 elif cpg_alive or not cpg_seen:
-                    if time.monotonic() - last_publish_s > 0.1:  # late joiners still get tick t
+                    if time.monotonic() - last_publish_s > REPEAT_PERIOD_S:  # late joiners still get tick t
                         publish()
                         last_publish_s = time.monotonic()
                     node.set_state(

@@ -51,10 +51,10 @@ import numpy as np
 from schemas.heartbeat_pb2 import ServiceState
 from services.bus.config import BusConfig
 from services.bus.lifecycle import Stop, loop_state, stop_on_signals
-from services.bus.node import Node
+from services.bus.node import Node, is_lockstep
 from services.constants import HIGH_PERIOD_TICKS
 from services.cpg.morphology import MORPH_NAMES, N_MORPH
-from services.high.node import publish_command
+from services.high.node import publish_command, repeat_decision
 from services.mid.policy_io import DecisionGate
 from services.robot.frames import yaw_from_quat
 
@@ -238,6 +238,7 @@ def main(cfg: CommanderConfig, stop: Stop | None = None) -> int:
     fd = sys.stdin.fileno() if cfg.keyboard else -1
     with stop_on_signals(stop) as stop_event, Node(cfg.name, cfg.bus) as node:
         prop_in = node.input("proprioception")
+        clock_in = node.input("clock")
         lateral_out = node.output("lateral_command")
         skill_out = node.output("skill")
         gate = DecisionGate(HIGH_PERIOD_TICKS, catch_up=cfg.catch_up)
@@ -260,6 +261,9 @@ def main(cfg: CommanderConfig, stop: Stop | None = None) -> int:
                         publish_command(lateral_out, skill_out, teleop.next_delta(), z, tick)
                         if cfg.keyboard:
                             _show(teleop.status(tick))
+                clock_in.poll()
+                if prop_in.latest is not None and is_lockstep(clock_in):  # the sim still stands at the decided tick
+                    repeat_decision(lateral_out, skill_out, prop_in.latest.header.sim_tick)
                 node.set_state(loop_state(waiting=prop_in.age_s() > cfg.sim_timeout_s))
                 node.heartbeat(tick)
                 stop_event.wait(cfg.poll_period_s)

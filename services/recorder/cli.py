@@ -47,6 +47,12 @@ def add_record_arguments(p: argparse.ArgumentParser, recover: bool = True) -> No
     p.add_argument("--topics", type=_names, metavar="A,B", help="topic names to record (default: all of the table)")
     p.add_argument("--robot", help="robot name in the keys (default: $CNS_ROBOT or phage)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    p.add_argument(
+        "--unchunked",
+        action="store_true",
+        help="write every message to the OS as it arrives (no chunks, no compression): a SIGKILL loses only the "
+        "messages in flight, at the cost of a larger file (cns soak)",
+    )
     if not recover:
         return
     p.add_argument(
@@ -84,7 +90,9 @@ def record_config(args: argparse.Namespace) -> RecorderConfig:
     from services.recorder.record import RecorderConfig  # deferred: mcap and zenoh load here
 
     return RecorderConfig(
-        out=Path(args.out), duration_s=args.duration, topics=args.topics or (), overwrite=args.overwrite, bus=_bus(args)
+        out=Path(args.out), duration_s=args.duration, topics=args.topics or (), overwrite=args.overwrite,
+        unchunked=args.unchunked,
+        bus=_bus(args),
     )
 
 

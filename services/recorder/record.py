@@ -6,7 +6,8 @@
     recover(Path("killed.mcap"))          # a file without footer (SIGKILL) -> killed.recovered.mcap
 
 File layout: zstd-compressed chunks of at most ``chunk_size_bytes`` (uncompressed), and the open chunk
-is written out every ``flush_period_s`` as well, so a SIGKILL loses at most about that much. One schema
+is written out every ``flush_period_s`` as well, so a SIGKILL loses at most about that much (``unchunked``: no
+chunks, every message reaches the OS as it is written, so a SIGKILL loses only what is in flight). One schema
 per message type (``protobuf`` encoding, ``FileDescriptorSet`` data), one channel per Zenoh key (channel
 topic = the full key, e.g. ``cns/phage/sim/proprioception``; heartbeats have one channel per service).
 Each message: ``log_time`` = receive time [ns since the Unix epoch], ``publish_time`` =
@@ -187,6 +188,9 @@ class RecorderConfig:
     """the open chunk is written at least this often (bounds the loss on SIGKILL)"""
     fifo_capacity: int = FIFO_CAPACITY
     """samples each topic's FIFO holds before Zenoh's thread waits for the recorder"""
+    unchunked: bool = False
+    """every message goes to the OS as it is written (no chunks, no compression, an unbuffered file): a SIGKILL
+    loses only what was in flight, not the last ``flush_period_s``; the file is larger"""
     bus: BusConfig = field(default_factory=BusConfig.from_env)
 
 
@@ -264,8 +268,12 @@ def record(
     sink: McapSink | None = None
     with Node(SERVICE, cfg.bus) as node:  # before the file: a bad bus setting leaves no empty file behind
         path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "wb") as f:
-            writer = Writer(f, chunk_size=cfg.chunk_size_bytes, compression=CompressionType.ZSTD)
+        with open(path, "wb", buffering=0 if cfg.unchunked else -1) as f:
+            writer = (
+                Writer(f, use_chunking=False, compression=CompressionType.NONE)
+                if cfg.unchunked
+                else Writer(f, chunk_size=cfg.chunk_size_bytes, compression=CompressionType.ZSTD)
+            )
             sink = McapSink(writer)
             node.extra_counters = lambda: _sink_counters(sink)
 

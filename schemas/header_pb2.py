@@ -24,7 +24,7 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x14schemas/header.proto\x12\x06\x63ns.v1\"0\n\x06Header\x12\x10\n\x08sim_tick\x18\x01 \x01(\x04\x12\x14\n\x0csend_time_ns\x18\x02 \x01(\x04\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x14schemas/header.proto\x12\x06\x63ns.v1\"P\n\x06Header\x12\x10\n\x08sim_tick\x18\x01 \x01(\x04\x12\x14\n\x0csend_time_ns\x18\x02 \x01(\x04\x12\x0b\n\x03seq\x18\x03 \x01(\x04\x12\x11\n\tsource_id\x18\x04 \x01(\x04\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -32,5 +32,5 @@ _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'schemas.header_pb2', _globa
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
   _globals['_HEADER']._serialized_start=32
-  _globals['_HEADER']._serialized_end=80
+  _globals['_HEADER']._serialized_end=112
 # @@protoc_insertion_point(module_scope)

@@ -125,7 +125,7 @@ def test_header_is_field_1(name):
 
 def test_header_fields():
     h = REGISTRY["Header"].DESCRIPTOR.fields_by_name
-    assert set(h) == {"sim_tick", "send_time_ns"}
+    assert set(h) == {"sim_tick", "send_time_ns", "seq", "source_id"}
     assert all(f.type == FieldDescriptor.TYPE_UINT64 for f in h.values())
 
 

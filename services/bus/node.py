@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import os
+import secrets
 import socket
 import threading
 import time
@@ -57,22 +58,40 @@ def now_ns() -> int:
 
 
 def stamp(msg: M, sim_tick: int) -> M:
-    """Fill the common header (sim tick, monotonic send time) and return the message."""
+    """Fill the common header's sim tick and monotonic send time and return the message (``Output.put`` adds the
+    publisher's ``seq`` and ``source_id``)."""
     msg.header.sim_tick = int(sim_tick)
     msg.header.send_time_ns = now_ns()
     return msg
 
 
-class Output(Generic[M]):
-    """A typed publisher on ``cns/<robot>/<service>/<topic>``."""
+def new_source_id() -> int:
+    """A random 64-bit publisher id (``Header.source_id``), never 0 (0 marks an unstamped message)."""
+    return secrets.randbits(64) or 1
 
-    def __init__(self, session: zenoh.Session, key_expr: str, cls: type[M], express: bool = True) -> None:
+
+class Output(Generic[M]):
+    """A typed publisher on ``cns/<robot>/<service>/<topic>``.
+
+    Every put stamps ``header.seq`` (0, 1, 2, ... per output, repeats included) and ``header.source_id`` (the
+    Node's, or one of its own): a receiver or a recording can tell which messages of a publisher it missed."""
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        key_expr: str,
+        cls: type[M],
+        express: bool = True,
+        source_id: int | None = None,
+    ) -> None:
         self.key = key_expr
         self.cls = cls
         # express: sent at once, not batched (the control messages on a tick budget); others may batch
         self._pub = session.declare_publisher(
             key_expr, congestion_control=zenoh.CongestionControl.DROP, express=express
         )
+        self.source_id = new_source_id() if source_id is None else source_id
+        self.seq = 0  # the next put's header.seq
         self.sent = 0
         self.repeated = 0  # puts by ``repeat``, not in ``sent``
         self._last: tuple[int | None, bytes, float] | None = None  # (tick, payload, monotonic time of the put)
@@ -82,21 +101,29 @@ class Output(Generic[M]):
             raise TypeError(f"{self.key} carries {self.cls.__name__}, got {type(msg).__name__}")
         if sim_tick is not None:
             stamp(msg, sim_tick)
+        self._last = (sim_tick, self._put(msg), time.monotonic())
+        self.sent += 1
+
+    def _put(self, msg: M) -> bytes:
+        header = msg.header  # every message of the table has one (field 1)
+        header.seq = self.seq
+        header.source_id = self.source_id
         payload = msg.SerializeToString()
         self._pub.put(payload)
-        self.sent += 1
-        self._last = (sim_tick, payload, time.monotonic())
+        self.seq += 1
+        return payload
 
     def repeat(self, sim_tick: int, period_s: float = REPEAT_PERIOD_S) -> bool:
         """Lockstep: put the last message again if it is stamped ``sim_tick`` and went out over ``period_s`` ago;
         whether it did. A put can be lost (a peer whose subscription has not reached this session yet, a full
         queue under DROP congestion) while the sim stands at its tick until the answer arrives; the receivers
         take the message stamped with their tick, so a copy is harmless there. Not for realtime: a LateralCommand
-        applies δm_p once per message."""
+        applies δm_p once per message. The copy is a put of its own: a new ``seq`` and the send time of now."""
         if self._last is None or self._last[0] != sim_tick or time.monotonic() - self._last[2] < period_s:
             return False
-        self._pub.put(self._last[1])
-        self._last = (sim_tick, self._last[1], time.monotonic())
+        msg = self.cls.FromString(self._last[1])  # the payload, not the caller's object, which it may reuse
+        msg.header.send_time_ns = now_ns()
+        self._last = (sim_tick, self._put(msg), time.monotonic())
         self.repeated += 1
         return True
 
@@ -339,7 +366,11 @@ class Node:
         self.session = zenoh.open(self.bus.zenoh_config())
         self._token = self.session.liveliness().declare_token(liveliness_key(name, self.robot))
         self._waker = _Waker(self.session)
-        self._heartbeat = Output(self.session, topic_key("heartbeat", self.robot, service=name), Heartbeat)
+        #: ``Header.source_id`` of every output of this Node: new at every start, so a restart is a new stream
+        self.source_id = new_source_id()
+        self._heartbeat = Output(
+            self.session, topic_key("heartbeat", self.robot, service=name), Heartbeat, source_id=self.source_id
+        )
         self._inputs: list[Input] = []
         self._outputs: list[Output] = [self._heartbeat]
         self._watch: PeerWatch | None = None
@@ -357,7 +388,8 @@ class Node:
 
         ``express=False`` lets Zenoh batch the topic: cheaper to send, a little later to arrive."""
         t = load_topics()[topic]
-        out = Output(self.session, topic_key(topic, self.robot, **params), message_class(t.message), express)
+        key_expr = topic_key(topic, self.robot, **params)
+        out = Output(self.session, key_expr, message_class(t.message), express, self.source_id)
         self._outputs.append(out)
         return out
 

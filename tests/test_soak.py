@@ -3,6 +3,8 @@ the recording check on the files of a recorder that was SIGKILLed and started ag
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 import zenoh
 
@@ -11,6 +13,7 @@ from schemas.heartbeat_pb2 import Heartbeat
 from schemas.topics import key
 from services.bus.config import BusConfig
 from services.bus.node import Node
+from services.recorder.record import RecorderConfig, output_path
 from tests.stack import free_port, wait_for
 
 TIMEOUT_S = 10.0
@@ -39,3 +42,15 @@ def test_every_put_stamps_seq_and_the_nodes_source_id() -> None:
         hb = Heartbeat.FromString(wait_for(beats.try_recv, TIMEOUT_S, "the heartbeat").payload.to_bytes())
         assert (hb.header.seq, hb.header.source_id) == (0, node.source_id)  # its own key: its own count
         assert other.source_id != node.source_id  # every Node (every start of a service) is a new stream
+
+
+@pytest.mark.maths
+def test_two_recorder_lives_in_one_second_get_two_files(tmp_path: Path) -> None:
+    bus = BusConfig(robot="r2")
+    first = output_path(RecorderConfig(out=tmp_path, bus=bus))
+    first.write_bytes(b"")
+    second = output_path(RecorderConfig(out=tmp_path, bus=bus))
+    if second.stem.startswith(first.stem):  # the same second (a new second gives a plain new name)
+        assert second.name == f"{first.stem}-2.mcap"
+    second.write_bytes(b"")
+    assert output_path(RecorderConfig(out=tmp_path, bus=bus)) not in (first, second)

@@ -243,10 +243,16 @@ def _sink_counters(sink: McapSink) -> tuple[dict[str, int], dict[str, int]]:
 
 
 def output_path(cfg: RecorderConfig) -> Path:
-    """The file to write: ``cfg.out``, or a timestamped file when it is a directory; checked."""
+    """The file to write: ``cfg.out``, or a timestamped file when it is a directory (``-2``, ``-3``, ... appended
+    when a recorder of the same second has it, e.g. one restarted at once); checked."""
     out = cfg.out
     if out.is_dir():
-        out = out / time.strftime(f"cns_{cfg.bus.robot}_%Y%m%d-%H%M%S.mcap")
+        stem = time.strftime(f"cns_{cfg.bus.robot}_%Y%m%d-%H%M%S")
+        out = out / f"{stem}.mcap"
+        n = 1
+        while out.exists():
+            n += 1
+            out = out.with_name(f"{stem}-{n}.mcap")
     if out.parent.exists() and not out.parent.is_dir():
         raise RecorderError(f"{out.parent} is not a directory")
     if out.exists() and not cfg.overwrite:

@@ -178,6 +178,11 @@ def key(topic_name: str, robot: str = DEFAULT_ROBOT, **params: str) -> str:
     return f"{table.prefix}/{robot}/{_fill(table[topic_name].key, params)}"
 
 
+def subscription_key(t: Topic, robot: str = DEFAULT_ROBOT) -> str:
+    """The key expression that subscribes to a topic of every sender: ``*`` in every placeholder."""
+    return key(t.name, robot, **dict.fromkeys(t.placeholders, "*"))
+
+
 def liveliness_key(service: str, robot: str = DEFAULT_ROBOT) -> str:
     """Liveliness token key ``cns/<robot>/alive/<service>`` (``"*"`` for all services)."""
     table = load_topics()

@@ -9,14 +9,14 @@
 #   rate_hz       nominal rate [Hz]; null = on demand
 #   period_ticks  sim ticks between messages for tick-driven topics (200 Hz / period_ticks), else null
 #   publisher     service that sends it ("*" = every service, key starts with {service})
-#   subscribers   services that read it (the recorder reads cns/<robot>/** and is not listed)
+#   subscribers   services that read it (the recorder and foxglove read cns/<robot>/** and are not listed)
 #   latest        true: receivers keep the latest value only (ring channel of size 1);
 #                 false: every message is handled (FIFO channel)
 #   pattern       pub (put / subscribe) or query (get / queryable, with a reply message)
 version: 1
 prefix: cns
 liveliness: alive/{service}  # liveliness tokens: cns/<robot>/alive/<service>
-services: [sim, cpg, mid, high, camera, launcher, cli, recorder]
+services: [sim, cpg, mid, high, camera, launcher, cli, recorder, foxglove]
 
 topics:
   - name: proprioception

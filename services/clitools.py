@@ -23,6 +23,17 @@ def positive_float(text: str) -> float:
     return v
 
 
+def port_number(text: str) -> int:
+    """argparse ``type`` of a TCP port (1..65535); a readable error otherwise."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{port} is not a port number (1..65535)")
+    return port
+
+
 def dispatch(prog: str, parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> int:
     """Parse ``argv`` and run the chosen command's ``func``; returns the exit code: argparse's for ``--help`` or a
     usage error (already printed), 2 for a ``CliError`` (one line on stderr), 130 for Ctrl-C, 0 when the reader

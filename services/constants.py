@@ -27,6 +27,7 @@ HIGH_HZ = CPG_HZ / HIGH_PERIOD_TICKS
 #: How ``cns up`` tells the sim its world (``services.sim.tasks.scene_from_env`` and the sim's broken legs): the
 #: recorder keeps these variables in its ``WORLD_METADATA`` record, so ``cns render`` rebuilds the same scene.
 WORLD_ENV: tuple[str, ...] = (
+    "CNS_ENV",
     "CNS_TASK",
     "CNS_TASK_LEVEL",
     "CNS_TASK_SEED",

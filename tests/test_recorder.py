@@ -217,10 +217,13 @@ def test_record_every_topic_sigint(hub: Hub, recorders: list[Recorder], tmp_path
     table = load_topics()
     schemas = {s.id: s for s in summary.schemas.values()}
     assert all(s.encoding == "protobuf" for s in schemas.values())
-    channels = {c.topic: c for c in summary.channels.values()}
+    channels = {c.topic: c for c in summary.channels.values() if "cns.topic" in c.metadata}
     concrete = {key(t.name) for t in table if t.pattern == "pub" and not t.placeholders}
     beats = {key("heartbeat", ROBOT, service=s) for s in ("sim", "cpg", "recorder")}
     assert set(channels) == concrete | beats  # one channel per topic, heartbeats one per service
+    viz = {c.topic for c in summary.channels.values()} - set(channels)  # Foxglove's types beside ours
+    assert {f"cns/{ROBOT}/viz/{v}" for v in ("depth", "joints", "log")} <= viz
+    assert all(schemas[c.schema_id].name.startswith("foxglove.") for c in summary.channels.values() if c.topic in viz)
     for c in channels.values():
         t = table[c.metadata["cns.topic"]]
         assert c.message_encoding == "protobuf"

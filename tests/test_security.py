@@ -140,7 +140,7 @@ def test_acl_from_the_topic_table() -> None:
         sent_to = _allowed(acl, service, "put", "egress")
         assert sent_to == reads(table, ROBOT, service)
         reads_depth = depth in sent_to or f"cns/{ROBOT}/**" in sent_to
-        assert reads_depth == (service in ("high", "recorder")), f"{service} may read the depth image"
+        assert reads_depth == (service in ("high", "recorder", "foxglove")), f"{service} may read the depth image"
         assert (control in _allowed(acl, service, "query", "ingress")) == (service == "cli")
         assert (control in _allowed(acl, service, "reply", "ingress")) == (service == "launcher")
     json.dumps(acl)  # what Zenoh is given
@@ -450,7 +450,8 @@ def test_the_stack_walks_with_the_profile_on(tmp_path: Path) -> None:
     assert summary["startup_s"] is not None, f"the start gate never opened: {summary}"
     assert summary["forward_m"] >= 1.0 and summary["fell"] is False, summary
     states = {n: (row["state"], row["restarts"]) for n, row in summary["services"].items()}
-    assert states == {n: ("exited", 0) for n in ("recorder", "sim", "cpg", "mid", "high", "camera")}, states
+    ran = {"recorder", "sim", "cpg", "mid", "high", "camera"}
+    assert states == {n: ("exited", 0) for n in ran} | {"foxglove": ("skipped", 0)}, states  # no --foxglove
     robot = env["CNS_ROBOT"]
     counts: dict[str, int] = {}
     with open(summary["recording"], "rb") as f:

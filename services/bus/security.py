@@ -42,8 +42,8 @@ LOCAL_ADDRESSES = ("127.0.0.1",)
 CA_FILE, CA_KEY_FILE = "ca.crt", "ca.key"
 VALID_DAYS = 365
 """lifetime of the certificates ``make_certs`` writes [days]"""
-RECORDER = "recorder"
-"""the service that reads every key of its robot (``cns/<robot>/**``)"""
+OBSERVERS = ("recorder", "foxglove")
+"""the services that read every key of their robot (``cns/<robot>/**``): the recorder and the Foxglove server"""
 
 
 class SecurityError(CliError):
@@ -231,9 +231,9 @@ def publishes(table: TopicTable, robot: str, service: str) -> list[str]:
 
 
 def reads(table: TopicTable, robot: str, service: str) -> list[str]:
-    """Keys ``service`` subscribes to (its inputs; every key of the robot for the recorder)."""
+    """Keys ``service`` subscribes to (its inputs; every key of the robot for the observers)."""
     prefix = f"{table.prefix}/{robot}"
-    if service == RECORDER:
+    if service in OBSERVERS:
         return [f"{prefix}/**"]
     return [f"{prefix}/{t.key.format(service='*')}" for t in table.subscribed_by(service) if t.pattern == "pub"]
 

@@ -15,15 +15,23 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
-from services.clitools import CliError, positive_float, standalone_main
+from services.clitools import CliError, port_number, positive_float, standalone_main
 from services.launcher.config import LOCAL_HOST, STUDENT_CHECKPOINT
 from services.sim.environments import ENVIRONMENTS
 
 if TYPE_CHECKING:
     from services.launcher.client import LauncherClient, ServiceStatus
 
-SERVICES = ("sim", "cpg", "mid", "high", "camera", "recorder")
-"""what ``cns run NAME`` starts: ``services/NAME/__main__.py`` has ``parse(argv) -> config`` and
+SERVICES = {
+    "sim": "sim",
+    "cpg": "cpg",
+    "mid": "mid",
+    "high": "high",
+    "camera": "camera",
+    "recorder": "recorder",
+    "foxglove": "viz",
+}
+"""what ``cns run NAME`` starts: ``services/<package>/__main__.py`` has ``parse(argv) -> config`` and
 ``main(config) -> int`` (the exit code), like every service"""
 
 
@@ -46,7 +54,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     import importlib
 
     try:
-        entry = importlib.import_module(f"services.{args.service}.__main__")
+        entry = importlib.import_module(f"services.{SERVICES[args.service]}.__main__")
     except ModuleNotFoundError as e:
         _fail(f"service {args.service!r} is not available in this installation ({e})")
     return int(entry.main(entry.parse(args.args)))
@@ -79,6 +87,8 @@ def cmd_up(args: argparse.Namespace) -> int:
         )
     if args.broken_leg:
         os.environ["CNS_BROKEN_LEGS"] = ",".join(args.broken_leg)
+    if args.foxglove is not None:
+        os.environ["CNS_FOXGLOVE_PORT"] = str(args.foxglove)
     # after the CNS_* variables: the launch file may use them (the high service picks the task's teacher)
     try:
         launch = load_launch(args.file) if args.file else load_default()
@@ -239,6 +249,15 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     up.add_argument("--scale-xy", type=positive_float, default=0.02, help="--terrain: metres per pixel")
     up.add_argument("--scale-z", type=positive_float, default=0.1, help="--terrain: metres for full white")
     up.add_argument("--broken-leg", action="append", default=[], metavar="LEG", help="the sim breaks a leg (Fig. 5)")
+    up.add_argument(
+        "--foxglove",
+        type=port_number,
+        nargs="?",
+        const=8765,
+        metavar="PORT",
+        help="serve the bus live to Foxglove on ws://127.0.0.1:PORT (default 8765): the robot and terrain in 3D, the "
+        "depth image, joint states, service logs (docs/foxglove.md)",
+    )
     up.add_argument(
         "--record",
         action=argparse.BooleanOptionalAction,

@@ -313,7 +313,12 @@ _SERVICE_KEYS = (
     "healthy_timeout_s",
 )
 _ENABLED_KEYS = ("checkpoint_exists", "record", "env_set")
-SET_BY = {"CNS_TASK": "cns up --task", "CNS_TERRAIN": "cns up --terrain", "CNS_BROKEN_LEGS": "cns up --broken-leg"}
+SET_BY = {
+    "CNS_TASK": "cns up --task",
+    "CNS_TERRAIN": "cns up --terrain",
+    "CNS_BROKEN_LEGS": "cns up --broken-leg",
+    "CNS_FOXGLOVE_PORT": "cns up --foxglove",
+}
 """the ``cns up`` options that set an environment variable, named when an ``env_set`` condition fails"""
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from services.bus.config import BusConfig
-from services.clitools import positive_float, standalone_main
+from services.clitools import port_number, positive_float, standalone_main
 
 if TYPE_CHECKING:
     from services.recorder.record import RecorderConfig
@@ -104,13 +104,28 @@ def add_replay_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
     p.add_argument("--topics", type=_names, metavar="A,B", help="topic names to replay (default: every channel)")
     p.add_argument("--force", action="store_true", help="replay even while a live sim is on the bus")
+    p.add_argument(
+        "--foxglove",
+        type=port_number,
+        nargs="?",
+        const=8765,
+        metavar="PORT",
+        help="also serve the replay live to Foxglove on ws://127.0.0.1:PORT (default 8765), in the recorded world",
+    )
 
 
 def run_replay(args: argparse.Namespace) -> int:
     """Handler of ``cns replay``."""
     from services.recorder.replay import ReplayConfig, main
 
-    cfg = ReplayConfig(path=Path(args.path), rate=args.rate, loop=args.loop, topics=args.topics or (), force=args.force)
+    cfg = ReplayConfig(
+        path=Path(args.path),
+        rate=args.rate,
+        loop=args.loop,
+        topics=args.topics or (),
+        force=args.force,
+        foxglove_port=args.foxglove,
+    )
     return main(cfg)
 
 

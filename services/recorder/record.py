@@ -39,13 +39,14 @@ from mcap.writer import CompressionType, Writer
 
 from schemas import file_descriptor_set, message_class
 from schemas.heartbeat_pb2 import ServiceState
-from schemas.topics import Topic, TopicTable, load_topics
+from schemas.topics import Topic, TopicTable, load_topics, subscription_key
 from schemas.topics import key as topic_key
 from services import __version__
 from services.bus.config import BusConfig
 from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Node
 from services.constants import WORLD_ENV, WORLD_METADATA
+from services.viz.view import FoxgloveMessage, FoxgloveView, viz_key
 
 SERVICE = "recorder"
 PROTOBUF = "protobuf"  # MCAP schema and message encoding
@@ -80,11 +81,6 @@ def recordable_topics(names: Sequence[str] = (), table: TopicTable | None = None
     return tuple(t for t in table if t.name in wanted)
 
 
-def subscription_key(t: Topic, robot: str) -> str:
-    """The key expression that subscribes to a topic, ``*`` in every placeholder."""
-    return topic_key(t.name, robot, **dict.fromkeys(t.placeholders, "*"))
-
-
 def topic_of_key(key_expr: str, table: TopicTable | None = None) -> Topic | None:
     """The table topic a concrete key belongs to (any robot), or None."""
     table = load_topics() if table is None else table
@@ -110,11 +106,14 @@ class ChannelStats:
 
 
 class McapSink:
-    """Writes bus payloads into an MCAP ``Writer``: schemas and channels on first use, checked payloads."""
+    """Writes bus payloads into an MCAP ``Writer``: schemas and channels on first use, checked payloads; with a
+    ``view``, beside each payload the Foxglove messages it gives (``cns/<robot>/viz/...``, services.viz)."""
 
-    def __init__(self, writer: Writer) -> None:
+    def __init__(self, writer: Writer, view: FoxgloveView | None = None, robot: str = "") -> None:
         self.writer = writer
+        self.view, self.robot, self.prefix = view, robot, load_topics().prefix
         self.channels: dict[str, ChannelStats] = {}
+        self.viz_channels: dict[str, ChannelStats] = {}  # the view's, apart: counters and summaries are the bus's
         self.skipped: dict[str, int] = {}  # key -> payloads that did not decode
         self.last_error = ""
         self.last_sim_tick = 0
@@ -165,7 +164,32 @@ class McapSink:
         )
         ch.messages += 1
         ch.bytes += len(payload)
+        if self.view is not None:
+            service = key_expr.split("/")[-2] if t.name == "heartbeat" else ""
+            for viz_topic, viz_msg in self.view.on_message(t.name, msg, log_time_ns, service):
+                self.write_viz(viz_topic, viz_msg, log_time_ns)
         return True
+
+    def write_viz(self, topic: str, msg: FoxgloveMessage, log_time_ns: int) -> None:
+        """A Foxglove message on ``cns/<robot>/<topic>``, its well-known schema registered on first use."""
+        key = viz_key(self.prefix, self.robot, topic)
+        ch = self.viz_channels.get(key)
+        if ch is None:
+            schema = type(msg).get_schema()
+            if schema.name not in self._schemas:
+                self._schemas[schema.name] = self.writer.register_schema(
+                    name=schema.name, encoding=schema.encoding, data=bytes(schema.data)
+                )
+            cid = self.writer.register_channel(
+                topic=key, message_encoding=PROTOBUF, schema_id=self._schemas[schema.name], metadata={}
+            )
+            ch = self.viz_channels[key] = ChannelStats(key, topic, cid)
+        data = msg.encode()
+        self.writer.add_message(
+            channel_id=ch.channel_id, log_time=log_time_ns, data=data, publish_time=log_time_ns, sequence=ch.messages
+        )
+        ch.messages += 1
+        ch.bytes += len(data)
 
 
 # -- the service ---------------------------------------------------------------------------------------
@@ -188,6 +212,9 @@ class RecorderConfig:
     """the open chunk is written at least this often (bounds the loss on SIGKILL)"""
     fifo_capacity: int = FIFO_CAPACITY
     """samples each topic's FIFO holds before Zenoh's thread waits for the recorder"""
+    foxglove: bool = True
+    """write Foxglove's well-known messages beside ours (3D scene and transforms, depth as RawImage, joint states,
+    service logs: services.viz), for the world the sim plays (``WORLD_ENV``)"""
     unchunked: bool = False
     """every message goes to the OS as it is written (no chunks, no compression, an unbuffered file): a SIGKILL
     loses only what was in flight, not the last ``flush_period_s``; the file is larger"""
@@ -204,6 +231,8 @@ class RecordSummary:
     channels: tuple[ChannelStats, ...]
     skipped: dict[str, int]
     stopped_by: str
+    viz_channels: tuple[ChannelStats, ...] = ()
+    """the Foxglove channels written beside the bus's (services.viz)"""
 
     @property
     def messages(self) -> int:
@@ -222,6 +251,9 @@ class RecordSummary:
         silent = sorted(c.topic for c in self.channels if not c.messages)
         if silent:
             lines.append(f"no messages on: {', '.join(silent)}")
+        if self.viz_channels:
+            n_viz = sum(c.messages for c in self.viz_channels)
+            lines.append(f"foxglove: {n_viz} messages on {', '.join(c.topic for c in self.viz_channels)}")
         lines.append(
             f"{self.messages} messages on {len(keys)} keys in {self.duration_s:.1f} s -> {self.path} "
             f"({self.size_bytes / 1024:.1f} KiB)"
@@ -280,7 +312,8 @@ def record(
                 if cfg.unchunked
                 else Writer(f, chunk_size=cfg.chunk_size_bytes, compression=CompressionType.ZSTD)
             )
-            sink = McapSink(writer)
+            view = FoxgloveView.for_world(os.environ) if cfg.foxglove else None
+            sink = McapSink(writer, view, robot)
             node.extra_counters = lambda: _sink_counters(sink)
 
             subscribers: list[zenoh.Subscriber] = []
@@ -354,6 +387,7 @@ def record(
         channels=tuple(sink.channels.values()) if sink else (),
         skipped=dict(sink.skipped) if sink else {},
         stopped_by=stop.signal_name or ("duration" if cfg.duration_s is not None else ""),
+        viz_channels=tuple(sink.viz_channels.values()) if sink else (),
     )
 
 

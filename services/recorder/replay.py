@@ -22,11 +22,14 @@ from mcap.reader import make_reader
 from mcap.writer import MCAP0_MAGIC
 
 from schemas.heartbeat_pb2 import ServiceState
+from schemas.topics import Topic, liveliness_key, load_topics
 from schemas.topics import key as topic_key
-from schemas.topics import liveliness_key, load_topics
 from services.bus.config import BusConfig
 from services.bus.node import Node
+from services.constants import WORLD_ENV, WORLD_METADATA
 from services.recorder.record import TOPIC_METADATA, RecorderError, Stop, run_until_stopped, topic_of_key
+from services.viz.live import LiveServer
+from services.viz.view import FoxgloveView
 
 SERVICE = "replay"
 _SLICE_S = 0.02  # longest sleep between checks of the stop flag and heartbeats
@@ -50,6 +53,8 @@ class ReplayConfig:
     """before the first message, wait up to this long for every key to have a subscriber"""
     sim_check_s: float = 1.0
     """how long to look for a sim liveliness token"""
+    foxglove_port: int | None = None
+    """also serve the replayed messages live to Foxglove on this WebSocket port (services.viz), in the recorded world"""
     bus: BusConfig = field(default_factory=BusConfig.from_env)
 
 
@@ -113,6 +118,8 @@ def _select_channels(path: Path, topics: tuple[str, ...], own_heartbeat: str) ->
             name = t.name if t else None
         if ch.topic == own_heartbeat:
             continue  # a replay recorded earlier: that key is this node's own
+        if name is None:
+            continue  # not a bus topic (the Foxglove views the recorder writes beside them)
         if not topics or name in topics:
             out[cid] = ch.topic
     return out
@@ -149,18 +156,40 @@ def replay(cfg: ReplayConfig, stop: Stop | None = None, on_ready: Callable[[], N
                 time.sleep(_SLICE_S)
             node.set_state(ServiceState.SERVICE_STATE_RUNNING)
             node.heartbeat(force=True)
+            live = _live_server(cfg, channels)
             if on_ready is not None:
                 on_ready()
-            while not stop:
-                loops += 1
-                if not _play_once(cfg, node, pubs, channels, published, stop) or not cfg.loop:
-                    break  # an empty pass ends a loop too
+            try:
+                while not stop:
+                    loops += 1
+                    if not _play_once(cfg, node, pubs, channels, published, stop, live) or not cfg.loop:
+                        break  # an empty pass ends a loop too
+            finally:
+                if live is not None:
+                    live[0].stop()
             node.set_state(ServiceState.SERVICE_STATE_STOPPING)
             node.heartbeat(force=True)
         finally:
             for p in pubs.values():
                 p.undeclare()
     return ReplaySummary(cfg.path, published, loops, time.monotonic() - t_start_s, stop.signal_name)
+
+
+def _live_server(cfg: ReplayConfig, channels: dict[int, str]) -> tuple[LiveServer, dict[str, Topic]] | None:
+    """With ``cfg.foxglove_port``: a Foxglove server in the recording's world and the topic of every replayed key."""
+    if cfg.foxglove_port is None:
+        return None
+    world: dict[str, str] = {}
+    with open(cfg.path, "rb") as f:
+        for m in make_reader(f).iter_metadata():
+            if m.name == WORLD_METADATA:
+                world = {k: v for k, v in m.metadata.items() if k in WORLD_ENV}
+    table = load_topics()
+    topics = {k: t for k in channels.values() if (t := topic_of_key(k, table)) is not None}
+    robot = next(iter(channels.values())).split("/")[1]
+    server = LiveServer(cfg.foxglove_port, robot, FoxgloveView.for_world(world))
+    print(f"foxglove: serving the replay at {server.clients_url} (Foxglove: Open connection)", file=sys.stderr)
+    return server, topics
 
 
 def _play_once(
@@ -170,6 +199,7 @@ def _play_once(
     channels: dict[int, str],
     published: dict[str, int],
     stop: Stop,
+    live: tuple[LiveServer, dict[str, Topic]] | None = None,
 ) -> int:
     """One pass over the file with the recorded spacing; returns the messages published."""
     n = 0
@@ -191,6 +221,8 @@ def _play_once(
             if stop:
                 break
             pubs[channel.topic].put(message.data)
+            if live is not None:
+                live[0].log(live[1][channel.topic], channel.topic, message.data, time.time_ns())
             published[channel.topic] += 1
             n += 1
             node.heartbeat()

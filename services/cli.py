@@ -263,6 +263,9 @@ def build_parser() -> argparse.ArgumentParser:
     from services.bench.cli import add_commands as add_bench_commands
 
     add_bench_commands(sub)
+    from services.soak.cli import add_commands as add_soak_commands
+
+    add_soak_commands(sub)  # cns soak: the stack hurt at random, then checked
     return p
 
 

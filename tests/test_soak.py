@@ -3,18 +3,26 @@ the recording check on the files of a recorder that was SIGKILLed and started ag
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
 from pathlib import Path
 
 import pytest
 import zenoh
 
 from schemas.clock_pb2 import Clock, ClockMode
-from schemas.heartbeat_pb2 import Heartbeat
+from schemas.heartbeat_pb2 import Heartbeat, ServiceState
 from schemas.topics import key
 from services.bus.config import BusConfig
-from services.bus.node import Node
+from services.bus.node import Node, now_ns
 from services.recorder.record import RecorderConfig, output_path
-from tests.stack import free_port, wait_for
+from services.soak.check import check, read_lives
+from tests.messages import home_proprioception
+from tests.stack import ROOT, free_port, wait_for
 
 TIMEOUT_S = 10.0
 
@@ -54,3 +62,90 @@ def test_two_recorder_lives_in_one_second_get_two_files(tmp_path: Path) -> None:
         assert second.name == f"{first.stem}-2.mcap"
     second.write_bytes(b"")
     assert output_path(RecorderConfig(out=tmp_path, bus=bus)) not in (first, second)
+
+
+class _Publisher:
+    """The test's sim: Clock and Proprioception at about 200 Hz from a thread, through ``Output.put``."""
+
+    def __init__(self, node: Node) -> None:
+        self.outs = [node.output("clock"), node.output("proprioception")]
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        tick, prop = 0, home_proprioception(0)
+        while not self._done.wait(0.005):
+            self.outs[0].put(_clock(tick), tick)
+            self.outs[1].put(prop, tick)
+            tick += 1
+
+    def close(self) -> None:
+        self._done.set()
+        self._thread.join()
+
+
+def _recorder(env: dict[str, str], folder: Path, beats: zenoh.Subscriber) -> subprocess.Popen[bytes]:
+    """``python -m services.recorder --unchunked FOLDER``, returned once its heartbeat says RUNNING."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "services.recorder", "--unchunked", str(folder)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+
+    def running() -> bool:
+        assert proc.poll() is None, "the recorder exited"
+        return any(
+            (hb := Heartbeat.FromString(s.payload.to_bytes())).pid == proc.pid
+            and hb.state == ServiceState.SERVICE_STATE_RUNNING
+            for s in iter(beats.try_recv, None)
+        )
+
+    wait_for(running, 30.0, "the recorder to run")
+    return proc
+
+
+@pytest.mark.service
+def test_recording_check_on_a_recorder_killed_and_started_again(tmp_path: Path) -> None:
+    robot, hub = f"soak{free_port()}", f"tcp/127.0.0.1:{free_port()}"
+    env = {**os.environ, "CNS_ZENOH_HUB": hub, "CNS_ROBOT": robot, "CNS_ZENOH_CONNECT": "", "PYTHONPATH": str(ROOT)}
+    with Node("sim", BusConfig(robot, hub, is_hub=True)) as node:
+        beats = node.session.declare_subscriber(
+            key("heartbeat", robot, service="recorder"), zenoh.handlers.FifoChannel(256)
+        )
+        pub = _Publisher(node)
+        try:
+            first = _recorder(env, tmp_path, beats)
+            time.sleep(1.5)
+            killed_ns = now_ns()
+            first.send_signal(signal.SIGKILL)
+            assert first.wait(TIMEOUT_S) == -signal.SIGKILL
+            time.sleep(0.5)  # downtime: what is sent now is in no file
+            second = _recorder(env, tmp_path, beats)
+            time.sleep(1.5)
+            stopped_ns = now_ns()
+            second.send_signal(signal.SIGINT)
+            assert second.wait(TIMEOUT_S) == 0
+        finally:
+            pub.close()
+
+    paths = sorted(tmp_path.glob("cns_*.mcap"))
+    assert len(paths) == 2
+    lives = read_lives(paths)
+    assert not lives[0].complete and lives[0].read_from.name.endswith(".recovered.mcap")  # read through recover
+    lives[0].end_ns, lives[1].end_ns = killed_ns, stopped_ns
+    result = check(lives)
+    assert result.lost == 0 and result.gaps == 0, result.gap_list
+    assert result.expected > 100  # two topics at up to 200 Hz (fewer on a busy machine), 0.5 s of each life
+    assert 0.5 <= result.recorder_downtime_s < 10.0
+
+    clock_key = key("clock", robot)
+    stream = next(s for s in lives[1].streams if s[0] == clock_key)
+    seqs = sorted(lives[1].streams[stream])
+    middle = seqs[len(seqs) // 2 : len(seqs) // 2 + 5]
+    for seq in middle:  # a hole in the middle of a life: five lost messages, one gap
+        del lives[1].streams[stream][seq]
+    result = check(lives)
+    assert (result.lost, result.gaps, result.lost_by_key) == (5, 1, {clock_key: 5})
+    assert result.gap_list[0]["first_seq"] == middle[0] and result.gap_list[0]["last_seq"] == middle[-1]

@@ -17,6 +17,7 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
 
 from schemas.body_state_pb2 import BodyState
+from schemas.cpg_state_pb2 import CpgState
 from schemas.depth_image_pb2 import DepthImage
 from schemas.proprioception_pb2 import Proprioception
 from services.constants import JOINT_NAMES, N_JOINTS
@@ -191,3 +192,43 @@ def test_a_recording_carries_foxglove_types_beside_ours(tmp_path: Any) -> None:
     torso = next(t for t in decoded.transforms if t.child_frame_id == "torso")
     assert torso.translation.x == pytest.approx(0.1)
 
+
+
+@pytest.mark.maths
+def test_the_committed_layout_is_the_generated_one_and_names_topics_that_exist() -> None:
+    from services.viz.layout import layout_json
+    from tests.stack import ROOT
+
+    committed = (ROOT / "docs" / "foxglove_layout.json").read_text()
+    assert committed == layout_json(), "docs/foxglove_layout.json is stale: python -m services.viz.layout > it"
+    text = json.dumps(json.loads(committed))
+    for topic in ("cns/phage/viz/scene", "cns/phage/viz/depth", "cns/phage/viz/log", '\\"cns/phage/cpg/state\\".r[0]'):
+        assert topic in text
+    fields = {f.name for f in CpgState.DESCRIPTOR.fields}
+    assert {"r", "phase", "morphology"} <= fields  # the plotted fields exist
+
+
+@pytest.mark.maths
+def test_the_per_tick_wire_bytes_decode_as_the_sdks_own_messages() -> None:
+    from foxglove.messages import JointState, JointStates, Timestamp
+
+    from services.viz.scene import body_frame
+    from services.viz.wire import JointsWire, TransformsWire
+
+    model = load_model("flat")
+    data = mujoco.MjData(model)
+    data.qpos[:7] = [0.3, -0.2, 0.25, np.cos(0.4), 0.1, 0.0, np.sin(0.4)]
+    data.qpos[7:] = np.linspace(-1.0, 1.0, N_JOINTS)
+    mujoco.mj_kinematics(model, data)
+    t_ns = 1_765_000_000_123_456_789
+    children = [body_frame(model, b) for b in range(1, model.nbody)]
+    wire = TransformsWire("world", children).encode(data.xpos[1:], data.xquat[1:], t_ns)
+    cls = message_type("foxglove.FrameTransforms", wire.get_schema().data)
+    assert cls.FromString(wire.encode()) == cls.FromString(frame_transforms(model, data, t_ns).encode())
+
+    q = np.linspace(-1.0, 1.0, N_JOINTS)
+    stamp = Timestamp(sec=t_ns // 10**9, nsec=t_ns % 10**9)
+    sdk = JointStates(timestamp=stamp, joints=[JointState(name=n, position=float(x)) for n, x in zip(JOINT_NAMES, q, strict=True)])
+    joints = JointsWire(JOINT_NAMES).encode(q, t_ns)
+    cls = message_type("foxglove.JointStates", joints.get_schema().data)
+    assert cls.FromString(joints.encode()) == cls.FromString(sdk.encode())

@@ -48,6 +48,13 @@ def add_record_arguments(p: argparse.ArgumentParser, recover: bool = True) -> No
     p.add_argument("--robot", help="robot name in the keys (default: $CNS_ROBOT or phage)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     p.add_argument(
+        "--foxglove",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="write Foxglove's well-known types beside ours: the robot and world in 3D, depth as RawImage, joint "
+        "states, service logs (default on; docs/foxglove.md)",
+    )
+    p.add_argument(
         "--unchunked",
         action="store_true",
         help="write every message to the OS as it arrives (no chunks, no compression): a SIGKILL loses only the "
@@ -92,6 +99,7 @@ def record_config(args: argparse.Namespace) -> RecorderConfig:
     return RecorderConfig(
         out=Path(args.out), duration_s=args.duration, topics=args.topics or (), overwrite=args.overwrite,
         unchunked=args.unchunked,
+        foxglove=args.foxglove,
         bus=_bus(args),
     )
 

@@ -175,7 +175,7 @@ class McapSink:
         key = viz_key(self.prefix, self.robot, topic)
         ch = self.viz_channels.get(key)
         if ch is None:
-            schema = type(msg).get_schema()
+            schema = msg.get_schema()
             if schema.name not in self._schemas:
                 self._schemas[schema.name] = self.writer.register_schema(
                     name=schema.name, encoding=schema.encoding, data=bytes(schema.data)

@@ -67,7 +67,7 @@ class LiveServer:
     def log_viz(self, topic: str, msg: FoxgloveMessage, t_ns: int) -> None:
         """One Foxglove message on ``cns/<robot>/<topic>`` (``log_time`` 0: the server's receive time)."""
         with self._lock:
-            ch = self._channel(viz_key(self.prefix, self.robot, topic), type(msg).get_schema())
+            ch = self._channel(viz_key(self.prefix, self.robot, topic), msg.get_schema())
             ch.log(msg.encode(), log_time=t_ns or None)
 
     def log(self, topic: Topic, key: str, payload: bytes, t_ns: int) -> bool:

@@ -28,13 +28,14 @@ from typing import Protocol
 import mujoco
 import numpy as np
 from foxglove import Schema
-from foxglove.messages import JointState, JointStates, Log, LogLevel, RawImage, SceneUpdate
+from foxglove.messages import Log, LogLevel, RawImage, SceneUpdate
 from google.protobuf.message import Message
 
 from schemas.heartbeat_pb2 import Heartbeat, ServiceState
 from services.constants import JOINT_NAMES, N_JOINTS
 from services.robot.model import ModelIndex, load_model, model_index
-from services.viz.scene import frame_transforms, scene_update, timestamp
+from services.viz.scene import WORLD_FRAME, body_frame, scene_update, timestamp
+from services.viz.wire import JointsWire, TransformsWire
 
 SCENE, TF, JOINTS, DEPTH, LOG = "viz/scene", "viz/tf", "viz/joints", "viz/depth", "viz/log"
 VIZ_TOPICS = (SCENE, TF, JOINTS, DEPTH, LOG)
@@ -50,8 +51,7 @@ class FoxgloveMessage(Protocol):
 
     def encode(self) -> bytes: ...
 
-    @staticmethod
-    def get_schema() -> Schema: ...
+    def get_schema(self) -> Schema: ...
 
 
 def viz_key(prefix: str, robot: str, topic: str) -> str:
@@ -75,6 +75,8 @@ class FoxgloveView:
         self.data = mujoco.MjData(self.model)
         mujoco.mj_kinematics(self.model, self.data)
         self.joints_rad = self.data.qpos[self.index.joint_qpos].copy()
+        self._tf = TransformsWire(WORLD_FRAME, [body_frame(self.model, b) for b in range(1, self.model.nbody)])
+        self._joints = JointsWire(JOINT_NAMES)
 
     @classmethod
     def for_world(cls, environ: Mapping[str, str]) -> FoxgloveView:
@@ -102,13 +104,11 @@ class FoxgloveView:
                 self.data.qpos[self.index.root_qpos] = np.concatenate(pose)
                 self.data.qpos[self.index.joint_qpos] = self.joints_rad
                 mujoco.mj_kinematics(self.model, self.data)
-                out.append((TF, frame_transforms(self.model, self.data, t_ns)))
+                out.append((TF, self._tf.encode(self.data.xpos[1:], self.data.xquat[1:], t_ns)))
         elif topic == "proprioception":
             if len(msg.joint_pos) == N_JOINTS:
                 self.joints_rad = np.asarray(msg.joint_pos, dtype=np.float64)
-                named = zip(JOINT_NAMES, msg.joint_pos, strict=True)
-                joints = [JointState(name=n, position=float(q)) for n, q in named]
-                out.append((JOINTS, JointStates(timestamp=timestamp(t_ns), joints=joints)))
+                out.append((JOINTS, self._joints.encode(self.joints_rad, t_ns)))
         elif topic == "depth":
             out.append(
                 (

@@ -228,7 +228,8 @@ def test_the_per_tick_wire_bytes_decode_as_the_sdks_own_messages() -> None:
 
     q = np.linspace(-1.0, 1.0, N_JOINTS)
     stamp = Timestamp(sec=t_ns // 10**9, nsec=t_ns % 10**9)
-    sdk = JointStates(timestamp=stamp, joints=[JointState(name=n, position=float(x)) for n, x in zip(JOINT_NAMES, q, strict=True)])
+    named = zip(JOINT_NAMES, q, strict=True)
+    sdk = JointStates(timestamp=stamp, joints=[JointState(name=n, position=float(x)) for n, x in named])
     joints = JointsWire(JOINT_NAMES).encode(q, t_ns)
     cls = message_type("foxglove.JointStates", joints.get_schema().data)
     assert cls.FromString(joints.encode()) == cls.FromString(sdk.encode())

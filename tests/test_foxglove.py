@@ -7,6 +7,8 @@ import asyncio
 import base64
 import json
 import struct
+import subprocess
+import sys
 import time
 from typing import Any
 
@@ -165,10 +167,8 @@ def test_the_foxglove_service_serves_the_bus_in_3d_to_a_websocket_client_and_the
     assert len(late[f"{prefix}/viz/scene"].entities) == len(scene.entities)
 
 
-@pytest.mark.service
-def test_a_recording_carries_foxglove_types_beside_ours(tmp_path: Any) -> None:
-    bus = Bus("recorder")
-    out = tmp_path / "run.mcap"
+def _record(bus: Bus, out: Any) -> None:
+    """A 3-s recording of the test's sim publishing a pose and joint angles."""
     body = bus.node.output("body_state")
     with service(bus, "services.recorder", str(out), "--duration", "3") as proc:
         for i in range(100):
@@ -176,6 +176,13 @@ def test_a_recording_carries_foxglove_types_beside_ours(tmp_path: Any) -> None:
             bus.out["proprioception"].put(Proprioception(joint_pos=[0.0] * N_JOINTS), i)
             time.sleep(0.01)
         assert proc.wait(timeout=30) == 0  # the duration ends it: the file is finished
+
+
+@pytest.mark.service
+def test_a_recording_carries_foxglove_types_beside_ours_and_replays_them_to_foxglove(tmp_path: Any) -> None:
+    bus = Bus("recorder")
+    out = tmp_path / "run.mcap"
+    _record(bus, out)
     with open(out, "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
@@ -192,6 +199,31 @@ def test_a_recording_carries_foxglove_types_beside_ours(tmp_path: Any) -> None:
     torso = next(t for t in decoded.transforms if t.child_frame_id == "torso")
     assert torso.translation.x == pytest.approx(0.1)
 
+    port = free_port()  # the replay, served to Foxglove as it plays (--force: the test's hub holds a sim token)
+    replay = subprocess.Popen(
+        [sys.executable, "-m", "services.cli", "replay", str(out), "--loop", "--force", "--foxglove", str(port)],
+        env=bus.env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        prefix = f"cns/{bus.robot}"
+        want = {f"{prefix}/viz/scene": "foxglove.SceneUpdate", f"{prefix}/viz/tf": "foxglove.FrameTransforms"}
+        deadline = time.monotonic() + 30
+        while True:  # the server listens once the replay has opened its session
+            try:
+                got = asyncio.run(_client(f"ws://127.0.0.1:{port}", want, lambda: None))
+                break
+            except OSError:
+                assert replay.poll() is None and time.monotonic() < deadline, replay.stderr
+                time.sleep(0.2)
+    finally:
+        replay.terminate()
+        replay.communicate(timeout=30)
+    tf = {t.child_frame_id: t for t in got[f"{prefix}/viz/tf"].transforms}
+    assert tf["torso"].translation.x == pytest.approx(0.1)
+    assert {"world", "torso"} <= {e.frame_id for e in got[f"{prefix}/viz/scene"].entities}
 
 
 @pytest.mark.maths

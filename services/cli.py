@@ -246,11 +246,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_eval_worlds(evs)
     from services.tools.morph_plot import add_commands as add_plot_morph
+    from services.tools.skill_plot import add_commands as add_plot_skill
 
-    pl = sub.add_parser("plot", help="figures from recordings (morph: the morphology curves of Fig. 4d)")
+    pl = sub.add_parser(
+        "plot", help="figures from recordings (morph: m_p and ω_m, Fig. 4d / 6b; skill: z per decision, Fig. 6c)"
+    )
     pls = pl.add_subparsers(dest="plot", metavar="WHAT")
     pls.required = True
     add_plot_morph(pls)
+    add_plot_skill(pls)
     from services.tools.demo import add_commands as add_demo
     from services.tools.render import add_commands as add_render
 

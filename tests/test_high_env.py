@@ -297,6 +297,37 @@ def test_plot_morph_from_a_recording(tmp_path: Path, capsys: pytest.CaptureFixtu
         assert len(err.strip().splitlines()) == 1 and err.startswith("cns plot morph: error:"), err
 
 
+def test_plot_skill_counts_a_repeated_decision_once(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from mcap.writer import Writer
+
+    from schemas.skill_pb2 import Skill
+    from services.recorder.record import McapSink
+    from services.tools.skill_plot import read_skill_trace
+
+    rec = tmp_path / "run.mcap"
+    topic = load_topics()["skill"]
+    zs = [(np.cos(0.3 * k), np.sin(0.3 * k)) for k in range(8)]
+    with open(rec, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sink = McapSink(w)
+        for k, z in enumerate(zs):
+            for _ in range(1 + k % 3):  # lockstep re-sends: the same tick up to 3 times
+                msg = stamp(Skill(z=list(z)), 120 * k)
+                assert sink.write(key("skill"), topic, msg.SerializeToString(), time.time_ns())
+        w.finish()
+    trace = read_skill_trace(rec)
+    assert trace.z.shape == (8, 2) and np.allclose(trace.z, zs)
+    assert np.allclose(trace.time_s, 0.6 * np.arange(8))
+    png = tmp_path / "skill.png"
+    assert cns_main(["plot", "skill", str(rec), "--out", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    capsys.readouterr()
+    assert cns_main(["plot", "skill", str(tmp_path / "missing.mcap")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and err.startswith("cns plot skill: error:"), err
+
+
 def test_eq17_per_contact_sees_the_alley_walls_that_the_net_foot_force_hides(random_mid: Path) -> None:
     mid = load_policy(random_mid, MID_SPEC)
     r_s = {}

@@ -303,6 +303,29 @@ def test_sigkill_then_recover(hub: Hub, recorders: list[Recorder], tmp_path: Pat
     assert {s.name for s in summary_of(fixed).schemas.values()} >= {"cns.v1.Clock", "cns.v1.Proprioception"}
 
 
+@pytest.mark.service
+def test_unchunked_writes_every_message_through_and_finishes_its_file(
+    hub: Hub, recorders: list[Recorder], tmp_path: Path
+) -> None:
+    killed = tmp_path / "killed.mcap"
+    rec = Recorder(hub, killed, "--unchunked")
+    recorders.append(rec)
+    pubs = publishers(hub.node.session, [key("clock")])
+    for i in range(30):
+        pubs[key("clock")].put(clock(i).SerializeToString())
+    rec.wait_written({"clock": 30})  # written, so in the OS: a SIGKILL right now loses none of them
+    assert rec.stop(signal.SIGKILL) == -signal.SIGKILL
+    fixed = tmp_path / "fixed.mcap"
+    recover(killed, fixed)
+    assert [p.header.sim_tick for _, p in decoded(fixed)[key("clock")]] == list(range(30))
+
+    clean = tmp_path / "clean.mcap"
+    rec = Recorder(hub, clean, "--unchunked", "--duration", "1.5")
+    recorders.append(rec)
+    assert rec.proc.wait(timeout=TIMEOUT_S) == 0, rec.stderr
+    assert summary_of(clean).statistics.message_count >= 1  # footer and summary written at the end
+
+
 def _write_recording(path: Path, n: int, period_ns: int, chunk_size_bytes: int = 256 * 1024) -> list[bytes]:
     """A recording made with the recorder's own sink (no bus): n proprioception + n clock messages."""
     table = load_topics()

@@ -19,6 +19,7 @@ message type are counted and skipped. Metadata: ``cns`` (robot, host, start time
 
 from __future__ import annotations
 
+import io
 import os
 import re
 import struct
@@ -306,9 +307,10 @@ def record(
     sink: McapSink | None = None
     with Node(SERVICE, cfg.bus) as node:  # before the file: a bad bus setting leaves no empty file behind
         path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "wb", buffering=0 if cfg.unchunked else -1) as f:
+        with open(path, "wb") as f:
             writer = (
-                Writer(f, use_chunking=False, compression=CompressionType.NONE)
+                # a 1-byte buffer writes every record through at once (mcap wraps a raw file in a buffer of its own)
+                Writer(io.BufferedWriter(f.raw, buffer_size=1), use_chunking=False, compression=CompressionType.NONE)
                 if cfg.unchunked
                 else Writer(f, chunk_size=cfg.chunk_size_bytes, compression=CompressionType.ZSTD)
             )

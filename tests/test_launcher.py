@@ -217,13 +217,16 @@ def test_yaml_no_is_restart_no_and_env_defaults_expand() -> None:
 @pytest.mark.maths
 def test_default_launch_file_enables_levels_by_checkpoint(tmp_path: Path) -> None:
     launch = parse_launch(default_launch_text() + f"\nroot: {tmp_path}\n", "default.yaml", environ={})
-    assert launch.names == ("recorder", "sim", "cpg", "mid", "high", "camera")
-    assert [s.name for s in launch.start_order()] == ["recorder", "sim", "cpg", "mid", "high", "camera"]
+    assert launch.names == ("recorder", "sim", "cpg", "mid", "high", "camera", "foxglove")
+    assert [s.name for s in launch.start_order()] == ["recorder", "sim", "cpg", "mid", "high", "camera", "foxglove"]
 
     def running(launch: Any = launch, record: bool | None = None) -> set[str]:
         return {p.name for p in plan(launch, run="r", record=record) if p.skip is None}
 
-    assert {"sim", "cpg"} <= running() and not running() & {"mid", "high", "camera"}
+    assert {"sim", "cpg"} <= running() and not running() & {"mid", "high", "camera", "foxglove"}
+    text = default_launch_text() + f"\nroot: {tmp_path}\n"
+    live = parse_launch(text, "default.yaml", environ={"CNS_FOXGLOVE_PORT": "9001"})
+    assert list({p.name: p for p in plan(live, run="r")}["foxglove"].argv[-2:]) == ["--port", "9001"]  # --foxglove 9001
     student = tmp_path / "checkpoints/student/policy.pt"
     student.parent.mkdir(parents=True)
     student.write_bytes(b"")

@@ -30,6 +30,9 @@ from services.bus.security import Identity as SecureIdentity
 DEFAULT_ROBOT = "phage"
 DEFAULT_HUB = "tcp/127.0.0.1:7447"
 DEFAULT_LISTEN = "tcp/127.0.0.1:0"
+TX_QUEUE_BATCHES = 16
+"""batches Zenoh queues per link for the data priority before DROP congestion control drops (its default 2; 16 is
+its maximum: a larger value panics the link's pipeline, ``*num <= RBLEN``)"""
 
 
 def _split(text: str | None) -> tuple[str, ...]:
@@ -94,6 +97,11 @@ class BusConfig:
         c.insert_json5("mode", json.dumps("peer"))
         c.insert_json5("listen/endpoints", json.dumps(list(listen)))
         c.insert_json5("connect/endpoints", json.dumps(list(connect)))
+        # Every express put is a batch of its own, and Zenoh queues 2 batches per link and priority by default: a
+        # receiver descheduled for a few ms (a busy 2-core machine) made the sim drop messages toward it after the
+        # 1-ms wait of DROP congestion control (cns soak: 82 of 123 601 lost at the recorder's link, idle machine).
+        # 16 batches hold about 25 ms of the sim's ticks; the memory is allocated lazily, only under congestion.
+        c.insert_json5("transport/link/tx/queue/size/data", json.dumps(TX_QUEUE_BATCHES))
         c.insert_json5("scouting/multicast/enabled", "false")
         c.insert_json5("scouting/gossip/enabled", "true")
         if self.open_wait_ms is not None:

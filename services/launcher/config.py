@@ -113,6 +113,9 @@ class ServiceSpec:
     """grace between SIGTERM and SIGKILL when the launcher stops it (down, restart) [s]"""
     healthy_timeout_s: float = 30.0
     """how long dependents wait for it to become healthy after its start [s] before failing"""
+    nice: int = 0
+    """scheduling niceness of its process (-20..19, as nice(1)); below 0 needs root, else it runs at 0 with a
+    warning. The soak's recorder runs at -5: on a busy 2-core machine a starved recorder's link drops messages"""
 
     @property
     def bus_name(self) -> str:
@@ -311,6 +314,7 @@ _SERVICE_KEYS = (
     "enabled_if",
     "stop_timeout_s",
     "healthy_timeout_s",
+    "nice",
 )
 _ENABLED_KEYS = ("checkpoint_exists", "record", "env_set")
 SET_BY = {
@@ -379,6 +383,9 @@ def _service(r: _Reader, name: Any, raw: Any, hosts: Mapping[str, HostSpec]) -> 
         raise r.fail(f"{where}.max_restarts", f"must be an integer >= 0 or null, not {max_restarts!r}")
     if max_restarts is not None and max_restarts < 0:
         raise r.fail(f"{where}.max_restarts", f"must be an integer >= 0 or null, not {max_restarts!r}")
+    nice = d.get("nice", 0)
+    if isinstance(nice, bool) or not isinstance(nice, int) or not -20 <= nice <= 19:
+        raise r.fail(f"{where}.nice", f"must be an integer in -20..19, not {nice!r}")
     return ServiceSpec(
         name=name,
         command=command,
@@ -395,6 +402,7 @@ def _service(r: _Reader, name: Any, raw: Any, hosts: Mapping[str, HostSpec]) -> 
         enabled_if=_enabled_if(r, f"{where}.enabled_if", d["enabled_if"]) if "enabled_if" in d else EnabledIf(),
         stop_timeout_s=r.number(f"{where}.stop_timeout_s", d.get("stop_timeout_s", 5.0)),
         healthy_timeout_s=r.number(f"{where}.healthy_timeout_s", d.get("healthy_timeout_s", 30.0), minimum=0.1),
+        nice=nice,
     )
 
 

@@ -62,15 +62,6 @@ services:
     max_restarts: 10
     healthy_timeout_s: 60
 
-  foxglove:  # cns up --foxglove [PORT]: the bus live in Foxglove (docs/foxglove.md)
-    module: services.viz
-    args: ["--port", "${CNS_FOXGLOVE_PORT:-8765}"]
-    optional: true
-    enabled_if: {env_set: CNS_FOXGLOVE_PORT}
-    restart: on-failure
-    backoff_s: 1
-    max_restarts: 5
-
   camera:
     module: services.camera
     args: ["--noise", "student"]  # the noise the student was trained with (docs/student.md)
@@ -79,3 +70,12 @@ services:
     backoff_s: 0.5
     max_restarts: 10
     env: {MUJOCO_GL: "${MUJOCO_GL:-egl}"}
+
+  foxglove:  # cns up --foxglove [PORT]: the bus live in Foxglove (docs/foxglove.md)
+    module: services.viz
+    args: ["--port", "${CNS_FOXGLOVE_PORT:-8765}"]
+    optional: true
+    enabled_if: {env_set: CNS_FOXGLOVE_PORT}
+    restart: on-failure
+    backoff_s: 1
+    max_restarts: 5

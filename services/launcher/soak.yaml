@@ -17,6 +17,9 @@ services:
     module: services.recorder
     args: ["--unchunked", "${CNS_SOAK_DIR}"]
     enabled_if: {record: true}
+    # ahead of the others on the CPU: a recorder starved for tens of ms (restarts of torch-loading levels on a
+    # 2-core machine) lets the sim's link toward it overflow and drop (docs/soak.md)
+    nice: -5
     restart: always
     backoff_s: 0.2
     max_restarts: null

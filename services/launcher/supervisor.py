@@ -348,6 +348,15 @@ class Supervisor:
         return ""
 
     # -- processes ---------------------------------------------------------------------------------------
+    def _renice(self, s: Service, pid: int) -> None:
+        """Its launch-file ``nice``, set before the child's interpreter starts any thread (they inherit it)."""
+        try:
+            os.setpriority(os.PRIO_PROCESS, pid, s.spec.nice)
+        except PermissionError:
+            self.say(f"{s.name}: cannot set nice {s.spec.nice} (a negative value needs root): it runs at 0")
+        except ProcessLookupError:
+            pass  # it is gone already: its exit is reported as usual
+
     def _spawn(self, s: Service) -> None:
         s.reason = ""
         log = (self.run_dir / f"{s.name}.log").open("a", encoding="utf-8")
@@ -368,6 +377,8 @@ class Supervisor:
             s.state, s.proc, s.reason = FAILED, None, f"cannot start: {e.strerror or e}"
             self.say(f"{s.name} {s.reason} ({s.planned.argv[0]})")
             return
+        if s.spec.nice:
+            self._renice(s, proc.pid)
         if s.started_once:
             s.restarts += 1
         s.started_once = True

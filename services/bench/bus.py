@@ -4,7 +4,11 @@
   its subscriber callback, like zenoh's own z_pong), 160-byte payloads;
 - ``hop_rtt_us``: our sim -> cpg -> sim hop through the bus layer (``services.bus.node``): a Clock
   out, validated on the other side, JointTargets (18 doubles) back, validated again; the cpg side
-  does no CPG maths, so this is what our message layer costs on top of Zenoh;
+  does no CPG maths, so this is what our message layer costs on top of Zenoh; ``ratio_p50`` over ``raw_rtt_us``;
+- ``fast_hop_rtt_us``: the same hop answered by the fast path (design brief §3): the cpg side's loop prepares the
+  replies of the next ``MID_PERIOD_TICKS`` ticks and its Zenoh callback sends each as its Clock arrives
+  (``Output.prepare``, ``Node.answer_ready``), taking turns with the plain hop; ``fast_ratio_p50`` over raw. The
+  cpg service does not use it: it measured no faster than the loop's wake-up (docs/bus.md, issue 17 item 1);
 - ``service_hop_rtt_us``: the same hop answered by the real cpg service, i.e. plus one CPG step
   (oscillator, pose solver, IK) and its CpgState message;
 - ``lockstep_rtf``: sim time over wall time of the real sim (lockstep clock), cpg and mid services (the shipped
@@ -87,15 +91,32 @@ def _echo_raw(bus: BusConfig) -> None:
             time.sleep(1.0)
 
 
-def _echo_typed(bus: BusConfig) -> None:
+def _echo_typed(bus: BusConfig, fast: bool = False) -> None:
+    """The cpg side of the typed hop. ``fast``: as a cpg could answer a lockstep mid period tick by tick, the loop
+    prepares the replies of the next ``MID_PERIOD_TICKS`` ticks and Zenoh's callback sends each as its Clock
+    arrives (``Node.answer_ready``); the loop answers a tick itself only when it was not prepared, or when the
+    callback was not first. Else every reply comes from the loop, after the Clock woke it."""
     with Node("cpg", bus) as node:
-        clock, out = node.input("clock"), node.output("joint_targets")
+        out = node.output("joint_targets")
+        if fast:
+            node.answer_ready("clock", out)
+        clock = node.input("clock")
         q = JointTargets(position=np.zeros(18))
+        prepared_to = -1  # the last tick with a prepared reply
         while True:
             msg = clock.wait(0.1)
             node.heartbeat(0)
-            if msg is not None:
-                out.put(q, msg.header.sim_tick)
+            if msg is None:
+                continue
+            t = int(msg.header.sim_tick)
+            if t > prepared_to:
+                out.put(q, t)
+            else:
+                out.put_ready(t)  # the fallback: a no-op when the callback sent it
+            if fast:
+                for k in range(max(prepared_to, t) + 1, t + MID_PERIOD_TICKS + 1):
+                    out.prepare(JointTargets(position=np.zeros(18)), k)
+                prepared_to = t + MID_PERIOD_TICKS
 
 
 # -- measuring side ---------------------------------------------------------------------------------
@@ -165,12 +186,12 @@ class _HopSide:
             _stop(self.child)
 
 
-def _hop_rtts(n: int, argv: tuple[str, ...], secure_dirs: tuple[str | None, ...] = (None,)) -> list[list[float]]:
-    """Round trips of the typed hop, one list per entry of ``secure_dirs``; several hops take turns, one round trip
-    each, so a machine's load drifts through all of them alike."""
+def _hop_rtts(n: int, *hops: tuple[tuple[str, ...], str | None]) -> list[list[float]]:
+    """Round trips of typed hops, one list per (echo argv, secure dir) of ``hops``; several hops take turns, one
+    round trip each, so a machine's load drifts through all of them alike."""
     sides: list[_HopSide] = []
     try:
-        for d in secure_dirs:
+        for argv, d in hops:
             sides.append(_HopSide(argv, d))
         end = time.monotonic() + 30
         while not all([side.ready() for side in sides]) and time.monotonic() < end:
@@ -251,25 +272,28 @@ def _lockstep_rtf(hub: str, ticks: int) -> float:
 def bench_bus(n: int = 2000, ticks: int = 2000, secure: bool = False) -> dict:
     raw = _raw_rtt(_free_hub(), n)
     typed = ("-m", "services.bench.bus", "--echo", "typed")
+    fast = ("-m", "services.bench.bus", "--echo", "typed-fast")
     secured: dict[str, object] = {}
     if secure:  # the plain and the secure hop take turns: the same load for both
         with tempfile.TemporaryDirectory(prefix="cns-bench-certs-") as certs:
             make_certs(certs)
-            hop, hop_secure = _hop_rtts(n, typed, (None, certs))
+            hop, hop_fast, hop_secure = _hop_rtts(n, (typed, None), (fast, None), (typed, certs))
         s = _percentiles(hop_secure)
         secured = {"secure_hop_rtt_us": s, "secure_ratio_p50": round(s["p50"] / _percentiles(hop)["p50"], 3)}
     else:
-        (hop,) = _hop_rtts(n, typed)
-    (service,) = _hop_rtts(n, ("-m", "services.cpg"))
+        hop, hop_fast = _hop_rtts(n, (typed, None), (fast, None))
+    (service,) = _hop_rtts(n, (("-m", "services.cpg"), None))
     rtf = _lockstep_rtf(_free_hub(), ticks)
     inprocess = _inprocess_rtf(ticks)
-    r, h = _percentiles(raw), _percentiles(hop)
+    r, h, h_fast = _percentiles(raw), _percentiles(hop), _percentiles(hop_fast)
     return {
         **secured,
         "raw_rtt_us": r,
         "hop_rtt_us": h,
+        "fast_hop_rtt_us": h_fast,
         "service_hop_rtt_us": _percentiles(service),
         "ratio_p50": round(h["p50"] / r["p50"], 3),
+        "fast_ratio_p50": round(h_fast["p50"] / r["p50"], 3),
         "lockstep_rtf": round(rtf, 2),
         "inprocess_rtf": round(inprocess, 2),
         "lockstep_vs_inprocess": round(rtf / inprocess, 3),
@@ -333,10 +357,13 @@ def bench_realtime(seconds: float = 20.0) -> dict:
 
 if __name__ == "__main__":
     p = argparse.ArgumentParser(description="echo side of cns bench bus")
-    p.add_argument("--echo", choices=["raw", "typed"], required=True)
+    p.add_argument("--echo", choices=["raw", "typed", "typed-fast"], required=True)
     args = p.parse_args()
     cfg = BusConfig.from_env()
     try:
-        (_echo_raw if args.echo == "raw" else _echo_typed)(cfg)
+        if args.echo == "raw":
+            _echo_raw(cfg)
+        else:
+            _echo_typed(cfg, fast=args.echo == "typed-fast")
     except KeyboardInterrupt:
         pass

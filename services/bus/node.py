@@ -18,6 +18,7 @@ counted (``Heartbeat.dropped``) and logged with its key.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import os
 import secrets
@@ -33,6 +34,7 @@ from google.protobuf.message import DecodeError, Message
 
 from schemas import message_class
 from schemas.clock_pb2 import ClockMode
+from schemas.header_pb2 import Header
 from schemas.heartbeat_pb2 import Heartbeat, ServiceState
 from schemas.topics import key as topic_key
 from schemas.topics import liveliness_key, load_topics
@@ -43,6 +45,7 @@ M = TypeVar("M", bound=Message)
 log = logging.getLogger("cns.bus")
 
 HEARTBEAT_PERIOD_S = 0.1  # 10 Hz
+MAX_READY_TICKS = 120  # prepared replies older than this many ticks behind the newest are forgotten
 REPEAT_PERIOD_S = 0.1  # lockstep: an answer the sim still waits for goes out again this often (as the sim's tick)
 #: A peer whose heartbeat is older than this is lost (3 missed beats): hangs are seen within 0.5 s.
 HEARTBEAT_TIMEOUT_S = 0.3
@@ -91,10 +94,12 @@ class Output(Generic[M]):
             key_expr, congestion_control=zenoh.CongestionControl.DROP, express=express
         )
         self.source_id = new_source_id() if source_id is None else source_id
-        self.seq = 0  # the next put's header.seq
+        self._seq = itertools.count()  # header.seq of the next put; next() is atomic, and a callback puts too
         self.sent = 0
         self.repeated = 0  # puts by ``repeat``, not in ``sent``
+        self.fast = 0  # prepared replies put by ``put_ready`` (from a callback or the loop)
         self._last: tuple[int | None, bytes, float] | None = None  # (tick, payload, monotonic time of the put)
+        self._ready: dict[int, bytes] = {}  # tick -> body of the reply prepared for it (header: sim_tick only)
 
     def put(self, msg: M, sim_tick: int | None = None) -> None:
         if not isinstance(msg, self.cls):
@@ -106,12 +111,49 @@ class Output(Generic[M]):
 
     def _put(self, msg: M) -> bytes:
         header = msg.header  # every message of the table has one (field 1)
-        header.seq = self.seq
+        header.seq = next(self._seq)
         header.source_id = self.source_id
         payload = msg.SerializeToString()
         self._pub.put(payload)
-        self.seq += 1
         return payload
+
+    # -- the fast path (design brief §3): a reply prepared by the loop, handed to Zenoh from a callback ----------
+    def prepare(self, msg: M, sim_tick: int) -> None:
+        """Keep ``msg`` as the reply to tick ``sim_tick``, serialised now; ``put_ready(sim_tick)`` sends it with the
+        send time, seq and source id of the moment it goes out. Replies of ticks before it are forgotten."""
+        if not isinstance(msg, self.cls):
+            raise TypeError(f"{self.key} carries {self.cls.__name__}, got {type(msg).__name__}")
+        msg.header.Clear()
+        msg.header.sim_tick = int(sim_tick)
+        body = msg.SerializeToString()
+        for t in list(self._ready):  # a copy: the callback thread pops meanwhile
+            if t < sim_tick - MAX_READY_TICKS:
+                self._ready.pop(t, None)
+        self._ready[int(sim_tick)] = body
+
+    def put_ready(self, sim_tick: int) -> bool:
+        """Send the reply prepared for ``sim_tick``, once: whoever asks first (the callback or the loop's fallback)
+        sends it, the other gets False. No computing beyond the 30-byte header: safe from a Zenoh callback."""
+        body = self._ready.pop(int(sim_tick), None)  # dict.pop is atomic: one sender per prepared reply
+        if body is None:
+            return False
+        # a second header field merges into the first (protobuf): the body's tick, plus time, seq and source
+        header = Header(
+            sim_tick=int(sim_tick), send_time_ns=now_ns(), seq=next(self._seq), source_id=self.source_id
+        ).SerializeToString()
+        payload = body + b"\x0a" + bytes([len(header)]) + header  # field 1, length-delimited; a header < 128 bytes
+        self._pub.put(payload)
+        self._last = (int(sim_tick), payload, time.monotonic())
+        self.fast += 1
+        return True
+
+    def is_ready(self, sim_tick: int) -> bool:
+        """Whether a reply to ``sim_tick`` is prepared and not sent yet."""
+        return int(sim_tick) in self._ready
+
+    def drop_ready(self) -> None:
+        """Forget every prepared reply (the inputs they were computed from changed)."""
+        self._ready.clear()
 
     def repeat(self, sim_tick: int, period_s: float = REPEAT_PERIOD_S) -> bool:
         """Lockstep: put the last message again if it is stamped ``sim_tick`` and went out over ``period_s`` ago;
@@ -373,6 +415,7 @@ class Node:
         )
         self._inputs: list[Input] = []
         self._outputs: list[Output] = [self._heartbeat]
+        self._fast: list[zenoh.Subscriber] = []  # answer_ready's callbacks
         self._watch: PeerWatch | None = None
         self.state: ServiceState = ServiceState.SERVICE_STATE_STARTING
         self.last_error = ""
@@ -401,6 +444,24 @@ class Node:
         inp = Input(self.session, topic_key(topic, self.robot, **params), cls, topic, self._waker, rules)
         self._inputs.append(inp)
         return inp
+
+    def answer_ready(self, topic: str, output: Output) -> None:
+        """The fast path of a hop (design brief §3): a message on ``topic`` stamped tick t makes this Node's Zenoh
+        callback put ``output``'s reply prepared for t (``Output.prepare``), if there is one. The callback reads
+        the tick from the header and hands Zenoh ready bytes: it never computes, blocks or takes a lock. The loop
+        still receives the message through its ``Input`` and answers whatever was not prepared (``put_ready``
+        tells it whether the callback was first). A payload that does not decode is left to the loop's Input,
+        which drops and counts it."""
+        cls = message_class(load_topics()[topic].message)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                tick = cls.FromString(sample.payload.to_bytes()).header.sim_tick
+            except (DecodeError, ValueError):
+                return
+            output.put_ready(tick)
+
+        self._fast.append(self.session.declare_subscriber(topic_key(topic, self.robot), on_sample))
 
     def watch(self) -> PeerWatch:
         """The node's view of its peers (created on first use)."""
@@ -446,6 +507,8 @@ class Node:
             return
         self._closed = True
         self._waker.close()
+        for sub in self._fast:
+            sub.undeclare()
         for x in self._inputs:
             x.close()
         for o in self._outputs:

@@ -38,6 +38,16 @@ class Rule:
     """the integer field that counts rows (empty: one): the field holds max(rows, 1) rows of ``size`` values, each
     row checked against low / high (JointTargets: a block of ticks)"""
 
+    @property
+    def unbounded(self) -> bool:
+        """No bounds to check (a size rule only; finiteness is checked for every float anyway)."""
+        return self.low == -math.inf and self.high == math.inf
+
+    @property
+    def uniform(self) -> bool:
+        """The same bounds for every element."""
+        return not isinstance(self.low, tuple) and not isinstance(self.high, tuple)
+
 
 @dataclass(frozen=True)
 class Rules:
@@ -111,25 +121,36 @@ class Checker:
         self._across = None if rules is None else rules.across
 
     def __call__(self, msg: Message) -> str | None:
-        """None if ``msg`` is acceptable, else why not (one line)."""
+        """None if ``msg`` is acceptable, else why not (one line). Plain Python over the (short) repeated fields,
+        numpy only for per-element bounds: this runs for every message every service receives."""
         plan, name = self._plan, self.name
         if plan.has_header and not msg.HasField("header"):
             return f"{name}: no header"
         for field_name, repeated in plan.float_fields:  # every float at the top level must be finite
             v = getattr(msg, field_name)
-            if not (np.isfinite(v).all() if repeated else math.isfinite(v)):
+            if not (all(map(math.isfinite, v)) if repeated else math.isfinite(v)):
                 return f"{name}.{field_name}: non-finite value"
         for field_name, repeated, rule, low, high in plan.ranged:
             raw = getattr(msg, field_name)
-            values = np.asarray(raw, dtype=float) if repeated else np.asarray([raw])
+            if not repeated:  # a scalar: plain comparisons
+                if not low[0] <= raw <= high[0]:
+                    return f"{name}.{field_name}[0] = {float(raw)} outside [{low[0]}, {high[0]}]"
+                continue
             n_rows = max(int(getattr(msg, rule.rows)), 1) if rule.rows else 1
             if n_rows > MAX_ROWS:
                 return f"{name}.{rule.rows} = {n_rows} > {MAX_ROWS}"
-            if rule.size is not None and values.size != rule.size * n_rows:
-                if rule.optional and values.size == 0:
+            size = len(raw)
+            if rule.size is not None and size != rule.size * n_rows:
+                if rule.optional and size == 0:
                     continue
                 per_row = f" ({n_rows} x {rule.size})" if n_rows > 1 else ""
-                return f"{name}.{field_name}: {values.size} values, expected {rule.size * n_rows}{per_row}"
+                return f"{name}.{field_name}: {size} values, expected {rule.size * n_rows}{per_row}"
+            if rule.unbounded or not size:
+                continue
+            if rule.uniform:  # one bound for every element: the extremes say it
+                if low[0] <= min(raw) and max(raw) <= high[0]:
+                    continue
+            values = np.asarray(raw, dtype=float)
             if n_rows > 1:
                 low, high = np.tile(low, n_rows), np.tile(high, n_rows)
             bad = np.flatnonzero((values < low) | (values > high))

@@ -55,8 +55,14 @@ LEARNING_RUNS: tuple[tuple[str, str], ...] = (
 FIG4D_PNG = "docs/alley_morph_teacher.png"  # Fig. 4d from a bus recording (docs/high.md), not redrawn here
 FIG6B_PNG = "docs/results/fig6/curb_morph.png"  # Fig. 6b from a bus recording of the student on the curb
 FIG6B_HOW = (
-    "`cns up --env curb --duration 40 --json` (the student and the camera as processes, realtime; that run: success "
-    "in 17.6 s, no fall), then `cns plot morph runs/<run>.mcap --out docs/results/fig6/curb_morph.png`"
+    "`cns up --env curb --duration 40 --json` (the student and the camera as processes, realtime, the trainings "
+    "paused; that run: success in 20.6 s, no fall; a second run beside two trainings fell), then `cns plot morph "
+    "runs/<run>.mcap --out docs/results/fig6/curb_morph.png`"
+)
+FIG6C_PNG = "docs/results/fig6/curb_skill.png"  # Fig. 6c from the same recording
+FIG6C_HOW = (
+    "the same recording, `cns plot skill runs/<run>.mcap --out docs/results/fig6/curb_skill.png`: z per decision "
+    "step (0.6 s); after the final target (step 34) the high level sends z = 0 and the robot rests there"
 )
 
 
@@ -282,6 +288,8 @@ def figure_links(inp: Inputs, fig_dir: Path, md_dir: Path) -> dict[str, str]:
         links["alley"] = rel(Path(FIG4D_PNG))
     if not inp.quick and Path(FIG6B_PNG).is_file():
         links["curb"] = rel(Path(FIG6B_PNG))
+    if not inp.quick and Path(FIG6C_PNG).is_file():
+        links["curb_skill"] = rel(Path(FIG6C_PNG))
     if not inp.quick and inp.worlds is not None and Path(inp.worlds[1]["png"]).is_file():
         links["worlds"] = rel(Path(inp.worlds[1]["png"]))  # drawn by cns eval worlds beside its JSON
     return links
@@ -767,10 +775,13 @@ def _section_damage_and_worlds(inp: Inputs) -> list[str]:
     if "curb" in inp.figures:
         out += [f"Fig. 6b: the shape while climbing the curb, from a bus recording: {FIG6B_HOW}.", "",
                 f"![Fig. 6b]({inp.figures['curb']})", ""]  # fmt: skip
-        rest = [("Fig. 6c: skill traces", f"**{NOT_YET}**")]
-    else:
-        rest = [("Fig. 6b, 6c: morphology and skill traces", f"**{NOT_YET}**")]
-    out += [*_table(("piece", "status"), rest), ""]
+    if "curb_skill" in inp.figures:
+        out += [f"Fig. 6c: the skill vector while climbing the curb: {FIG6C_HOW}.", "",
+                f"![Fig. 6c]({inp.figures['curb_skill']})", ""]  # fmt: skip
+    rest = [(f"Fig. {n}", f"**{NOT_YET}**") for n, k in (("6b: morphology trace", "curb"),
+            ("6c: skill trace", "curb_skill")) if k not in inp.figures]  # fmt: skip
+    if rest:
+        out += [*_table(("piece", "status"), rest), ""]
     return out
 
 

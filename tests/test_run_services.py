@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from services.launcher.cli import SERVICES
-from tests.stack import ROOT, Stack, wait_for
+from tests.stack import ROOT, Stack, free_port, wait_for
 
 pytestmark = pytest.mark.service
 
@@ -30,6 +30,7 @@ CASES = [
     ("high-student", "high", ["--student", "{tmp}/student.pt"], signal.SIGTERM),  # random-init, written below
     ("camera", "camera", [], signal.SIGTERM),
     ("recorder", "recorder", ["{tmp}/run.mcap", "--topics", "heartbeat"], signal.SIGINT),
+    ("foxglove", "foxglove", ["--port", "{port}"], signal.SIGTERM),
 ]
 
 
@@ -40,7 +41,7 @@ def test_every_service_has_a_case() -> None:
 @pytest.mark.parametrize("service", SERVICES)
 def test_every_entry_point_has_the_one_shape(service: str) -> None:
     """``parse(argv) -> config`` and ``main(cfg, stop=None) -> int``, what ``cns run`` calls."""
-    entry = importlib.import_module(f"services.{service}.__main__")
+    entry = importlib.import_module(f"services.{SERVICES[service]}.__main__")
     assert list(inspect.signature(entry.parse).parameters) == ["argv"]
     main = inspect.signature(entry.main)
     assert list(main.parameters) == ["cfg", "stop"] and main.parameters["stop"].default is None
@@ -56,7 +57,7 @@ def test_cns_run_comes_up_and_stops_cleanly(service: str, args: list[str], sig: 
         from services.high.student import StudentNet, save_student
 
         save_student(tmp_path / "student.pt", StudentNet())
-    argv = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    argv = [a.replace("{tmp}", str(tmp_path)).replace("{port}", str(free_port())) for a in args]
     with Stack() as st:
         # the sim is the hub: a service alone listens on it; with a sim too, it connects to the sim
         env = {"CNS_ZENOH_LISTEN": st.hub} if service != "sim" else {}

@@ -78,15 +78,15 @@ def serve(cfg: ServeConfig, stop: Stop, on_ready: Callable[[str], None] | None =
     return served
 
 
-def main(cfg: ServeConfig) -> int:
-    """The service until SIGINT/SIGTERM; exit code."""
+def main(cfg: ServeConfig, stop: Stop | None = None) -> int:
+    """The service until SIGINT/SIGTERM (or ``stop``); exit code."""
 
     def ready(url: str) -> None:
         print(f"foxglove: serving robot {cfg.bus.robot} at {url} (Foxglove: Open connection)", file=sys.stderr)
 
     try:
-        with stop_on_signals() as stop:
-            n = serve(cfg, stop, ready)
+        with stop_on_signals(stop) as stop_event:
+            n = serve(cfg, stop_event, ready)
     except zenoh.ZError as e:
         print(f"foxglove: error: cannot open the Zenoh session: {e}", file=sys.stderr)
         return 2

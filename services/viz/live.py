@@ -79,9 +79,12 @@ class LiveServer:
             msg.ParseFromString(payload)
         except (DecodeError, ValueError):
             return False
-        schema = foxglove.Schema(name=cls.DESCRIPTOR.full_name, encoding=PROTOBUF, data=file_descriptor_set(cls))
         with self._lock:
-            self._channel(key, schema).log(payload, log_time=t_ns)
+            ch = self._channels.get(key)
+            if ch is None:  # the schema once per channel: a FileDescriptorSet is not cheap
+                data = file_descriptor_set(cls)
+                ch = self._channel(key, foxglove.Schema(name=cls.DESCRIPTOR.full_name, encoding=PROTOBUF, data=data))
+            ch.log(payload, log_time=t_ns)
         service = key.split("/")[-2] if topic.name == "heartbeat" else ""
         for viz_topic, viz_msg in self.view.on_message(topic.name, msg, t_ns, service):
             self.log_viz(viz_topic, viz_msg, t_ns)

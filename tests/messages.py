@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from schemas.clock_pb2 import Clock, ClockMode
 from schemas.cpg_state_pb2 import CpgState
 from schemas.proprioception_pb2 import Proprioception
 from services.bus.node import stamp
@@ -45,3 +46,8 @@ def cpg_state_message(tick: int, morphology: np.ndarray = MORPH_DEFAULT, z_norm:
         phase=[0.0, math.pi] * 3,
     )
     return stamp(msg, tick)
+
+
+def lockstep_clock(tick: int) -> Clock:
+    """The Clock a lockstep sim publishes at ``tick`` (header left to the Output's put)."""
+    return Clock(sim_time_s=0.005 * tick, mode=ClockMode.CLOCK_MODE_LOCKSTEP, dt_s=0.005)

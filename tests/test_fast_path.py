@@ -10,18 +10,15 @@ import numpy as np
 import pytest
 import zenoh
 
-from schemas.clock_pb2 import Clock, ClockMode
 from schemas.joint_targets_pb2 import JointTargets
 from schemas.topics import key
 from services.bus.config import BusConfig
 from services.bus.node import Node
+from tests.messages import lockstep_clock
 from tests.stack import free_port, wait_for
 
 TIMEOUT_S = 10.0
 
-
-def _clock(tick: int) -> Clock:
-    return Clock(sim_time_s=0.005 * tick, mode=ClockMode.CLOCK_MODE_LOCKSTEP, dt_s=0.005)
 
 
 @pytest.mark.service
@@ -41,7 +38,7 @@ def test_a_prepared_reply_goes_out_from_the_callback_once_with_the_header_of_the
         wait_for(lambda: clock._pub.matching_status.matching, TIMEOUT_S, "the cpg's subscription to the clock")
         got: list[JointTargets] = []
         for t in (1, 2, 2, 3, 4):  # tick 2 asked twice: its reply goes out once; tick 4 has none prepared
-            clock.put(_clock(t), t)
+            clock.put(lockstep_clock(t), t)
             if t in (1, 2, 3) and t not in [m.header.sim_tick for m in got]:
                 sample = wait_for(targets.try_recv, TIMEOUT_S, f"the reply to tick {t}")
                 got.append(JointTargets.FromString(sample.payload.to_bytes()))

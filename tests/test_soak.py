@@ -14,21 +14,18 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from schemas.clock_pb2 import Clock, ClockMode
+from schemas.clock_pb2 import Clock
 from schemas.heartbeat_pb2 import Heartbeat, ServiceState
 from schemas.topics import key
 from services.bus.config import BusConfig
 from services.bus.node import Node, now_ns
 from services.recorder.record import RecorderConfig, output_path
 from services.soak.check import check, read_lives
-from tests.messages import home_proprioception
+from tests.messages import home_proprioception, lockstep_clock
 from tests.stack import ROOT, free_port, wait_for
 
 TIMEOUT_S = 10.0
 
-
-def _clock(tick: int) -> Clock:
-    return Clock(sim_time_s=0.005 * tick, mode=ClockMode.CLOCK_MODE_LOCKSTEP, dt_s=0.005)
 
 
 @pytest.mark.service
@@ -40,7 +37,7 @@ def test_every_put_stamps_seq_and_the_nodes_source_id() -> None:
         beats = node.session.declare_subscriber(key("heartbeat", robot, service="sim"), zenoh.handlers.FifoChannel(8))
         out = node.output("clock")
         for tick in range(3):
-            out.put(_clock(tick), tick)
+            out.put(lockstep_clock(tick), tick)
         assert out.repeat(2, period_s=0.0)  # a lockstep re-send is a put of its own
         node.heartbeat(force=True)
         got = [Clock.FromString(s.payload.to_bytes()) for s in iter(sub.try_recv, None)]
@@ -76,7 +73,7 @@ class _Publisher:
     def _run(self) -> None:
         tick, prop = 0, home_proprioception(0)
         while not self._done.wait(0.005):
-            self.outs[0].put(_clock(tick), tick)
+            self.outs[0].put(lockstep_clock(tick), tick)
             self.outs[1].put(prop, tick)
             tick += 1
 

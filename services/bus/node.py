@@ -151,10 +151,6 @@ class Output(Generic[M]):
         """Whether a reply to ``sim_tick`` is prepared and not sent yet."""
         return int(sim_tick) in self._ready
 
-    def drop_ready(self) -> None:
-        """Forget every prepared reply (the inputs they were computed from changed)."""
-        self._ready.clear()
-
     def repeat(self, sim_tick: int, period_s: float = REPEAT_PERIOD_S) -> bool:
         """Lockstep: put the last message again if it is stamped ``sim_tick`` and went out over ``period_s`` ago;
         whether it did. A put can be lost (a peer whose subscription has not reached this session yet, a full

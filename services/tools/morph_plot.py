@@ -15,7 +15,6 @@ recording, ``robot`` picks one.
 from __future__ import annotations
 
 import argparse
-import struct
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -26,14 +25,11 @@ import numpy as np
 from services.clitools import standalone_main
 from services.constants import CPG_HZ
 from services.cpg.morphology import MORPH_MAX, MORPH_MIN, MORPH_NAMES, N_MORPH
+from services.tools.recording import RecordingError, add_plot_command, pick_robot, read_topic
 
 TOPIC = "cpg_state"  # schemas/topics.yaml name of the channel
 KEY_SUFFIX = "/cpg/state"
 LABELS: dict[str, str] = {"l": "l (step length)", "h": "h (height)", "gp": "g_p", "gc": "g_c", "wy": "w_y (width)"}
-
-
-class RecordingError(ValueError):
-    """A recording that cannot be plotted; one line."""
 
 
 @dataclass(frozen=True)
@@ -50,68 +46,24 @@ class MorphTrace:
     """(M,) ω_m [rad/s]"""
 
 
-def _robot_of(topic: str) -> str:
-    parts = topic.split("/")
-    return parts[1] if len(parts) >= 4 and parts[0] == "cns" else topic
-
-
 def read_morph_trace(path: str | Path, robot: str | None = None) -> MorphTrace:
     """The cpg_state messages of a recording as arrays; RecordingError (one line) if there are none."""
-    from google.protobuf.message import DecodeError
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-
     from schemas.cpg_state_pb2 import CpgState
 
-    path = Path(path)
-    if not path.is_file():
-        raise RecordingError(f"{path}: no such recording file")
-
-    def is_cpg_state(channel: object) -> bool:
-        meta = getattr(channel, "metadata", {}) or {}
-        topic = str(getattr(channel, "topic", ""))
-        return meta.get("cns.topic") == TOPIC or topic.endswith(KEY_SUFFIX)
-
-    ticks: dict[str, list[int]] = {}
-    morph: dict[str, list[list[float]]] = {}
-    omega: dict[str, list[float]] = {}
-    try:
-        with open(path, "rb") as f:
-            reader = make_reader(f)
-            summary = reader.get_summary()  # None without an index (a recovered file): read it all
-            topics = None if summary is None else [c.topic for c in summary.channels.values() if is_cpg_state(c)]
-            for _schema, channel, message in reader.iter_messages(topics=topics):
-                if not is_cpg_state(channel):
-                    continue
-                name = _robot_of(channel.topic)
-                try:
-                    msg = CpgState.FromString(message.data)
-                except DecodeError:  # an undecodable payload is skipped, as the recorder skips it
-                    continue
-                if len(msg.morphology) != N_MORPH:
-                    continue
-                ticks.setdefault(name, []).append(int(msg.header.sim_tick))
-                morph.setdefault(name, []).append(list(msg.morphology))
-                omega.setdefault(name, []).append(float(msg.omega_m))
-    except (McapError, OSError, ValueError, EOFError, struct.error) as e:  # mcap raises struct.error on short files
-        first = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise RecordingError(f"{path}: not a readable MCAP recording ({first})") from e
-    if not ticks:
-        raise RecordingError(f"{path}: no cpg_state messages (record the cpg: `cns record` with the stack running)")
-    if robot is None:
-        if len(ticks) > 1:
-            raise RecordingError(f"{path}: cpg_state of several robots {sorted(ticks)}; choose one with --robot")
-        robot = next(iter(ticks))
-    if robot not in ticks:
-        raise RecordingError(f"{path}: no cpg_state of robot {robot!r} (has {sorted(ticks)})")
-    t = np.asarray(ticks[robot], dtype=np.int64)
+    hint = "record the cpg: `cns record` with the stack running"
+    by_robot = read_topic(path, TOPIC, KEY_SUFFIX, CpgState, hint)
+    name, msgs = pick_robot(by_robot, path, TOPIC, robot)
+    msgs = [m for m in msgs if len(m.morphology) == N_MORPH]
+    if not msgs:
+        raise RecordingError(f"{path}: no cpg_state messages ({hint})")
+    t = np.asarray([int(m.header.sim_tick) for m in msgs], dtype=np.int64)
     order = np.argsort(t, kind="stable")
     t = t[order]
     return MorphTrace(
-        robot,
+        name,
         (t - t[0]) / CPG_HZ,
-        np.asarray(morph[robot], dtype=np.float64)[order],
-        np.asarray(omega[robot], dtype=np.float64)[order],
+        np.asarray([list(m.morphology) for m in msgs], dtype=np.float64)[order],
+        np.asarray([float(m.omega_m) for m in msgs], dtype=np.float64)[order],
     )
 
 
@@ -159,29 +111,16 @@ def plot_morph(path: str | Path, out: str | Path, robot: str | None = None) -> P
 
 
 # -- command line ------------------------------------------------------------------------------------
-def run_plot_morph(args: argparse.Namespace) -> int:
-    """``cns plot morph`` entry: exit code 2 with one line on stderr for a bad recording."""
-    try:
-        out = plot_morph(args.recording, args.out, args.robot)
-    except (RecordingError, OSError) as e:
-        print(f"cns plot morph: error: {e}", file=sys.stderr)
-        return 2
-    print(out)
-    return 0
-
-
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add ``morph`` to the sub-commands of ``cns plot`` (sets ``func``)."""
-    p = subparsers.add_parser(
+    add_plot_command(
+        subparsers,
         "morph",
+        plot_morph,
         help="Fig. 4d: the five morphology parameters and ω_m over time, from a recording's cpg_state",
         description="Read the cpg_state channel of an MCAP recording (cns record / cns up) and plot m_p = "
         "(l, h, g_p, g_c, w_y) normalised to Table 1 (w_y thick) and ω_m [rad/s] against sim time.",
     )
-    p.add_argument("recording", type=Path, help="an MCAP file written by the recorder")
-    p.add_argument("--out", type=Path, default=Path("morph.png"), help="output PNG (default morph.png)")
-    p.add_argument("--robot", default=None, help="robot name when the recording holds several")
-    p.set_defaults(func=run_plot_morph)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

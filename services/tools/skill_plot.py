@@ -10,7 +10,6 @@ Errors as ``cns plot morph``: one line, exit code 2.
 from __future__ import annotations
 
 import argparse
-import struct
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -20,7 +19,7 @@ import numpy as np
 
 from services.clitools import standalone_main
 from services.constants import CPG_HZ
-from services.tools.morph_plot import RecordingError, _robot_of
+from services.tools.recording import RecordingError, add_plot_command, pick_robot, read_topic
 
 TOPIC = "skill"
 KEY_SUFFIX = "/high/skill"
@@ -39,49 +38,16 @@ class SkillTrace:
 
 def read_skill_trace(path: str | Path, robot: str | None = None) -> SkillTrace:
     """One row per decision tick; RecordingError (one line) when there is none."""
-    from google.protobuf.message import DecodeError
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-
     from schemas.skill_pb2 import Skill
 
-    path = Path(path)
-    if not path.is_file():
-        raise RecordingError(f"{path}: no such recording file")
-
-    def is_skill(channel: object) -> bool:
-        meta = getattr(channel, "metadata", {}) or {}
-        return meta.get("cns.topic") == TOPIC or str(getattr(channel, "topic", "")).endswith(KEY_SUFFIX)
-
-    by_robot: dict[str, dict[int, list[float]]] = {}
-    try:
-        with open(path, "rb") as f:
-            reader = make_reader(f)
-            summary = reader.get_summary()
-            topics = None if summary is None else [c.topic for c in summary.channels.values() if is_skill(c)]
-            for _schema, channel, message in reader.iter_messages(topics=topics):
-                if not is_skill(channel):
-                    continue
-                try:
-                    msg = Skill.FromString(message.data)
-                except DecodeError:
-                    continue
-                if len(msg.z) and np.all(np.isfinite(msg.z)):
-                    by_robot.setdefault(_robot_of(channel.topic), {})[int(msg.header.sim_tick)] = list(msg.z)
-    except (McapError, OSError, ValueError, EOFError, struct.error) as e:
-        first = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise RecordingError(f"{path}: not a readable MCAP recording ({first})") from e
-    if not by_robot:
-        raise RecordingError(f"{path}: no skill messages (a stack with a high level: `cns up` records them)")
-    if robot is None:
-        if len(by_robot) > 1:
-            raise RecordingError(f"{path}: skills of several robots {sorted(by_robot)}; choose one with --robot")
-        robot = next(iter(by_robot))
-    if robot not in by_robot:
-        raise RecordingError(f"{path}: no skill of robot {robot!r} (has {sorted(by_robot)})")
-    ticks = np.array(sorted(by_robot[robot]), dtype=np.int64)
-    z = np.array([by_robot[robot][int(t)] for t in ticks], dtype=np.float64)
-    return SkillTrace(robot, (ticks - ticks[0]) / CPG_HZ, z)
+    hint = "a stack with a high level: `cns up` records them"
+    name, msgs = pick_robot(read_topic(path, TOPIC, KEY_SUFFIX, Skill, hint), path, TOPIC, robot)
+    by_tick = {int(m.header.sim_tick): list(m.z) for m in msgs if len(m.z) and np.all(np.isfinite(m.z))}
+    if not by_tick:
+        raise RecordingError(f"{path}: no skill messages ({hint})")
+    ticks = np.array(sorted(by_tick), dtype=np.int64)  # a re-sent decision (same tick) counts once
+    z = np.array([by_tick[int(t)] for t in ticks], dtype=np.float64)
+    return SkillTrace(name, (ticks - ticks[0]) / CPG_HZ, z)
 
 
 def plot_skill(path: str | Path, out: str | Path, robot: str | None = None) -> Path:
@@ -125,28 +91,16 @@ def plot_skill(path: str | Path, out: str | Path, robot: str | None = None) -> P
     return out
 
 
-def run_plot_skill(args: argparse.Namespace) -> int:
-    try:
-        out = plot_skill(args.recording, args.out, args.robot)
-    except (RecordingError, OSError) as e:
-        print(f"cns plot skill: error: {e}", file=sys.stderr)
-        return 2
-    print(out)
-    return 0
-
-
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Add ``skill`` to the sub-commands of ``cns plot`` (sets ``func``)."""
-    p = subparsers.add_parser(
+    add_plot_command(
+        subparsers,
         "skill",
+        plot_skill,
         help="Fig. 6c: the high level's skill vector z over the decision steps, from a recording",
         description="Read the skill channel of an MCAP recording (cns up records it) and plot each component of z "
         "and ‖z‖ against the decision step, and z's path in the skill plane.",
     )
-    p.add_argument("recording", type=Path, help="an MCAP file written by the recorder")
-    p.add_argument("--out", type=Path, default=Path("skill.png"), help="output PNG (default skill.png)")
-    p.add_argument("--robot", default=None, help="robot name when the recording holds several")
-    p.set_defaults(func=run_plot_skill)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

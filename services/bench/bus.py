@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import socket
 import subprocess
 import sys
 import tempfile
@@ -40,7 +39,7 @@ import zenoh
 
 from schemas.clock_pb2 import Clock, ClockMode
 from schemas.joint_targets_pb2 import JointTargets
-from services.bus.config import BusConfig
+from services.bus.config import BusConfig, free_loopback_endpoint
 from services.bus.node import Node
 from services.bus.security import make_certs
 from services.constants import CPG_DT_S, MID_PERIOD_TICKS
@@ -49,12 +48,6 @@ from services.sim.node import joint_target_rules
 
 ROOT = Path(__file__).resolve().parents[2]
 PAYLOAD_BYTES = 160  # about one JointTargets message
-
-
-def _free_hub() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def _spawn(
@@ -150,7 +143,7 @@ class _HopSide:
     """The measuring side of one typed hop: the sim's node on its own hub, and the echo child it waits for."""
 
     def __init__(self, argv: tuple[str, ...], secure_dir: str | None) -> None:
-        hub = _free_hub()
+        hub = free_loopback_endpoint()
         self.child = _spawn(hub, *argv, secure_dir=secure_dir)
         try:
             self.node = Node("sim", BusConfig(hub=hub, is_hub=True, secure_dir=secure_dir))
@@ -270,7 +263,7 @@ def _lockstep_rtf(hub: str, ticks: int) -> float:
 
 
 def bench_bus(n: int = 2000, ticks: int = 2000, secure: bool = False) -> dict:
-    raw = _raw_rtt(_free_hub(), n)
+    raw = _raw_rtt(free_loopback_endpoint(), n)
     typed = ("-m", "services.bench.bus", "--echo", "typed")
     fast = ("-m", "services.bench.bus", "--echo", "typed-fast")
     secured: dict[str, object] = {}
@@ -283,7 +276,7 @@ def bench_bus(n: int = 2000, ticks: int = 2000, secure: bool = False) -> dict:
     else:
         hop, hop_fast = _hop_rtts(n, (typed, None), (fast, None))
     (service,) = _hop_rtts(n, (("-m", "services.cpg"), None))
-    rtf = _lockstep_rtf(_free_hub(), ticks)
+    rtf = _lockstep_rtf(free_loopback_endpoint(), ticks)
     inprocess = _inprocess_rtf(ticks)
     r, h, h_fast = _percentiles(raw), _percentiles(hop), _percentiles(hop_fast)
     return {
@@ -304,7 +297,7 @@ def bench_bus(n: int = 2000, ticks: int = 2000, secure: bool = False) -> dict:
 
 def bench_realtime(seconds: float = 20.0) -> dict:
     """The jitter of the realtime sim's 200 Hz loop with every service of ``cns up`` running (module docstring)."""
-    hub = _free_hub()
+    hub = free_loopback_endpoint()
     world = ("--task", "alley", "--level", "5")
     env_world = {"CNS_TASK": "alley", "CNS_TASK_LEVEL": "5"}
     procs = [_spawn(hub, "-m", "services.sim", *world)]

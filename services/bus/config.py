@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import os
+import socket
 from dataclasses import dataclass, field, replace
 
 import zenoh
@@ -38,6 +39,13 @@ its maximum: a larger value panics the link's pipeline, ``*num <= RBLEN``)"""
 def _split(text: str | None) -> tuple[str, ...]:
     return tuple(e.strip() for e in (text or "").split(",") if e.strip())
 
+
+
+def free_loopback_endpoint() -> str:
+    """``tcp/127.0.0.1:<port>`` of a port free right now (a private hub or control endpoint for a bench or a soak)."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{sock.getsockname()[1]}"
 
 @dataclass(frozen=True)
 class BusConfig:

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
+from services.bus.config import free_loopback_endpoint
 from services.bus.node import now_ns
 from services.launcher.client import LauncherClient, LauncherRefused, LauncherUnreachable, ServiceStatus
 from services.launcher.config import PACKAGE_ROOT
@@ -173,14 +174,6 @@ class SoakResult:
         }
 
 
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def _folder(out: Path | None) -> Path:
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -201,7 +194,7 @@ class _Stack:
 
     def __init__(self, folder: Path) -> None:
         self.robot = f"soak{os.getpid()}"
-        self.hub, self.control = f"tcp/127.0.0.1:{_free_port()}", f"tcp/127.0.0.1:{_free_port()}"
+        self.hub, self.control = free_loopback_endpoint(), free_loopback_endpoint()
         env = {
             **os.environ,
             "CNS_ROBOT": self.robot,

@@ -3,7 +3,7 @@
 #
 # As the default stack (default.yaml), with three differences: plain flat ground (no course, so the robot walks
 # on as long as the soak lasts instead of standing at a last target), the commander as the high level (z along
-# the torso, no checkpoint needed; the student's checkpoint is not in every checkout) and a recorder that writes
+# the torso: it walks on where the student would look for targets on plain ground) and a recorder that writes
 # every message to the OS as it arrives (--unchunked: a SIGKILL loses only what is in flight) into a new file per
 # life and is started again whatever ended it. Every service restarts without a limit: the soak kills them
 # again and again.

@@ -20,7 +20,7 @@ from schemas.topics import key
 from services.bus.config import BusConfig
 from services.bus.node import Node, now_ns
 from services.recorder.record import RecorderConfig, output_path
-from services.soak.check import check, read_lives
+from services.soak.check import Life, check, read_lives
 from tests.messages import home_proprioception, lockstep_clock
 from tests.stack import ROOT, free_port, wait_for
 
@@ -62,9 +62,11 @@ def test_two_recorder_lives_in_one_second_get_two_files(tmp_path: Path) -> None:
 
 
 class _Publisher:
-    """The test's sim: Clock and Proprioception at about 200 Hz from a thread, through ``Output.put``."""
+    """The test's sim: Clock and Proprioception at about 200 Hz and its heartbeat at 10 Hz from a thread, through
+    ``Output.put``."""
 
     def __init__(self, node: Node) -> None:
+        self.node = node
         self.outs = [node.output("clock"), node.output("proprioception")]
         self._done = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -75,6 +77,7 @@ class _Publisher:
         while not self._done.wait(0.005):
             self.outs[0].put(lockstep_clock(tick), tick)
             self.outs[1].put(prop, tick)
+            self.node.heartbeat(tick)
             tick += 1
 
     def close(self) -> None:
@@ -132,6 +135,8 @@ def test_recording_check_on_a_recorder_killed_and_started_again(tmp_path: Path) 
     lives = read_lives(paths)
     assert not lives[0].complete and lives[0].read_from.name.endswith(".recovered.mcap")  # read through recover
     lives[0].end_ns, lives[1].end_ns = killed_ns, stopped_ns
+    sim = next(s for s in lives[1].streams if s[0] == key("clock", robot))[1]
+    assert lives[1].ready_ns is not None and lives[1].ready_ns <= lives[1].routes[sim]  # the sim's beat came
     result = check(lives)
     assert result.lost == 0 and result.gaps == 0, result.gap_list
     assert result.expected > 100  # two topics at up to 200 Hz (fewer on a busy machine), 0.5 s of each life
@@ -146,3 +151,25 @@ def test_recording_check_on_a_recorder_killed_and_started_again(tmp_path: Path) 
     result = check(lives)
     assert (result.lost, result.gaps, result.lost_by_key) == (5, 1, {clock_key: 5})
     assert result.gap_list[0]["first_seq"] == middle[0] and result.gap_list[0]["last_seq"] == middle[-1]
+
+
+@pytest.mark.maths
+def test_a_life_expects_a_sources_messages_from_its_first_heartbeat_on() -> None:
+    ready, s = 10**9, 10**8  # the recorder's ready [ns]; 0.1 s
+    mid = ("cns/r/mid/cpg_command", 7)
+
+    def life(beat_ns: int | None) -> Life:
+        streams = {("cns/r/recorder/heartbeat", 1): {0: ready}, mid: {0: ready, 9: ready + 9 * s}}
+        if beat_ns is not None:
+            streams[("cns/r/mid/heartbeat", 7)] = {0: beat_ns}
+        lf = Life(Path("x.mcap"), True, Path("x.mcap"), streams, ready, ready + 9 * s)
+        lf.routes = {7: beat_ns} if beat_ns is not None else {}
+        lf.end_ns = ready + 50 * s
+        return lf
+
+    # seq 1..8 were sent (0.1 .. 0.8 s after the ready) and are not in the file: before mid's first heartbeat in
+    # the file (0.45 s) settling, after it lost
+    r = check([life(ready + 45 * s // 10)])
+    assert (r.settling, r.lost, r.gap_list[0]["first_seq"], r.gap_list[0]["last_seq"]) == (4, 4, 5, 8)
+    assert check([life(None)]).lost == 0  # no beat: routed ROUTE_MAX_S (3 s) after the ready, all settling
+    assert check([life(ready)]).lost == 8  # a beat at once: every one of them expected

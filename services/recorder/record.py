@@ -320,6 +320,9 @@ def record(
 
             subscribers: list[zenoh.Subscriber] = []
             handlers: list[zenoh.Handler[zenoh.Sample] | None] = []
+            # heartbeats last: declarations travel in order, so a publisher whose heartbeat reaches us has every
+            # other subscription of ours too (the soak's route test, services/soak/check.py)
+            declared = sorted(topics, key=lambda t: t.name == "heartbeat")
 
             def drain() -> int:
                 """Write what the FIFOs hold (at most a batch per topic); stamped with the time taken out."""
@@ -336,7 +339,7 @@ def record(
                         if sample is None:
                             break
                         if sample.kind == zenoh.SampleKind.PUT:
-                            sink.write(str(sample.key_expr), topics[i], sample.payload.to_bytes(), time.time_ns())
+                            sink.write(str(sample.key_expr), declared[i], sample.payload.to_bytes(), time.time_ns())
                         n += 1
                 return n
 
@@ -356,7 +359,7 @@ def record(
                     if not t.placeholders:
                         sink.channel(topic_key(t.name, robot), t)
                 writer.flush()
-                for t in topics:
+                for t in declared:
                     sub = node.session.declare_subscriber(
                         subscription_key(t, robot), zenoh.handlers.FifoChannel(cfg.fifo_capacity)
                     )

@@ -12,11 +12,17 @@ Seq numbers below the first one seen of a stream were sent before it, at unknown
 never as lost.
 
 A recorder life is up from its ready (the send time of its own first heartbeat, which it sends once it subscribes)
-to its end (the soak's SIGKILL, restart or final stop), less its SIGSTOP..SIGCONT pauses. A message sent in an up
-piece ``[a, b]`` is *expected* in that life's file if ``a + SETTLE_S <= t <= b - IN_FLIGHT_S``; sent within
-``IN_FLIGHT_S`` before ``b`` it is *in flight* (on the wire, in the recorder's queues), within ``SETTLE_S`` after
-``a`` it is *settling* (its publisher may not know the recorder's subscription yet, or, after SIGCONT, still drops
-what its queue held): both are counted, neither is lost. Times are the senders' ``time.monotonic_ns()``: one host.
+to its end (the soak's SIGKILL, restart or final stop), less its SIGSTOP..SIGCONT pauses. A publisher's messages
+reach a new subscriber only once the subscription has reached the publisher's session (Zenoh gossips it; on a
+loaded machine that took up to 2 s): a life's *route* to a source is the send time of the first heartbeat of that
+source (``Header.source_id``) in the life's file — the recorder declares its heartbeat subscription last, and
+declarations travel in order, so a source that has it has every other one too. No heartbeat of a source in the file:
+its route counts as up ``ROUTE_MAX_S`` after the ready (a source the recorder never hears from still loses its
+messages). A message of a stream sent in an up piece ``[a, b]`` is *expected* in that life's file if
+``start <= t <= b - IN_FLIGHT_S``, ``start`` being the route of its source in the first piece and ``a + SETTLE_S``
+after a SIGCONT; sent within ``IN_FLIGHT_S`` before ``b`` it is *in flight* (on the wire, in the recorder's queues),
+before ``start`` it is *settling* (no route yet, or after SIGCONT its publisher still drops what its queue held):
+both are counted, neither is lost. Times are the senders' ``time.monotonic_ns()``: one host.
 """
 
 from __future__ import annotations
@@ -35,7 +41,9 @@ from services.recorder.record import TOPIC_METADATA, RecorderError, default_reco
 IN_FLIGHT_S = 0.5
 """messages sent this long before a recorder's kill or stop are in flight, not lost [s]"""
 SETTLE_S = 0.5
-"""messages sent this long after a recorder's ready or SIGCONT are settling, not lost [s]"""
+"""messages sent this long after a recorder's SIGCONT are settling, not lost [s]"""
+ROUTE_MAX_S = 3.0
+"""a source whose heartbeat is not in a life's file counts as routed this long after the life's ready [s]"""
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 RECORDER = "recorder"
 
@@ -75,6 +83,9 @@ class Life:
     """send time of the recorder's first heartbeat in its own file [ns]; None: none in it"""
     last_ns: int
     """latest send time in the file [ns]"""
+    routes: dict[int, int] = field(default_factory=dict)
+    """source_id -> send time of its first heartbeat in the file at or after the ready [ns]: from then on the
+    source had the recorder's subscriptions"""
     end_ns: int | None = None
     """when it was killed, restarted or stopped [ns] (the soak says); None: unknown, its last message is used"""
     pauses: list[tuple[int, int]] = field(default_factory=list)
@@ -127,7 +138,14 @@ def read_life(path: Path) -> Life:
     for (k, source), seqs in streams.items():
         if k.endswith(recorder_key_tail) and 0 in seqs:
             ready[source] = seqs[0]
-    return Life(path, complete, read_from, streams, min(ready.values()) if ready else None, last_ns)
+    ready_ns = min(ready.values()) if ready else None
+    routes: dict[int, int] = {}
+    if ready_ns is not None:
+        for (k, source), seqs in streams.items():
+            beats = [t for t in seqs.values() if t >= ready_ns] if k.endswith("/heartbeat") else []
+            if beats:
+                routes[source] = min(beats + ([routes[source]] if source in routes else []))
+    return Life(path, complete, read_from, streams, ready_ns, last_ns, routes=routes)
 
 
 def read_lives(paths: Iterable[Path]) -> list[Life]:
@@ -150,7 +168,7 @@ class CheckResult:
     in_flight: int = 0
     """messages sent within IN_FLIGHT_S before a kill or stop, not in the file"""
     settling: int = 0
-    """messages sent within SETTLE_S after a ready or SIGCONT, not in the file"""
+    """messages sent before their source's route in a life, or within SETTLE_S after a SIGCONT, not in the file"""
     unseen_head: int = 0
     """seq numbers below the first seen of a stream (sent before it, at unknown times)"""
     recorded: int = 0
@@ -203,7 +221,9 @@ def check(lives: Sequence[Life], max_gaps: int = 20) -> CheckResult:
             r.tail_lag_s = max(r.tail_lag_s, (pieces[-1][1] - newest) / 1e9)
         for stream, (seqs, times) in known.items():
             have = life.streams.get(stream, {})
-            for a, b in pieces:
+            route_ns = life.routes.get(stream[1], (life.ready_ns or 0) + int(ROUTE_MAX_S * 1e9))
+            for k, (a, b) in enumerate(pieces):
+                start = max(a, route_ns) if k == 0 else a + settle_ns
                 lo = bisect.bisect_left(times, a)
                 hi = bisect.bisect_right(times, b)
                 run: list[int] = []
@@ -211,7 +231,7 @@ def check(lives: Sequence[Life], max_gaps: int = 20) -> CheckResult:
                     seq, t = seqs[i], times[i]
                     if seq in have:
                         continue
-                    if t < a + settle_ns:
+                    if t < start:
                         r.settling += 1
                     elif t > b - in_flight_ns:
                         r.in_flight += 1
@@ -224,8 +244,8 @@ def check(lives: Sequence[Life], max_gaps: int = 20) -> CheckResult:
                         _gap(r, stream, run, life, max_gaps)
                         run = [seq]
                 _gap(r, stream, run, life, max_gaps)
-            for a, b in pieces:  # expected: in the window, whatever happened
-                r.expected += bisect.bisect_right(times, b - in_flight_ns) - bisect.bisect_left(times, a + settle_ns)
+                # expected: in the window, whatever happened
+                r.expected += max(0, bisect.bisect_right(times, b - in_flight_ns) - bisect.bisect_left(times, start))
     if pieces_all:
         span = max(b for _, b in pieces_all) - min(a for a, _ in pieces_all)
         r.recorder_downtime_s = round((span - sum(b - a for a, b in pieces_all)) / 1e9, 3)

@@ -166,6 +166,7 @@ class SoakResult:
             "recorder_tail_lag_s": r.tail_lag_s,
             "in_flight_window_s": rec_check.IN_FLIGHT_S,
             "settle_window_s": rec_check.SETTLE_S,
+            "route_max_s": rec_check.ROUTE_MAX_S,
             "files": self.files,
             "unreadable_files": self.unreadable,
             "distance_m": self.launcher.get("distance_m"),

@@ -144,20 +144,31 @@ class StudentNet(nn.Module):
     def features(self, depth_m: torch.Tensor, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(features, normalised s, d̂) of a batch; d̂ as unit vectors (N, 2, 2)."""
         x = (1.0 - depth_m / self.cfg.max_range_m).clamp(0.0, 1.0).unsqueeze(1)
-        s_n = ((s - self.s_mean) / self.s_std).clamp(-10.0, 10.0)
+        s_n = self.normalise(s)
         f = self.trunk(torch.cat([self.encoder(x), s_n], dim=-1))
         d = self.heading_head(f).reshape(-1, N_TARGETS, 2)
         d = d / torch.linalg.vector_norm(d, dim=-1, keepdim=True).clamp_min(1e-6)
         return f, s_n, d
 
-    def forward(self, depth_m: torch.Tensor, s: torch.Tensor, d_true: torch.Tensor | None = None) -> StudentOut:
+    def normalise(self, s: torch.Tensor) -> torch.Tensor:
+        """(s − mean) / std, clipped to ±10."""
+        return ((s - self.s_mean) / self.s_std).clamp(-10.0, 10.0)
+
+    def act(self, s_n: torch.Tensor, heights_m: torch.Tensor, d: torch.Tensor) -> torch.Tensor:
+        """â^h (N, 7) in [-1, 1] of the action head from normalised s, heights (N, n) [m] and headings (N, 2, 2)."""
+        return torch.tanh(self.actor(torch.cat([s_n, heights_m, d.reshape(-1, 2 * N_TARGETS)], dim=-1)))
+
+    def forward(
+        self, depth_m: torch.Tensor, s: torch.Tensor, d_true: torch.Tensor | None = None, detach_heights: bool = False
+    ) -> StudentOut:
         """ĥ, d̂ and â^h; with ``d_true`` (N, 2, 2) the action reads eq. (19)'s mix (training, DAgger rollouts),
-        without it the student's own d̂ (deployment: no privileged heading)."""
+        without it the student's own d̂ (deployment: no privileged heading). ``detach_heights``: the action head
+        reads ĥ without passing its gradient back, so that only the height term trains ĥ (training only; the
+        output is the same)."""
         f, s_n, d_hat = self.features(depth_m, s)
         heights = self.height_head(f)
         d_in = d_hat.detach() if d_true is None else mix_headings(d_true, d_hat.detach())
-        a = torch.tanh(self.actor(torch.cat([s_n, heights, d_in.reshape(-1, 2 * N_TARGETS)], dim=-1)))
-        return StudentOut(heights, d_hat, a)
+        return StudentOut(heights, d_hat, self.act(s_n, heights.detach() if detach_heights else heights, d_in))
 
 
 @dataclass(frozen=True)

@@ -52,6 +52,7 @@ LOG_COLUMNS: tuple[str, ...] = (
     "loss_action",
     "loss_heading",
     "loss_heights",
+    "loss_action_true",  # ‖act(s, h, d) − a_T‖² of the action head on the true inputs (its own updates)
     "heading_miss",  # share of (robot, target) with ‖d̂ − d‖ >= 0.6 in the last collected decision
 )
 CURVES = Curves(
@@ -63,7 +64,7 @@ CURVES = Curves(
         ("success / fall rate", ("success_rate", "fall_rate")),
         ("success per task", ("success_stairs", "success_gap", "success_alley", "success_slope")),
         ("loss (eq. (20) + heights)", ("loss",)),
-        ("‖â − a_T‖²", ("loss_action",)),
+        ("‖â − a_T‖² (on ĥ, d̂; on true h, d)", ("loss_action", "loss_action_true")),
         ("‖d̂ − d‖²", ("loss_heading",)),
         ("height MSE [m²]", ("loss_heights",)),
         ("heading outside eq. (19)'s 0.6", ("heading_miss",)),
@@ -106,6 +107,14 @@ class StudentAlgoConfig:
     """weight of ‖d̂ − d‖² (eq. (20))"""
     w_heights: float = 10.0
     """weight of the height-sample MSE [1/m²] (the text's height prediction)"""
+    detach_heights: bool = True
+    """the action head reads ĥ without passing the action loss back into it, so ĥ learns heights (the height
+    term alone) rather than whatever helps the action; False: student-v1's coupled ĥ"""
+    actor_updates_per_step: int = 4
+    """extra updates of the action head alone after every decision, on the samples' true s, h, d (no image: a
+    fraction of an image update's cost), so it learns the teachers' map from the inputs ĥ, d̂ stand for"""
+    actor_batch_size: int = 512
+    """samples per action-head update"""
     nthread: int = 1
     """physics threads of the rollout"""
     net: Any = None
@@ -114,6 +123,8 @@ class StudentAlgoConfig:
     def __post_init__(self) -> None:
         if self.n_robots < 1 or self.batch_size < 1 or self.updates_per_step < 0 or self.buffer_capacity < 1:
             raise ValueError("n_robots, batch_size, buffer_capacity >= 1 and updates_per_step >= 0 required")
+        if self.actor_updates_per_step < 0 or self.actor_batch_size < 1:
+            raise ValueError("actor_updates_per_step >= 0 and actor_batch_size >= 1 required")
         if not self.levels or not all(1 <= lv <= 5 for lv in self.levels):
             raise ValueError(f"levels must be in 1..5, got {self.levels}")
 
@@ -181,6 +192,11 @@ class Dataset:
         i = rng.integers(0, self.size, n)
         return self.depth[i].astype(np.float32), self.s[i], self.heights[i], self.headings[i], self.action[i]
 
+    def sample_labels(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, ...]:
+        """(s, h, d, a_T) of n samples, no image."""
+        i = rng.integers(0, self.size, n)
+        return self.s[i], self.heights[i], self.headings[i], self.action[i]
+
     def state_dict(self) -> dict[str, object]:
         import torch
 
@@ -233,6 +249,8 @@ class StudentTrainer:
         self.cameras = RobotCameras.for_terrain(self.env.arena.terrain, noise=replace(STUDENT_NOISE, seed=a.seed))
         self.net = StudentNet(net_cfg)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=a.lr)
+        self.actor_opt = torch.optim.Adam(self.net.actor.parameters(), lr=a.lr)  # its own moments: the other
+        # parameters get no gradient in its steps, and the main Adam would move them on stale momentum
         self.weights = LossWeights(a.w_action, a.w_heading, a.w_heights)
         self.buffer = Dataset(a.buffer_capacity, net_cfg.image_hw, self.env.n_heights)
         self.h_slice = slice(34, 34 + self.env.n_heights)
@@ -242,6 +260,7 @@ class StudentTrainer:
         self.teacher_drives = np.ones(a.n_robots, dtype=bool)  # per episode: β's draw
         self.last_miss = float("nan")
         self._losses: list[dict[str, float]] = []
+        self._actor_losses: list[float] = []
 
     def draw_levels(self, n: int) -> np.ndarray:
         """Levels of n new episodes, uniform over ``levels`` (repeats weigh more)."""
@@ -302,7 +321,8 @@ class StudentTrainer:
         return finished
 
     def learn(self) -> None:
-        """``updates_per_step`` gradient steps of eq. (20) + the height term."""
+        """``updates_per_step`` gradient steps of eq. (20) + the height term, then ``actor_updates_per_step`` of the
+        action head on true inputs."""
         import torch
 
         from services.high.student import headings_to_vectors, student_loss
@@ -313,23 +333,34 @@ class StudentTrainer:
         for _ in range(a.updates_per_step):
             depth, s, h, d, act = (torch.as_tensor(x) for x in self.buffer.sample(self.rng, a.batch_size))
             d_vec = headings_to_vectors(d)
-            loss, terms = student_loss(self.net(depth, s, d_vec), act, d_vec, h, self.weights)
+            out = self.net(depth, s, d_vec, detach_heights=a.detach_heights)
+            loss, terms = student_loss(out, act, d_vec, h, self.weights)
             self.opt.zero_grad()
             loss.backward()
             self.opt.step()
             self.updates += 1
             self._losses.append({"loss": loss.item(), **terms})
+        for _ in range(a.actor_updates_per_step):
+            s, h, d, act = (torch.as_tensor(x) for x in self.buffer.sample_labels(self.rng, a.actor_batch_size))
+            la = ((self.net.act(self.net.normalise(s), h, headings_to_vectors(d)) - act) ** 2).sum(-1).mean()
+            self.actor_opt.zero_grad()
+            la.backward()
+            self.actor_opt.step()
+            self._actor_losses.append(la.item())
 
     def pop_losses(self) -> dict[str, float]:
         keys = ("loss", "loss_action", "loss_heading", "loss_heights")
         out = {k: float(np.mean([x[k] for x in self._losses])) if self._losses else math.nan for k in keys}
+        out["loss_action_true"] = float(np.mean(self._actor_losses)) if self._actor_losses else math.nan
         self._losses.clear()
+        self._actor_losses.clear()
         return out
 
     def state_dict(self) -> dict[str, object]:
         return {
             "net": self.net.state_dict(),
             "opt": self.opt.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(),
             "counters": [self.decisions, self.updates, self.episodes],
             "norm_set": self.norm_set,
             "teacher_drives": self.teacher_drives.tolist(),
@@ -338,6 +369,8 @@ class StudentTrainer:
     def load_state_dict(self, state: dict[str, object]) -> None:
         self.net.load_state_dict(state["net"])  # type: ignore[arg-type]
         self.opt.load_state_dict(state["opt"])  # type: ignore[arg-type]
+        if "actor_opt" in state:  # runs from before the action-head updates have none
+            self.actor_opt.load_state_dict(state["actor_opt"])  # type: ignore[arg-type]
         self.decisions, self.updates, self.episodes = (int(x) for x in state["counters"])  # type: ignore[attr-defined]
         self.norm_set = bool(state["norm_set"])
         self.teacher_drives = np.asarray(state["teacher_drives"], dtype=bool)
@@ -477,6 +510,9 @@ def flags() -> tuple[Flag, ...]:
         Flag("student.learning_starts"),
         Flag("student.lr"),
         Flag("student.w_heights"),
+        Flag("student.detach_heights"),
+        Flag("student.actor_updates_per_step"),
+        Flag("student.actor_batch_size"),
         Flag("student.nthread", "--physics-threads"),
         Flag("student.seed"),
         Flag("torch_threads"),

@@ -107,12 +107,13 @@ class StudentAlgoConfig:
     """weight of ‖d̂ − d‖² (eq. (20))"""
     w_heights: float = 10.0
     """weight of the height-sample MSE [1/m²] (the text's height prediction)"""
-    detach_heights: bool = True
+    detach_heights: bool = False
     """the action head reads ĥ without passing the action loss back into it, so ĥ learns heights (the height
-    term alone) rather than whatever helps the action; False: student-v1's coupled ĥ"""
-    actor_updates_per_step: int = 4
+    term alone) rather than whatever helps the action; tried in student-v3 with ``actor_updates_per_step`` 4:
+    worse (docs/student.md)"""
+    actor_updates_per_step: int = 0
     """extra updates of the action head alone after every decision, on the samples' true s, h, d (no image: a
-    fraction of an image update's cost), so it learns the teachers' map from the inputs ĥ, d̂ stand for"""
+    fraction of an image update's cost); tried in student-v3, docs/student.md"""
     actor_batch_size: int = 512
     """samples per action-head update"""
     nthread: int = 1

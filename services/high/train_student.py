@@ -95,8 +95,8 @@ class StudentAlgoConfig:
     """samples kept (FIFO; a depth image is stored as float16, 8 KB)"""
     batch_size: int = 128
     """samples per gradient update"""
-    updates_per_step: int = 4
-    """gradient updates after every collected decision of the N robots"""
+    updates_per_step: int = 8
+    """gradient updates after every collected decision of the N robots (student-v1: 4; v4, shipped: 8)"""
     learning_starts: int = 2_000
     """samples before the first update"""
     lr: float = 5e-4

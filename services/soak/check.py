@@ -141,10 +141,10 @@ def read_life(path: Path) -> Life:
     ready_ns = min(ready.values()) if ready else None
     routes: dict[int, int] = {}
     if ready_ns is not None:
-        for (k, source), seqs in streams.items():
+        for (k, source), seqs in streams.items():  # one heartbeat key per source (a Node beats on its own)
             beats = [t for t in seqs.values() if t >= ready_ns] if k.endswith("/heartbeat") else []
             if beats:
-                routes[source] = min(beats + ([routes[source]] if source in routes else []))
+                routes[source] = min(beats)
     return Life(path, complete, read_from, streams, ready_ns, last_ns, routes=routes)
 
 

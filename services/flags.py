@@ -141,7 +141,7 @@ def _shown(value: Any) -> str:
     if isinstance(value, bool):
         return str(int(value))
     if isinstance(value, tuple):
-        return " ".join(str(v) for v in value)
+        return " ".join(str(v) for v in value) if value else "none"
     return str(value) if value != "" else '""'
 
 

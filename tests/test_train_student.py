@@ -50,3 +50,18 @@ def test_a_teacher_checkpoint_is_not_a_student(tmp_path: Path) -> None:
 
     with pytest.raises(CheckpointError, match="expected a 'student' policy"):
         load_student("checkpoints/high/gap/policy.pt")
+
+
+@pytest.mark.maths
+def test_late_levels_replace_the_levels_after_their_decisions() -> None:
+    from types import SimpleNamespace
+
+    from services.high.train_student import StudentAlgoConfig, StudentTrainer, TrainStudentConfig
+
+    cfg = TrainStudentConfig(student=StudentAlgoConfig(levels=(5,), late_levels=(1, 2), late_after_decisions=100))
+    tr = SimpleNamespace(cfg=cfg, decisions=99, rng=np.random.default_rng(0))
+    assert set(StudentTrainer.draw_levels(tr, 200).tolist()) == {5}  # type: ignore[arg-type]
+    tr.decisions = 100
+    assert set(StudentTrainer.draw_levels(tr, 200).tolist()) == {1, 2}  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="late levels"):
+        StudentAlgoConfig(late_levels=(6,))

@@ -84,6 +84,11 @@ class StudentAlgoConfig:
     levels: tuple[int, ...] = (5,)
     """levels an episode is drawn from, uniformly (a repeated level counts more); the default is the most difficult
     level, as in the paper; ``1 2 3 4 5 5 5 5`` (level 5 half the episodes) was tried, docs/student.md"""
+    late_levels: tuple[int, ...] = ()
+    """levels drawn instead of ``levels`` once ``late_after_decisions`` transitions are collected (empty: never): a
+    curriculum that learns level 5 first and the easier courses afterwards (student-v5, docs/student.md)"""
+    late_after_decisions: int = 60_000
+    """transitions after which episodes draw their level from ``late_levels``"""
     seed: int = 0
     """seed of the network, the arena's noise and targets, and the camera noise"""
     teachers: str = DEFAULT_TEACHERS
@@ -128,6 +133,8 @@ class StudentAlgoConfig:
             raise ValueError("actor_updates_per_step >= 0 and actor_batch_size >= 1 required")
         if not self.levels or not all(1 <= lv <= 5 for lv in self.levels):
             raise ValueError(f"levels must be in 1..5, got {self.levels}")
+        if not all(1 <= lv <= 5 for lv in self.late_levels) or self.late_after_decisions < 0:
+            raise ValueError(f"late levels must be in 1..5 and late_after_decisions >= 0, got {self.late_levels}")
 
 
 @dataclass(frozen=True)
@@ -244,6 +251,7 @@ class StudentTrainer:
         for p in self.teachers.values():
             p.batch_invariant = False  # labels in batches (the last float bits do not matter for a label)
         task_of = np.arange(a.n_robots) % len(self.tasks)
+        self.decisions = self.updates = self.episodes = 0  # before the first levels are drawn
         env_cfg = HighEnvConfig(n_robots=a.n_robots, tasks=self.tasks, seed=a.seed, nthread=a.nthread)
         self.env = HighTaskEnv(mid, env_cfg, task_of=task_of, level=self.draw_levels(a.n_robots))
         net_cfg = a.net if a.net is not None else StudentNetConfig(n_heights=self.env.n_heights)
@@ -256,7 +264,6 @@ class StudentTrainer:
         self.buffer = Dataset(a.buffer_capacity, net_cfg.image_hw, self.env.n_heights)
         self.h_slice = slice(34, 34 + self.env.n_heights)
         self.obs = self.env.observation()
-        self.decisions = self.updates = self.episodes = 0
         self.norm_set = False
         self.teacher_drives = np.ones(a.n_robots, dtype=bool)  # per episode: β's draw
         self.last_miss = float("nan")
@@ -264,8 +271,10 @@ class StudentTrainer:
         self._actor_losses: list[float] = []
 
     def draw_levels(self, n: int) -> np.ndarray:
-        """Levels of n new episodes, uniform over ``levels`` (repeats weigh more)."""
-        return self.rng.choice(np.asarray(self.cfg.student.levels, np.int64), size=n)
+        """Levels of n new episodes, uniform over ``levels`` (repeats weigh more), over ``late_levels`` late."""
+        a = self.cfg.student
+        late = bool(a.late_levels) and self.decisions >= a.late_after_decisions
+        return self.rng.choice(np.asarray(a.late_levels if late else a.levels, np.int64), size=n)
 
     @property
     def beta(self) -> float:
@@ -504,6 +513,8 @@ def flags() -> tuple[Flag, ...]:
         Flag("max_wall_s"),
         Flag("student.n_robots", "--robots"),
         Flag("student.levels", choices=(1, 2, 3, 4, 5)),
+        Flag("student.late_levels", choices=(1, 2, 3, 4, 5)),
+        Flag("student.late_after_decisions"),
         Flag("student.teacher_decisions"),
         Flag("student.buffer_capacity", "--buffer"),
         Flag("student.batch_size"),

@@ -137,3 +137,22 @@ def test_rest_stands_still_and_the_block_matches_tick_by_tick() -> None:
         for _ in range(50):
             rt.step_mid(None)
         assert np.linalg.norm(rt.torso_xyz()[1, :2] - xy[1]) > 0.05
+
+
+def test_advance_over_missed_ticks_keeps_the_gait_on_the_clock() -> None:
+    """``Cpg.advance`` (a realtime cpg that missed k sim ticks): its next targets are those of k + 1 single ticks,
+    during the soft start and the rest blend too."""
+    from services.cpg.cpg import Cpg
+    from services.robot.model import default_leg_geometry
+
+    a, b = Cpg(2, default_leg_geometry()), Cpg(2, default_leg_geometry())
+    for cpg in (a, b):
+        cpg.set_action(np.full((2, 12), 0.3))
+        cpg.set_rest(np.array([False, True]))
+    for k in (0, 1, 5, 12):
+        a.advance(k)
+        for _ in range(k):
+            b.step()
+        np.testing.assert_allclose(a.step(), b.step(), atol=1e-12)
+    np.testing.assert_array_equal(a.ticks_since_start, b.ticks_since_start)
+    np.testing.assert_array_equal(a.rest_ticks, b.rest_ticks)

@@ -166,6 +166,15 @@ class Cpg:
         self.rest_ticks = self._rest_ticks_ahead(1)[0]
         return self.joint_targets()
 
+    def advance(self, n_ticks: int) -> None:
+        """Advance ``n_ticks`` ticks with the inputs held, without computing their targets (a realtime cpg that
+        missed sim ticks keeps its phase on the sim clock)."""
+        for _ in range(n_ticks):
+            self.state = osc.step(self.state, self.mu, self.omega, self.omega_m, self.variant, self.dt)
+        if n_ticks > 0:
+            self.ticks_since_start += n_ticks
+            self.rest_ticks = self._rest_ticks_ahead(n_ticks)[-1].copy()
+
     def targets(self, n_ticks: int) -> tuple[np.ndarray, np.ndarray]:
         """Advance ``n_ticks`` ticks with the inputs held; returns joint targets (N, n_ticks, 18)
         and mixed phases (N, n_ticks, 6) of every tick. Pose and IK run once over the block."""

@@ -4,7 +4,9 @@ On every sim tick t (``clock``) it applies the lateral command, publishes its st
 (``cpg_state``: the oscillator at tick t, and m_p and ω_m, which end the mid level's input s),
 applies the mid command, advances the CPG one step (eq. (3)) and publishes the joint targets for the
 step t -> t+1. While the sim steps, it computes tick t+1 ahead with the inputs held and uses that
-unless a command changes them (the CPG is open loop).
+unless a command changes them (the CPG is open loop). In realtime the clock input keeps the newest tick only; ticks
+the cpg missed (a busy machine) are advanced over (``CATCH_UP_MAX_TICKS``), so the gait runs on sim time, as in
+process, not on the cpg's share of the CPU.
 
 Inputs and fallbacks
 - ventromedial ``cpg_command`` (mid, every 12 ticks): held until the next one; while the mid level
@@ -53,6 +55,10 @@ from services.robot.model import default_leg_geometry
 
 log = logging.getLogger("cns.cpg")
 SLOW_LEVEL_S = 10.0  # lockstep: a live level this slow to answer is worth a line in the log (not an error)
+CATCH_UP_MAX_TICKS = 12
+"""realtime: sim ticks the cpg may have missed (its clock input keeps the newest only) and still advances its
+oscillator over, so that the gait stays on the sim clock; a longer gap (a stall, SIGSTOP) is not caught up, so the
+targets go on from where the sim holds them (bumpless)"""
 
 
 @dataclass(frozen=True)
@@ -109,6 +115,7 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
         ramp_from: np.ndarray | None = None
         ramp_ticks = max(1, round(cfg.ramp_s * 200))
         ramp_k = 0
+        caught_up = 0  # realtime: missed sim ticks the oscillator advanced over
         # (tick, (oscillator, soft-start ticks, rest ticks) after it, targets) computed ahead
         spec: tuple[int, tuple[OscillatorState, np.ndarray, np.ndarray], np.ndarray] | None = None
         node.set_state(ServiceState.SERVICE_STATE_WAITING)
@@ -138,6 +145,10 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
                     continue
                 ramp_from, ramp_k = np.asarray(prop_in.latest.joint_pos, dtype=float), 0
                 cpg.skip_soft_start()  # the blend from the measured joints replaces it
+            missed = t - last_tick - 1
+            if not lockstep and last_tick >= 0 and 0 < missed <= CATCH_UP_MAX_TICKS:
+                cpg.advance(missed)  # the ticks the sim stepped on held targets: the oscillator ran on
+                caught_up += missed
             mid_alive, high_alive = watch.alive("mid", lockstep), watch.alive("high", lockstep)
             before = _inputs(cpg)
             if not high_alive:
@@ -196,6 +207,8 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
             node.set_state(ServiceState.SERVICE_STATE_RUNNING if mid_alive else ServiceState.SERVICE_STATE_DEGRADED)
         node.set_state(ServiceState.SERVICE_STATE_STOPPING)
         node.heartbeat(max(last_tick, 0), force=True)
+        if caught_up:
+            log.info("realtime: advanced the oscillator over %d missed sim ticks", caught_up)
     return 0
 
 

@@ -561,8 +561,10 @@ def test_start_gate_holds_tick_0_until_every_service_is_healthy(tmp_path: Path) 
         assert p.returncode == 0, s.output()
         summary = json.loads([line for line in s.output().splitlines() if line.startswith("{")][-1])
         startup_s, healthy_s = summary["startup_s"], summary["healthy_s"]
-        assert set(healthy_s) == {"sim", "slow"} and startup_s >= max(healthy_s.values())
-        assert healthy_s["slow"] >= 3.0
+        assert set(healthy_s) == {"sim", "slow"} and healthy_s["slow"] >= 3.0
+        from services.launcher.supervisor import GATE_SETTLE_S  # tick 0 for the last one up to answer
+
+        assert startup_s >= max(healthy_s.values()) + GATE_SETTLE_S - 0.05
         slack_s = 0.05  # the launcher's start time comes from /proc in 10 ms steps; startup_s is rounded
         moved_s = next(t for t, tick in seen if tick > 0) - launched_s
         assert moved_s >= startup_s - slack_s  # the launcher started after launched_s, opened the gate at startup_s

@@ -63,8 +63,8 @@ def test_action_to_cpg_command() -> None:
 
 def test_decision_gate() -> None:
     gate = DecisionGate(12)
-    assert [t for t in (5, 6, 12, 12, 13, 24, 30, 31) if gate.due(t)] == [12, 24]
-    assert gate.due(37) and gate.late_decisions == 1  # tick 36 was never read: act on 37
+    assert [t for t in (5, 6, 12, 12, 13, 24, 30, 31) if gate.due(t)] == [5, 12, 24]  # a late start acts at once
+    assert gate.due(37) and gate.late_decisions == 2  # tick 36 was never read: act on 37
     assert not gate.due(38) and gate.due(0)  # a lower tick: the sim restarted
     strict = DecisionGate(12, catch_up=False)
     assert [t for t in (11, 13, 24) if strict.due(t)] == [24]

@@ -70,6 +70,10 @@ from services.sim import tasks
 TICK_S = 0.02
 """period of the main loop [s]"""
 UNRESPONSIVE_AFTER_S = 0.5
+GATE_SETTLE_S = 0.5
+"""the start gate opens this long after the last service turned healthy: the sim repeats tick 0 every 0.1 s
+meanwhile, so a level that just came up answers tick 0 before the first step (else the high level, often the
+last one up, missed tick 0 and the robot walked its first 0.6 s without a decision: docs/launcher.md)"""
 """a running service whose last heartbeat is older than this is shown unresponsive [s] (5 missed beats)"""
 MAX_BACKOFF_S = 30.0
 """cap of the doubling restart delay [s]"""
@@ -542,6 +546,9 @@ class Supervisor:
             if now - self.launch_s <= s.spec.healthy_timeout_s:
                 return
             late.append(s.name)
+        last_healthy_s = max((s.first_healthy_s for s in self.services.values() if s.first_healthy_s), default=0.0)
+        if now - last_healthy_s < GATE_SETTLE_S:
+            return
         self.gate_open_s = now
         self._node.set_state(OPEN_STATE)
         self._node.heartbeat(self.sim_tick, force=True)  # the sim steps on this beat

@@ -159,8 +159,11 @@ class DecisionGate:
 
     With ``catch_up`` (realtime mode), a decision whose tick was overwritten in the size-1 ring
     before the loop read it is taken on the first later tick of the same period that is read (the
-    previous message read was from an earlier period). At start-up only a period's first tick opens
-    it. A tick lower than the last one seen means the sim restarted: the gate starts over.
+    previous message read was from an earlier period); so is the first decision of a level that starts
+    (or restarts) while the sim runs: it acts on the first tick it reads rather than leave the robot without
+    its decision until the next period (the slope teacher whose first decision came at tick 120 instead of 0 did
+    not climb, on the bus and in process alike; docs/bus.md, "Clocks"). Without ``catch_up`` only a period's first
+    tick opens it. A tick lower than the last one seen means the sim restarted: the gate starts over.
     """
 
     def __init__(self, period_ticks: int, catch_up: bool = True) -> None:
@@ -182,7 +185,7 @@ class DecisionGate:
         if period <= self.last_decision_period:
             return False
         on_time = tick % self.period_ticks == 0
-        late = self.catch_up and prev >= 0 and prev // self.period_ticks < period
+        late = self.catch_up and (prev < 0 or prev // self.period_ticks < period)
         if on_time or late:
             self.last_decision_period = period
             self.late_decisions += int(not on_time)

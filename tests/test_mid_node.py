@@ -64,6 +64,9 @@ def test_mid_service(tmp_path: Path, mid_bus: Bus) -> None:
             skill_out = high.output("skill")
             z1 = (-0.6, 0.2)
             bus.wait_counted("received", "skill", lambda: skill_out.put(Skill(z=z1), 24), "the Skill")
+            # realtime: the Skill of the last decision's period came after it: decided again at once, with z1
+            cmd = next_message(commands, 24, "the CpgCommand of tick 24 again, with the Skill of tick 24")
+            assert np.array_equal(np.array([*cmd.mu, *cmd.omega]), action(24, z1))
             bus.wait_state(ServiceState.SERVICE_STATE_RUNNING, sim_tick=25)  # 25: no decision tick
             decide(36, z1)
 

@@ -7,7 +7,10 @@ Each Proprioception of a tick with ``sim_tick % 12 == 0`` gives one decision: o 
 (deterministic, tanh(mean)), published as a CpgCommand stamped with that same tick. In lockstep mode
 the cpg waits for this command before it computes the block of ticks 12k..12k+11.
 
-z is the latest Skill of the high level. Before any Skill arrives, ``MidConfig.default_z`` (0.5, 0):
+z is the latest Skill of the high level. In realtime a Skill that arrives after the decision of its own mid period
+(the high level decides the same tick, and its answer comes a few ticks later) makes the mid decide again at once
+on the newest proprioception, so the new z acts from there rather than from the next period (in process it acts
+from the high level's tick). Before any Skill arrives, ``MidConfig.default_z`` (0.5, 0):
 straight ahead at half speed, which matches the ‖z‖ = 0.5 a freshly started cpg uses for ω_m, so a
 stack without a high level walks forward. When the high level is lost (PeerWatch: liveliness gone or
 heartbeat missed) the last z is kept and the state is DEGRADED (brief §4).
@@ -113,18 +116,32 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> int:
         pending: tuple[Proprioception, bool] | None = None  # decision waiting for its inputs, lockstep
         action_error = ""
         tick = 0
+        decided_tick, decided_z_tick, z_tick = -1, -1, -1  # the last decision's tick and its Skill's; the Skill's
+        redecisions = 0  # realtime: decisions taken again when the high level's z of their period came after them
         woke: Proprioception | None = None  # what the idle wait below received
         while not stop_event.is_set():
             peers.poll()
             cpg_in.poll()
             clock_in.poll()
+            redo = False
             if (skill := skill_in.poll()) is not None:
                 z, skill_seen = skill_z(skill), True
+                # realtime: the high level decided the tick of this period's decision, which went out first with
+                # the old z; decide again now, as in process the new z acts from the high level's tick on
+                redo = (
+                    decided_tick // MID_PERIOD_TICKS == skill.header.sim_tick // MID_PERIOD_TICKS
+                    and decided_z_tick != skill.header.sim_tick
+                    and not is_lockstep(clock_in)
+                )
+                z_tick = skill.header.sim_tick
             prop, woke = (woke if woke is not None else prop_in.poll()), None
             if prop is not None:
                 tick = prop.header.sim_tick
                 if gate.due(tick):
                     pending = prop, False
+            if redo and pending is None and prop_in.latest is not None:
+                pending = prop_in.latest, False
+                redecisions += 1
             high_alive = peers.alive("high")
             if pending is not None:
                 prop, lockstep = pending
@@ -161,6 +178,7 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> int:
                     else:
                         action_error = ""
                         command_out.put(command, t)
+                        decided_tick, decided_z_tick = t, z_tick
             elif prop_in.latest is not None and is_lockstep(clock_in):  # the sim still stands at the decided tick
                 command_out.repeat(prop_in.latest.header.sim_tick)
             waiting = prop_in.age_s() > cfg.sim_timeout_s
@@ -173,9 +191,10 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> int:
         node.set_state(ServiceState.SERVICE_STATE_STOPPING)
         node.heartbeat(tick, force=True)
         log.info(
-            "stopping after %d commands (%d late decisions, %d repeated in lockstep)",
+            "stopping after %d commands (%d late decisions, %d taken again for a late z, %d repeated in lockstep)",
             command_out.sent,
             gate.late_decisions,
+            redecisions,
             command_out.repeated,
         )
     return 0

@@ -143,7 +143,8 @@ class HighConfig:
     sim_timeout_s: float = 0.5
     """no proprioception for this long [s]: the sim is absent, state WAITING"""
     catch_up: bool = True
-    """decide on the first tick read of a period whose first tick was overwritten unread (realtime)"""
+    """realtime: decide on the first tick read of a period whose first tick was overwritten unread, and on the first
+    tick read after a start (``DecisionGate``)"""
     torch_threads: int = 1
     """torch intra-op threads"""
     name: str = "high"

@@ -76,7 +76,8 @@ class MidConfig:
     sim_timeout_s: float = 0.5
     """no proprioception for this long [s]: the sim is absent, state WAITING"""
     catch_up: bool = True
-    """act on the first tick read of a period whose first tick was overwritten unread (realtime)"""
+    """realtime: act on the first tick read of a period whose first tick was overwritten unread, and on the first
+    tick read after a start (``DecisionGate``)"""
     expect: tuple[str, ...] = ()
     """lockstep: levels (high) that must be alive before the first decision (waited for as long as it takes)"""
     torch_threads: int = 1

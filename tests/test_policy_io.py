@@ -68,6 +68,8 @@ def test_decision_gate() -> None:
     assert not gate.due(38) and gate.due(0)  # a lower tick: the sim restarted
     strict = DecisionGate(12, catch_up=False)
     assert [t for t in (11, 13, 24) if strict.due(t)] == [24]
+    joined = DecisionGate(12)  # a level that joins a lockstep run late waits for the next period
+    assert [t for t in (5, 6, 12, 30, 36) if joined.due(t, lockstep=True)] == [12, 36]
 
 
 def test_high_observation_and_commands() -> None:

@@ -149,6 +149,7 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
             if not lockstep and last_tick >= 0 and 0 < missed <= CATCH_UP_MAX_TICKS:
                 cpg.advance(missed)  # the ticks the sim stepped on held targets: the oscillator ran on
                 caught_up += missed
+                ramp_k += missed if ramp_from is not None else 0  # the bumpless blend runs on sim time too
             mid_alive, high_alive = watch.alive("mid", lockstep), watch.alive("high", lockstep)
             before = _inputs(cpg)
             if not high_alive:

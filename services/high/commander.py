@@ -256,7 +256,7 @@ def main(cfg: CommanderConfig, stop: Stop | None = None) -> int:
                     tick = prop.header.sim_tick
                     if cfg.keyboard:  # the torso's yaw, for the steering of the next decision
                         teleop.observe_yaw(float(yaw_from_quat(np.asarray(prop.imu_quat)[None])[0]))
-                    if gate.due(tick):
+                    if gate.due(tick, lockstep=is_lockstep(clock_in)):
                         z = teleop.z_for() if cfg.keyboard else np.asarray(cfg.z)
                         publish_command(lateral_out, skill_out, teleop.next_delta(), z, tick)
                         if cfg.keyboard:

@@ -186,7 +186,7 @@ def main(cfg: HighConfig, stop: Stop | None = None) -> int:
             peers.poll()
             if (prop := prop_in.poll()) is not None:
                 tick = prop.header.sim_tick
-                if gate.due(tick):
+                if gate.due(tick, lockstep=is_lockstep(clock_in)):
                     pending = (prop, time.monotonic(), False)
             if pending is not None:
                 prop, since_s, lockstep = pending

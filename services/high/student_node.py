@@ -139,7 +139,7 @@ def main(cfg: StudentNodeConfig, stop: Stop | None = None) -> int:
             peers.poll()  # every loop: its heartbeat channel is a bounded FIFO
             if (prop := prop_in.poll()) is not None:
                 tick = prop.header.sim_tick
-                if gate.due(tick):
+                if gate.due(tick, lockstep=is_lockstep(clock_in)):
                     pending = (prop, time.monotonic(), False)
             if pending is not None:
                 prop, since_s, lockstep = pending

@@ -384,6 +384,8 @@ class StudentTrainer:
         self.decisions, self.updates, self.episodes = (int(x) for x in state["counters"])  # type: ignore[attr-defined]
         self.norm_set = bool(state["norm_set"])
         self.teacher_drives = np.asarray(state["teacher_drives"], dtype=bool)
+        if self.cfg.student.late_levels and self.decisions >= self.cfg.student.late_after_decisions:
+            self.obs = self.env.reset(np.ones(self.env.n, bool), levels=self.draw_levels(self.env.n))  # resumed late
 
     def close(self) -> None:
         self.cameras.close()

@@ -70,11 +70,11 @@ from services.sim import tasks
 TICK_S = 0.02
 """period of the main loop [s]"""
 UNRESPONSIVE_AFTER_S = 0.5
+"""a running service whose last heartbeat is older than this is shown unresponsive [s] (5 missed beats)"""
 GATE_SETTLE_S = 0.5
-"""the start gate opens this long after the last service turned healthy: the sim repeats tick 0 every 0.1 s
+"""the start gate opens this long after the last service turned healthy [s]: the sim repeats tick 0 every 0.1 s
 meanwhile, so a level that just came up answers tick 0 before the first step (else the high level, often the
 last one up, missed tick 0 and the robot walked its first 0.6 s without a decision: docs/launcher.md)"""
-"""a running service whose last heartbeat is older than this is shown unresponsive [s] (5 missed beats)"""
 MAX_BACKOFF_S = 30.0
 """cap of the doubling restart delay [s]"""
 KILL_WAIT_S = 5.0
@@ -536,7 +536,8 @@ class Supervisor:
                     self.say(f"{s.name} {s.reason}")
 
     def _open_gate(self, now: float) -> None:
-        """Open the start gate once every service is healthy, has given up, or is past its healthy timeout."""
+        """Open the start gate once every service is healthy, has given up, or is past its healthy timeout, and the
+        last one turned healthy ``GATE_SETTLE_S`` ago."""
         if self.gate_open_s is not None or self._node is None:
             return
         late = []

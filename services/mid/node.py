@@ -138,7 +138,7 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> int:
             prop, woke = (woke if woke is not None else prop_in.poll()), None
             if prop is not None:
                 tick = prop.header.sim_tick
-                if gate.due(tick):
+                if gate.due(tick, lockstep=is_lockstep(clock_in)):
                     pending = prop, False
             if redo and pending is None and prop_in.latest is not None:
                 pending = prop_in.latest, False

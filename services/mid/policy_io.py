@@ -163,7 +163,8 @@ class DecisionGate:
     (or restarts) while the sim runs: it acts on the first tick it reads rather than leave the robot without
     its decision until the next period (the slope teacher whose first decision came at tick 120 instead of 0 did
     not climb, on the bus and in process alike; docs/bus.md, "Clocks"). Without ``catch_up`` only a period's first
-    tick opens it. A tick lower than the last one seen means the sim restarted: the gate starts over.
+    tick opens it, nor in lockstep (a level that joins a lockstep run late waits for the next period, where the
+    others wait for it). A tick lower than the last one seen means the sim restarted: the gate starts over.
     """
 
     def __init__(self, period_ticks: int, catch_up: bool = True) -> None:
@@ -175,8 +176,9 @@ class DecisionGate:
         self.last_decision_period = -1
         self.late_decisions = 0  # decisions taken after their tick was missed [-]
 
-    def due(self, tick: int) -> bool:
-        """Whether the level acts on a message of ``tick`` (each period at most once)."""
+    def due(self, tick: int, lockstep: bool = False) -> bool:
+        """Whether the level acts on a message of ``tick`` (each period at most once); in ``lockstep`` (the sim's
+        Clock says so) only a period's first tick opens it, whatever ``catch_up``."""
         tick = int(tick)
         if tick < self.last_seen_tick:
             self.last_seen_tick, self.last_decision_period = -1, -1
@@ -185,7 +187,7 @@ class DecisionGate:
         if period <= self.last_decision_period:
             return False
         on_time = tick % self.period_ticks == 0
-        late = self.catch_up and (prev < 0 or prev // self.period_ticks < period)
+        late = self.catch_up and not lockstep and (prev < 0 or prev // self.period_ticks < period)
         if on_time or late:
             self.last_decision_period = period
             self.late_decisions += int(not on_time)

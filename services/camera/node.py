@@ -1,4 +1,6 @@
-"""The camera service: renders the head depth camera of its own copy of the scene at 10 Hz of wall time; in
+"""The camera service: renders the head depth camera of its own copy of the scene at 10 Hz of wall time, and in
+realtime also at once for the first body state of each high-level decision period (the image the student waits
+for: from the decision tick or a tick after it, not up to 0.1 s later); in
 lockstep, once per decision tick (t % 120 == 0) from that tick's body state and joint angles, and nothing between,
 so that the image and the noise drawn for it are those of the in-process rollout (``RobotCameras``); the same image
 again every 0.1 s while the sim stands at that tick (a high level that joins late gets it, as the sim's tick).
@@ -57,6 +59,9 @@ log = logging.getLogger("cns.camera")
 SERVICE = "camera"
 _LOOP_SLEEP_MAX_S = 0.02  # longest sleep of the loop: inputs are polled and signals seen at >= 50 Hz
 _LOCKSTEP_POLL_S = 0.001  # lockstep: the sim waits for the decision's image, so look often
+DECISION_FRAME_TICKS = 8
+"""realtime: a body state within this many ticks after a decision tick (t % 120 == 0) gets its image at once (the
+student's input), and this many ticks before one the loop wakes with every body state to see it come"""
 
 
 @dataclass(frozen=True)
@@ -170,6 +175,7 @@ def _loop(node: Node, camera: DepthCamera, cfg: CameraServiceConfig, stop: Stop)
     period_s = 1.0 / cfg.hz
     next_frame_s = time.monotonic()
     sim_tick, frames, last_decision_tick = 0, 0, -1
+    last_decision_period = -1  # realtime: the high-level period whose decision image went out
     while not stop.is_set():
         body_in.poll()  # every loop, so that garbage is counted as it comes
         prop_in.poll()
@@ -193,7 +199,19 @@ def _loop(node: Node, camera: DepthCamera, cfg: CameraServiceConfig, stop: Stop)
             next_frame_s = time.monotonic()
             continue
         now_s = time.monotonic()
-        if now_s >= next_frame_s:
+        period = sim_tick // HIGH_PERIOD_TICKS
+        fresh_body = body is not None and body_in.age_s() <= cfg.stale_after_s
+        decision_frame = period != last_decision_period and sim_tick % HIGH_PERIOD_TICKS < DECISION_FRAME_TICKS
+        if body is not None and fresh_body and decision_frame:
+            # realtime: the image of the high level's decision tick (or the first tick after it the loop saw) at
+            # once, not at the next 10 Hz frame: the student waits for it, and in process it is that tick's
+            prop_d: Proprioception | None = prop_in.latest
+            fresh_joints = prop_d is not None and prop_in.age_s() <= cfg.stale_after_s
+            camera.set_pose(body, np.asarray(prop_d.joint_pos) if fresh_joints and prop_d is not None else None)
+            depth_out.put(camera.message(camera.render(), sim_tick), sim_tick)
+            frames, last_decision_period = frames + 1, period
+            next_frame_s = now_s + period_s  # the 10 Hz stream goes on from this frame
+        elif now_s >= next_frame_s:
             next_frame_s += period_s
             if next_frame_s < now_s:  # fell behind (slow render, suspended): skip, do not burst
                 next_frame_s = now_s + period_s
@@ -211,6 +229,10 @@ def _loop(node: Node, camera: DepthCamera, cfg: CameraServiceConfig, stop: Stop)
         node.heartbeat(sim_tick)
         if cfg.max_frames is not None and frames >= cfg.max_frames:
             break
-        stop.wait(min(_LOOP_SLEEP_MAX_S, max(0.0, next_frame_s - time.monotonic())))
+        sleep_s = min(_LOOP_SLEEP_MAX_S, max(0.0, next_frame_s - time.monotonic()))
+        if HIGH_PERIOD_TICKS - sim_tick % HIGH_PERIOD_TICKS <= DECISION_FRAME_TICKS:
+            body_in.wait(sleep_s)  # a decision tick is near: wake with each body state (200 Hz)
+        else:
+            stop.wait(sleep_s)
     node.set_state(ServiceState.SERVICE_STATE_STOPPING)
     node.heartbeat(sim_tick, force=True)

@@ -149,7 +149,8 @@ def main(cfg: StudentNodeConfig, stop: Stop | None = None) -> int:
                 t = prop.header.sim_tick
                 image: DepthImage | None = depth_in.latest
                 terrain: PrivilegedTerrain | None = terrain_in.latest
-                image_ready = image is not None and image.header.sim_tick >= t
+                # an image of this period's decision tick or later (a late decision: the image of the tick it missed)
+                image_ready = image is not None and image.header.sim_tick >= t - t % HIGH_PERIOD_TICKS
                 terrain_ready = terrain is None or same_period(terrain.header.sim_tick, t)
                 camera_seen |= peers.alive(CAMERA)
                 if lockstep:  # each input waited for while it can still come

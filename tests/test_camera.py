@@ -437,3 +437,52 @@ def test_service_publishes_depth_drops_garbage_and_exits_on_signal(
             proc.kill()
             proc.wait(5)
         hub.close()
+
+
+@pytest.mark.service
+def test_realtime_service_renders_the_decision_tick_at_once(flat_model: mujoco.MjModel) -> None:
+    """Realtime: the first body state of a high-level period near its decision tick (t % 120 == 0) gets its image at
+    once, not at the next frame of ``--hz`` (here one every 5 s): the student waits for it."""
+    import time
+
+    from services.camera.node import DECISION_FRAME_TICKS
+
+    robot = f"camdec{os.getpid()}"
+    bus = BusConfig(robot=robot, hub=f"tcp/127.0.0.1:{free_port()}", is_hub=True)
+    env = {**os.environ, "CNS_ZENOH_HUB": bus.hub, "CNS_ROBOT": robot, "PYTHONPATH": str(ROOT)}
+    xyz, quat = (0.0, 0.0, 0.062), quat_euler(0, 0, 0)
+    joints = home_qpos(flat_model, xyz, quat)[model_index(flat_model).joint_qpos]
+    hub = Node("sim", bus)
+    proc: subprocess.Popen[bytes] | None = None
+    try:
+        body_out, prop_out = hub.output("body_state"), hub.output("proprioception")
+        depth_in = hub.input("depth")
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "services.camera", "--hz", "0.2"], cwd=ROOT, env=env, start_new_session=True
+        )
+        tick = [100]
+
+        def feed() -> None:
+            body_out.put(_body_state(tick[0], xyz, quat), tick[0])
+            prop_out.put(_proprioception(tick[0], joints, quat), tick[0])
+
+        first = wait_for(lambda: (feed(), depth_in.poll())[1], 30, "the first (timer) frame")
+        assert 100 <= first.header.sim_tick < 120
+        images = []
+        while tick[0] < 140:  # on through the decision tick 120 at 200 Hz
+            tick[0] += 1
+            feed()
+            time.sleep(0.005)
+            if (img := depth_in.poll()) is not None:
+                images.append(img.header.sim_tick)
+        end_s = time.monotonic() + 0.3  # and whatever was still under way
+        while time.monotonic() < end_s:
+            if (img := depth_in.poll()) is not None:
+                images.append(img.header.sim_tick)
+            time.sleep(0.01)
+        assert len(images) == 1 and 120 <= images[0] < 120 + DECISION_FRAME_TICKS, images  # the timer's next is 5 s on
+    finally:
+        if proc is not None and proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+            proc.wait(15)
+        hub.close()

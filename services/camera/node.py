@@ -37,7 +37,7 @@ from schemas.heartbeat_pb2 import ServiceState
 from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
 from services.bus.lifecycle import Stop, stop_on_signals
-from services.bus.node import Node, is_lockstep
+from services.bus.node import Input, Node, Output, is_lockstep
 from services.camera.depth import (
     RENDERERS,
     CameraConfig,
@@ -165,6 +165,18 @@ def _decision_frame(body: BodyState | None, prop: Proprioception | None, last_ti
     return t % HIGH_PERIOD_TICKS == 0 and t != last_tick and prop.header.sim_tick == t
 
 
+def _publish_frame(
+    camera: DepthCamera, body: BodyState, prop_in: Input, depth_out: Output, sim_tick: int, stale_s: float
+) -> bool:
+    """Render and publish the image of ``body`` with the latest joint angles (the home stance when they are older
+    than ``stale_s``); whether the joint angles were fresh."""
+    prop: Proprioception | None = prop_in.latest
+    fresh_joints = prop is not None and prop_in.age_s() <= stale_s
+    camera.set_pose(body, np.asarray(prop.joint_pos) if fresh_joints and prop is not None else None)
+    depth_out.put(camera.message(camera.render(), sim_tick), sim_tick)
+    return fresh_joints
+
+
 def _loop(node: Node, camera: DepthCamera, cfg: CameraServiceConfig, stop: Stop) -> None:
     body_in = node.input("body_state")
     prop_in = node.input("proprioception")
@@ -205,23 +217,17 @@ def _loop(node: Node, camera: DepthCamera, cfg: CameraServiceConfig, stop: Stop)
         if body is not None and fresh_body and decision_frame:
             # realtime: the image of the high level's decision tick (or the first tick after it the loop saw) at
             # once, not at the next 10 Hz frame: the student waits for it, and in process it is that tick's
-            prop_d: Proprioception | None = prop_in.latest
-            fresh_joints = prop_d is not None and prop_in.age_s() <= cfg.stale_after_s
-            camera.set_pose(body, np.asarray(prop_d.joint_pos) if fresh_joints and prop_d is not None else None)
-            depth_out.put(camera.message(camera.render(), sim_tick), sim_tick)
+            _publish_frame(camera, body, prop_in, depth_out, sim_tick, cfg.stale_after_s)
             frames, last_decision_period = frames + 1, period
             next_frame_s = now_s + period_s  # the 10 Hz stream goes on from this frame
         elif now_s >= next_frame_s:
             next_frame_s += period_s
             if next_frame_s < now_s:  # fell behind (slow render, suspended): skip, do not burst
                 next_frame_s = now_s + period_s
-            if body is None or body_in.age_s() > cfg.stale_after_s:
+            if body is None or not fresh_body:
                 node.set_state(ServiceState.SERVICE_STATE_WAITING)
             else:
-                prop: Proprioception | None = prop_in.latest
-                fresh_joints = prop is not None and prop_in.age_s() <= cfg.stale_after_s
-                camera.set_pose(body, np.asarray(prop.joint_pos) if fresh_joints and prop is not None else None)
-                depth_out.put(camera.message(camera.render(), sim_tick), sim_tick)
+                fresh_joints = _publish_frame(camera, body, prop_in, depth_out, sim_tick, cfg.stale_after_s)
                 frames += 1
                 node.set_state(
                     ServiceState.SERVICE_STATE_RUNNING if fresh_joints else ServiceState.SERVICE_STATE_DEGRADED

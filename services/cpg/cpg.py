@@ -167,8 +167,8 @@ class Cpg:
         return self.joint_targets()
 
     def advance(self, n_ticks: int) -> None:
-        """Advance ``n_ticks`` ticks with the inputs held, without computing their targets (a realtime cpg that
-        missed sim ticks keeps its phase on the sim clock)."""
+        """Advance the oscillator ``n_ticks`` ticks by eq. (3) with the inputs held, without computing their targets
+        (a realtime cpg that missed sim ticks keeps its phase on the sim clock)."""
         for _ in range(n_ticks):
             self.state = osc.step(self.state, self.mu, self.omega, self.omega_m, self.variant, self.dt)
         if n_ticks > 0:

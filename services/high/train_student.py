@@ -225,6 +225,11 @@ class Dataset:
         self.size, self.next = n, int(state["next"])  # type: ignore[call-overload]
 
 
+def is_late(a: StudentAlgoConfig, decisions: int) -> bool:
+    """Whether the level curriculum has switched to ``late_levels`` after ``decisions`` transitions."""
+    return bool(a.late_levels) and decisions >= a.late_after_decisions
+
+
 class StudentTrainer:
     """The env, the teachers, the cameras, the student and its dataset; ``collect`` and ``learn`` are one step."""
 
@@ -273,8 +278,7 @@ class StudentTrainer:
     def draw_levels(self, n: int) -> np.ndarray:
         """Levels of n new episodes, uniform over ``levels`` (repeats weigh more), over ``late_levels`` late."""
         a = self.cfg.student
-        late = bool(a.late_levels) and self.decisions >= a.late_after_decisions
-        return self.rng.choice(np.asarray(a.late_levels if late else a.levels, np.int64), size=n)
+        return self.rng.choice(np.asarray(a.late_levels if is_late(a, self.decisions) else a.levels, np.int64), size=n)
 
     @property
     def beta(self) -> float:
@@ -384,7 +388,7 @@ class StudentTrainer:
         self.decisions, self.updates, self.episodes = (int(x) for x in state["counters"])  # type: ignore[attr-defined]
         self.norm_set = bool(state["norm_set"])
         self.teacher_drives = np.asarray(state["teacher_drives"], dtype=bool)
-        if self.cfg.student.late_levels and self.decisions >= self.cfg.student.late_after_decisions:
+        if is_late(self.cfg.student, self.decisions):
             self.obs = self.env.reset(np.ones(self.env.n, bool), levels=self.draw_levels(self.env.n))  # resumed late
 
     def close(self) -> None:

@@ -33,12 +33,17 @@ DEFAULT_HUB = "tcp/127.0.0.1:7447"
 DEFAULT_LISTEN = "tcp/127.0.0.1:0"
 TX_QUEUE_BATCHES = 16
 """batches Zenoh queues per link for the data priority before DROP congestion control drops (its default 2; 16 is
-its maximum: a larger value panics the link's pipeline, ``*num <= RBLEN``)"""
+its maximum: a larger value panics the link's pipeline, ``*num <= RBLEN``), and as many for ``EXPRESS_PRIORITY``"""
+EXPRESS_PRIORITY = zenoh.Priority.DATA_HIGH
+"""Zenoh priority of every express output (services.bus.node.Output): each express put is a batch of its own, so
+on the data queue they crowded out the batched streams when a link stalled (the soak's recorder: up to 10 ticks of
+the sim's batched proprioception and body state lost at once); on a queue of their own the batched streams share
+16 batches of up to 64 KiB each, and the express ones keep 16 puts (80 ms of a 200 Hz stream). Heartbeats and the
+realtime clock are batched for the same reason (docs/bus.md, Queues)"""
 
 
 def _split(text: str | None) -> tuple[str, ...]:
     return tuple(e.strip() for e in (text or "").split(",") if e.strip())
-
 
 
 def free_loopback_endpoint() -> str:
@@ -46,6 +51,7 @@ def free_loopback_endpoint() -> str:
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))
         return f"tcp/127.0.0.1:{sock.getsockname()[1]}"
+
 
 @dataclass(frozen=True)
 class BusConfig:
@@ -110,6 +116,7 @@ class BusConfig:
         # 1-ms wait of DROP congestion control (cns soak: 82 of 123 601 lost at the recorder's link, idle machine).
         # 16 batches hold about 25 ms of the sim's ticks; the memory is allocated lazily, only under congestion.
         c.insert_json5("transport/link/tx/queue/size/data", json.dumps(TX_QUEUE_BATCHES))
+        c.insert_json5("transport/link/tx/queue/size/data_high", json.dumps(TX_QUEUE_BATCHES))
         c.insert_json5("scouting/multicast/enabled", "false")
         c.insert_json5("scouting/gossip/enabled", "true")
         if self.open_wait_ms is not None:

@@ -38,7 +38,7 @@ from schemas.header_pb2 import Header
 from schemas.heartbeat_pb2 import Heartbeat, ServiceState
 from schemas.topics import key as topic_key
 from schemas.topics import liveliness_key, load_topics
-from services.bus.config import BusConfig
+from services.bus.config import EXPRESS_PRIORITY, BusConfig
 from services.bus.validate import Checker, Rules
 
 M = TypeVar("M", bound=Message)
@@ -89,9 +89,13 @@ class Output(Generic[M]):
     ) -> None:
         self.key = key_expr
         self.cls = cls
-        # express: sent at once, not batched (the control messages on a tick budget); others may batch
+        # express: sent at once, not batched (the control messages on a tick budget), on a queue of their own
+        # (``EXPRESS_PRIORITY``); the others may batch, so a stalled link holds many of them per queued batch
         self._pub = session.declare_publisher(
-            key_expr, congestion_control=zenoh.CongestionControl.DROP, express=express
+            key_expr,
+            congestion_control=zenoh.CongestionControl.DROP,
+            express=express,
+            priority=EXPRESS_PRIORITY if express else zenoh.Priority.DATA,
         )
         self.source_id = new_source_id() if source_id is None else source_id
         self._seq = itertools.count()  # header.seq of the next put; next() is atomic, and a callback puts too
@@ -406,8 +410,13 @@ class Node:
         self._waker = _Waker(self.session)
         #: ``Header.source_id`` of every output of this Node: new at every start, so a restart is a new stream
         self.source_id = new_source_id()
+        # batched: at 10 Hz against a 0.3-s timeout there is no latency to save, and each express put is a batch
         self._heartbeat = Output(
-            self.session, topic_key("heartbeat", self.robot, service=name), Heartbeat, source_id=self.source_id
+            self.session,
+            topic_key("heartbeat", self.robot, service=name),
+            Heartbeat,
+            express=False,
+            source_id=self.source_id,
         )
         self._inputs: list[Input] = []
         self._outputs: list[Output] = [self._heartbeat]

@@ -208,7 +208,9 @@ def main(cfg: SimConfig, stop: Stop | None = None) -> int:
     mode = ClockMode.CLOCK_MODE_LOCKSTEP if cfg.clock == "lockstep" else ClockMode.CLOCK_MODE_REALTIME
     block_ticks = cfg.block_ticks if cfg.clock == "lockstep" else 0
     with stop_on_signals(stop) as stop, Node("sim", cfg.bus) as node:
-        out_clock = node.output("clock")
+        # express in lockstep, where the next tick waits on it; batched in realtime, where the 200 Hz streams share
+        # the queued batches of a stalled link (the soak's recorder lost runs of clocks when each was a batch)
+        out_clock = node.output("clock", express=cfg.clock == "lockstep")
         out_prop, out_body = node.output("proprioception", express=False), node.output("body_state", express=False)
         targets = node.input("joint_targets", rules=joint_target_rules(leg_geometry(body.model)))
         damage_in = node.input("leg_damage")

@@ -48,6 +48,9 @@ FAULT_SERVICES = ("cpg", "mid", "high", "camera", "recorder")
 """the services the soak hurts (the sim is the hub and the robot's body: not hurt)"""
 KINDS = ("kill", "stop", "restart")
 """SIGKILL; SIGSTOP then SIGCONT after a pause; cns restart"""
+CONTROL_TIMEOUT_S = 30.0
+"""how long a fault's signal request may wait for the launcher's answer [s]: the cli's 5 s ended a soak beside two
+trainings (load average 12), where a launcher busy restarting a service answered later"""
 STARTUP_TIMEOUT_S = 240.0
 """the stack must be healthy this long after launch [s] (torch and MuJoCo load on a busy machine)"""
 DOWN_TIMEOUT_S = 120.0
@@ -293,12 +296,12 @@ def _inject(stack: _Stack, cfg: SoakConfig, t0_s: float) -> list[Fault]:
         at_ns, refused, cont_ns = now_ns(), "", 0
         try:
             if kind == "kill":
-                client.kill(service, "KILL")
+                client.kill(service, "KILL", CONTROL_TIMEOUT_S)
             elif kind == "stop":
-                client.kill(service, "STOP")
+                client.kill(service, "STOP", CONTROL_TIMEOUT_S)
                 time.sleep(pause_s)
                 cont_ns = now_ns()
-                client.kill(service, "CONT")
+                client.kill(service, "CONT", CONTROL_TIMEOUT_S)
             else:
                 client.restart(service)
         except LauncherRefused as e:

@@ -38,8 +38,8 @@ EXPRESS_PRIORITY = zenoh.Priority.DATA_HIGH
 """Zenoh priority of every express output (services.bus.node.Output): each express put is a batch of its own, so
 on the data queue they crowded out the batched streams when a link stalled (the soak's recorder: up to 10 ticks of
 the sim's batched proprioception and body state lost at once); on a queue of their own the batched streams share
-16 batches of up to 64 KiB each, and the express ones keep 16 puts (80 ms of a 200 Hz stream). Heartbeats and the
-realtime clock are batched for the same reason (docs/bus.md, Queues)"""
+16 batches of up to 64 KiB each, and the express ones keep 16 puts (80 ms of a 200 Hz stream). Heartbeats, and in
+realtime the sim's clock and the cpg's targets, are batched for the same reason (docs/bus.md, Queues)"""
 
 
 def _split(text: str | None) -> tuple[str, ...]:

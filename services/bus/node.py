@@ -89,14 +89,9 @@ class Output(Generic[M]):
     ) -> None:
         self.key = key_expr
         self.cls = cls
-        # express: sent at once, not batched (the control messages on a tick budget), on a queue of their own
-        # (``EXPRESS_PRIORITY``); the others may batch, so a stalled link holds many of them per queued batch
-        self._pub = session.declare_publisher(
-            key_expr,
-            congestion_control=zenoh.CongestionControl.DROP,
-            express=express,
-            priority=EXPRESS_PRIORITY if express else zenoh.Priority.DATA,
-        )
+        self._session = session
+        self.express = express
+        self._pub = self._declare(express)
         self.source_id = new_source_id() if source_id is None else source_id
         self._seq = itertools.count()  # header.seq of the next put; next() is atomic, and a callback puts too
         self.sent = 0
@@ -104,6 +99,23 @@ class Output(Generic[M]):
         self.fast = 0  # prepared replies put by ``put_ready`` (from a callback or the loop)
         self._last: tuple[int | None, bytes, float] | None = None  # (tick, payload, monotonic time of the put)
         self._ready: dict[int, bytes] = {}  # tick -> body of the reply prepared for it (header: sim_tick only)
+
+    def _declare(self, express: bool) -> zenoh.Publisher:
+        # express: sent at once, not batched (the control messages on a tick budget), on a queue of their own
+        # (``EXPRESS_PRIORITY``); the others may batch, so a stalled link holds many of them per queued batch
+        return self._session.declare_publisher(
+            self.key,
+            congestion_control=zenoh.CongestionControl.DROP,
+            express=express,
+            priority=EXPRESS_PRIORITY if express else zenoh.Priority.DATA,
+        )
+
+    def set_express(self, express: bool) -> None:
+        """From now on send express or batched (a level that learns the clock's mode: express where the sim waits on
+        the answer, lockstep; batched in realtime). Call it from the loop that puts, not beside ``put_ready``."""
+        if express != self.express:
+            old, self._pub, self.express = self._pub, self._declare(express), express
+            old.undeclare()
 
     def put(self, msg: M, sim_tick: int | None = None) -> None:
         if not isinstance(msg, self.cls):

@@ -137,6 +137,7 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
             if t < last_start:  # the sim restarted: start over, bumplessly
                 last_start = last_tick = -1
             lockstep = clock.mode == ClockMode.CLOCK_MODE_LOCKSTEP
+            out_q.set_express(lockstep)  # realtime: batched, so a stalled link to the recorder holds more ticks
             watch.poll()
             if lockstep and last_tick < 0 and not all(watch.alive(s, lockstep) for s in cfg.expect):
                 continue  # wait for the expected levels; the sim repeats tick t

@@ -20,7 +20,6 @@ from tests.stack import free_port, wait_for
 TIMEOUT_S = 10.0
 
 
-
 @pytest.mark.service
 def test_a_prepared_reply_goes_out_from_the_callback_once_with_the_header_of_the_moment() -> None:
     robot = f"fast{free_port()}"

@@ -106,8 +106,23 @@ def test_render_a_real_recording_frames_size_and_depth_inset(recording: Path, tm
 @pytest.mark.stack
 def test_start_and_end_cut_the_video(recording: Path, tmp_path: Path) -> None:
     mp4 = tmp_path / "cut.mp4"
-    p = cns("render", str(recording), "--out", str(mp4), "--fps", "5", "--width", "64", "--height", "48",
-            "--start", "1", "--end", "2", "--quiet")
+    p = cns(
+        "render",
+        str(recording),
+        "--out",
+        str(mp4),
+        "--fps",
+        "5",
+        "--width",
+        "64",
+        "--height",
+        "48",
+        "--start",
+        "1",
+        "--end",
+        "2",
+        "--quiet",
+    )
     assert p.returncode == 0, p.stderr
     assert len(frames_of(mp4)) == 6  # t = 1.0, 1.2, ..., 2.0 s
     assert p.stderr == ""  # --quiet: no progress

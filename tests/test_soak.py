@@ -27,7 +27,6 @@ from tests.stack import ROOT, free_port, wait_for
 TIMEOUT_S = 10.0
 
 
-
 @pytest.mark.service
 def test_every_put_stamps_seq_and_the_nodes_source_id() -> None:
     robot = f"soak{free_port()}"

@@ -97,7 +97,10 @@ def record_config(args: argparse.Namespace) -> RecorderConfig:
     from services.recorder.record import RecorderConfig  # deferred: mcap and zenoh load here
 
     return RecorderConfig(
-        out=Path(args.out), duration_s=args.duration, topics=args.topics or (), overwrite=args.overwrite,
+        out=Path(args.out),
+        duration_s=args.duration,
+        topics=args.topics or (),
+        overwrite=args.overwrite,
         unchunked=args.unchunked,
         foxglove=args.foxglove,
         bus=_bus(args),

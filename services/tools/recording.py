@@ -62,9 +62,7 @@ def read_topic(path: str | Path, topic: str, key_suffix: str, cls: type[M], hint
     return out
 
 
-def pick_robot(
-    by_robot: dict[str, list[M]], path: str | Path, topic: str, robot: str | None
-) -> tuple[str, list[M]]:
+def pick_robot(by_robot: dict[str, list[M]], path: str | Path, topic: str, robot: str | None) -> tuple[str, list[M]]:
     """``robot`` (or the only robot there is) and its messages."""
     if robot is None:
         if len(by_robot) > 1:

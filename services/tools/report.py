@@ -753,10 +753,14 @@ def _section_damage_and_worlds(inp: Inputs) -> list[str]:
         "multi-objective combined terrain without being affected by limb fracture.”",
     )
     if inp.worlds is None:
-        return out + _missing("Fig. 6a: zero-shot in the unknown worlds", "`cns eval worlds --json`") + [
-            *_table(("piece", "status"), [("Fig. 6b, 6c: morphology and skill traces", f"**{NOT_YET}**")]),
-            "",
-        ]
+        return (
+            out
+            + _missing("Fig. 6a: zero-shot in the unknown worlds", "`cns eval worlds --json`")
+            + [
+                *_table(("piece", "status"), [("Fig. 6b, 6c: morphology and skill traces", f"**{NOT_YET}**")]),
+                "",
+            ]
+        )
     path, r = inp.worlds
     out += [
         f"Fig. 6a: the {r['policy_kind']} zero-shot, camera in the loop ({_tasks_protocol(r)}, a reduced protocol; "

@@ -45,7 +45,6 @@ _LEVEL = {
 }
 
 
-
 class FoxgloveMessage(Protocol):
     """A message of ``foxglove.messages``: its protobuf bytes and its well-known schema."""
 

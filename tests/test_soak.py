@@ -172,3 +172,24 @@ def test_a_life_expects_a_sources_messages_from_its_first_heartbeat_on() -> None
     assert (r.settling, r.lost, r.gap_list[0]["first_seq"], r.gap_list[0]["last_seq"]) == (4, 4, 5, 8)
     assert check([life(None)]).lost == 0  # no beat: routed ROUTE_MAX_S (3 s) after the ready, all settling
     assert check([life(ready)]).lost == 8  # a beat at once: every one of them expected
+
+
+@pytest.mark.maths
+def test_messages_a_stopped_publisher_had_not_sent_are_placed_after_its_sigcont() -> None:
+    ready, s = 10**9, 10**8  # the recorder's ready [ns]; 0.1 s
+    mid = ("cns/r/mid/cpg_command", 7)
+    # mid sent seq 0..9 every 0.1 s, was SIGSTOPped at 0.9 s until 2.9 s, and its seq 10..19 went out after SIGCONT,
+    # while this recorder had been killed at 2.0 s; seq 20 is in a later recorder's file (at 3.1 s)
+    first = {i: ready + i * s for i in range(10)}
+    lf = Life(Path("a.mcap"), True, Path("a.mcap"), {("cns/r/recorder/heartbeat", 1): {0: ready}, mid: first},
+              ready, ready + 9 * s, routes={7: ready})  # fmt: skip
+    lf.end_ns = ready + 20 * s
+    later = Life(Path("b.mcap"), True, Path("b.mcap"), {("cns/r/recorder/heartbeat", 2): {0: ready + 30 * s},
+                 mid: {20: ready + 31 * s}}, ready + 30 * s, ready + 31 * s, routes={7: ready + 30 * s})  # fmt: skip
+    stop = (ready + 9 * s + 10**6, ready + 29 * s)  # 1 ms after seq 9 .. 2.9 s
+    # spread evenly over 0.9 .. 3.1 s (0.2 s apart), seq 10..12 fall in the first life's up time before its
+    # in-flight window: lost
+    assert check([lf, later]).lost == 3
+    # a stopped process sends nothing: they went out after 2.9 s, when no recorder was up
+    assert check([lf, later], frozen={"mid": [stop]}).lost == 0
+    assert check([lf, later], frozen={"high": [stop]}).lost == 3  # another service's stop changes nothing

@@ -7,7 +7,8 @@
 
 A message is named by its key, ``Header.source_id`` (the publishing Node's start) and ``Header.seq`` (0, 1, ...
 per key). What was sent is known from the files themselves: every stream's seq numbers seen in any file, and every
-seq number between two seen ones (a publisher numbers without holes), its send time interpolated between theirs.
+seq number between two seen ones (a publisher numbers without holes), its send time interpolated between theirs
+over the publisher's running time (a SIGSTOPped process sends nothing: its stop windows are left out).
 Seq numbers below the first one seen of a stream were sent before it, at unknown times: counted as ``unseen_head``,
 never as lost.
 
@@ -28,7 +29,7 @@ both are counted, neither is lost. Times are the senders' ``time.monotonic_ns()`
 from __future__ import annotations
 
 import bisect
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -181,8 +182,42 @@ class CheckResult:
     """largest time from a life's newest message to its end [s]: how far behind the recorder was when it went"""
 
 
-def known_messages(lives: Sequence[Life]) -> dict[Stream, tuple[list[int], list[int]]]:
-    """Per stream, every seq number known to have been sent (seen, or between two seen) and its send time [ns]."""
+def service_of(key: str) -> str:
+    """The publishing service of a key ``cns/<robot>/<service>/<topic>``."""
+    parts = key.split("/")
+    return parts[2] if len(parts) > 3 else ""
+
+
+def _running_time(ta: int, tb: int, frozen: Sequence[tuple[int, int]], fraction: float) -> int:
+    """The time ``fraction`` of the way from ``ta`` to ``tb`` counting only the publisher's running time (outside
+    its SIGSTOP..SIGCONT windows ``frozen``); plain interpolation when it was frozen the whole time."""
+    pieces, start = [], ta
+    for a, b in sorted(frozen):
+        if b <= start or a >= tb:
+            continue
+        if a > start:
+            pieces.append((start, a))
+        start = max(start, b)
+    if tb > start:
+        pieces.append((start, tb))
+    total = sum(b - a for a, b in pieces)
+    if total <= 0:
+        return ta + int((tb - ta) * fraction)
+    left = total * fraction
+    for a, b in pieces:
+        if left <= b - a:
+            return a + int(left)
+        left -= b - a
+    return tb
+
+
+def known_messages(
+    lives: Sequence[Life], frozen: Mapping[str, Sequence[tuple[int, int]]] | None = None
+) -> dict[Stream, tuple[list[int], list[int]]]:
+    """Per stream, every seq number known to have been sent (seen, or between two seen) and its send time [ns].
+    ``frozen``: service -> its SIGSTOP..SIGCONT windows [ns]; a stopped process sends nothing, so the unseen seq
+    numbers between two seen ones are spread over the publisher's running time only."""
+    frozen = frozen or {}
     seen: dict[Stream, dict[int, int]] = {}
     for life in lives:
         for stream, in_file in life.streams.items():
@@ -198,17 +233,21 @@ def known_messages(lives: Sequence[Life]) -> dict[Stream, tuple[list[int], list[
             if b is None or b == a + 1:
                 continue
             ta, tb = by_seq[a], by_seq[b]
+            windows = frozen.get(service_of(stream[0]), ())
             for s in range(a + 1, b):  # sent between a and b: interpolated send time
                 all_seqs.append(s)
-                times.append(ta + (tb - ta) * (s - a) // (b - a))
+                times.append(_running_time(ta, tb, windows, (s - a) / (b - a)))
         out[stream] = (all_seqs, times)
     return out
 
 
-def check(lives: Sequence[Life], max_gaps: int = 20) -> CheckResult:
-    """Lost, in-flight and settling messages of every life (module docstring); the first ``max_gaps`` gaps."""
+def check(
+    lives: Sequence[Life], max_gaps: int = 20, frozen: Mapping[str, Sequence[tuple[int, int]]] | None = None
+) -> CheckResult:
+    """Lost, in-flight and settling messages of every life (module docstring); the first ``max_gaps`` gaps.
+    ``frozen``: the publishers' SIGSTOP..SIGCONT windows per service (``known_messages``)."""
     r = CheckResult()
-    known = known_messages(lives)
+    known = known_messages(lives, frozen)
     settle_ns, in_flight_ns = int(SETTLE_S * 1e9), int(IN_FLIGHT_S * 1e9)
     r.recorded = sum(life.messages for life in lives)
     r.unseen_head = sum(seqs[0] for seqs, _ in known.values() if seqs)

@@ -345,7 +345,11 @@ def _recording(folder: Path, faults: list[Fault], down_ns: int) -> tuple[rec_che
         }
         for life in lives
     ]
-    return rec_check.check(lives), files, unreadable
+    frozen: dict[str, list[tuple[int, int]]] = {}
+    for f in faults:  # a stopped publisher sends nothing: its unseen messages were sent outside these windows
+        if f.kind == "stop" and not f.refused and f.cont_ns:
+            frozen.setdefault(f.service, []).append((f.at_ns, f.cont_ns))
+    return rec_check.check(lives, frozen=frozen), files, unreadable
 
 
 def soak(cfg: SoakConfig) -> SoakResult:

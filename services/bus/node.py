@@ -251,7 +251,7 @@ class Input(Generic[M]):
     blocks on it (woken straight from Rust). Decoding and validation run in the caller's thread.
     """
 
-    RING = 8  # room for the newest value next to a few wake samples; the newest real sample wins
+    RING = 8  # room for the newest value next to a few wake samples (and garbage); the newest valid sample wins
 
     def __init__(
         self,
@@ -276,17 +276,25 @@ class Input(Generic[M]):
         self._last_log_s = -float("inf")
         self._logged = 0
 
-    def _newest(self, first: zenoh.Sample | None) -> zenoh.Sample | None:
-        """The newest non-wake sample among ``first`` and what the ring holds now."""
-        newest = None if first is None or _is_wake(first) else first
+    def _pending(self, first: zenoh.Sample | None) -> list[zenoh.Sample]:
+        """The non-wake samples among ``first`` and what the ring holds now, oldest first."""
+        out = [] if first is None or _is_wake(first) else [first]
         while (s := self._sub.try_recv()) is not None:
             if not _is_wake(s):
-                newest = s
-        return newest
+                out.append(s)
+        return out
+
+    def _newest_valid(self, samples: list[zenoh.Sample]) -> M | None:
+        """The newest valid message of ``samples``, tried newest first: each invalid one on the way is dropped and
+        counted, the older ones are superseded. So garbage sent after a valid message does not hide it."""
+        for sample in reversed(samples):
+            if (msg := self._accept(sample)) is not None:
+                return msg
+        return None
 
     def poll(self) -> M | None:
         """The newest valid message that arrived since the last poll, or None."""
-        return self._accept(self._newest(None))
+        return self._newest_valid(self._pending(None))
 
     def poll_all(self) -> list[M]:
         """Every valid message waiting in the ring, oldest first (for on-demand commands, where the
@@ -298,17 +306,17 @@ class Input(Generic[M]):
         return out
 
     def wait(self, timeout_s: float) -> M | None:
-        """Block up to ``timeout_s`` (to within ``WAKE_PERIOD_S``) for a sample, then as ``poll``."""
-        sample = self._newest(None)
-        if sample is None and timeout_s > 0.0:
+        """Block up to ``timeout_s`` (to within ``WAKE_PERIOD_S``) for a valid message, then as ``poll``."""
+        msg = self._newest_valid(self._pending(None))
+        if msg is None and timeout_s > 0.0:
             deadline = time.monotonic() + timeout_s
             self._waker.arm(self.key)
             try:
-                while sample is None and time.monotonic() < deadline:
-                    sample = self._newest(self._sub.recv())
+                while msg is None and time.monotonic() < deadline:
+                    msg = self._newest_valid(self._pending(self._sub.recv()))
             finally:
                 self._waker.disarm(self.key)
-        return self._accept(sample)
+        return msg
 
     def _accept(self, sample: zenoh.Sample | None) -> M | None:
         if sample is None:

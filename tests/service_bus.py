@@ -152,8 +152,27 @@ def stop(proc: subprocess.Popen[str]) -> tuple[int, str]:
     return proc.returncode, err
 
 
+def _is_copy(a: Any, b: Any) -> bool:
+    """``a`` repeats ``b``: the same tick and content, only seq and send time differ (``Output.repeat``)."""
+    if a.header.sim_tick != b.header.sim_tick:
+        return False
+    a2, b2 = type(a)(), type(b)()
+    a2.CopyFrom(a)
+    b2.CopyFrom(b)
+    a2.ClearField("header")
+    b2.ClearField("header")
+    return bool(a2.SerializeToString(deterministic=True) == b2.SerializeToString(deterministic=True))
+
+
 def next_message(inp: Input, tick: int, what: str) -> Any:
-    """The next message on ``inp``; it must carry ``tick``."""
-    msg = wait_for(inp.poll, WAIT_S, what, POLL_S)
+    """The next message on ``inp`` that is not a copy of the last one read (lockstep re-sends an answer every 0.1 s
+    while the sim stands at its tick, docs/bus.md); it must carry ``tick``."""
+    last = inp.latest
+
+    def fresh() -> Any:
+        msg = inp.poll()
+        return None if msg is None or (last is not None and _is_copy(msg, last)) else msg
+
+    msg = wait_for(fresh, WAIT_S, what, POLL_S)
     assert msg.header.sim_tick == tick, f"{what}: got tick {msg.header.sim_tick}, expected {tick}"
     return msg

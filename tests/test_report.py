@@ -19,6 +19,7 @@ from services.tools.report import BASELINES, NOT_YET, recorded_markdown
 ROOT = Path(__file__).resolve().parents[1]
 SECTIONS = (
     "## Fig. 2b, 2c",
+    "## Fig. 2d",
     "## Fig. 2e",
     "## Fig. 3b",
     "## Fig. 3c",
@@ -85,7 +86,8 @@ def test_quick_report_runs_and_quotes_its_jsons(tmp_path: Path) -> None:
     for s in SECTIONS:
         assert s in md, s
     figs = tmp_path / "results"
-    for png in ("fig2b_gait.png", "fig2e_osc.png", "fig3b_skills.png", "fig3c_gaits.png", "fig4c_tasks.png"):
+    pngs = ("fig2b_gait", "fig2d_shapes", "fig2e_osc", "fig3b_skills", "fig3c_gaits", "fig4c_tasks")
+    for png in (f"{p}.png" for p in pngs):
         assert (figs / png).stat().st_size > 10_000, png
         assert f"](results/{png})" in md
 
@@ -94,6 +96,15 @@ def test_quick_report_runs_and_quotes_its_jsons(tmp_path: Path) -> None:
     for name, w in walk["walks"].items():
         assert _row(md, name)[2] == f"{w['forward_m']:.2f}"
     assert walk["walks"]["forward"]["forward_m"] > 0 > walk["walks"]["backward"]["forward_m"]
+
+    shapes = {s["name"]: s for s in json.loads((figs / "fig2d_shapes.json").read_text())["shapes"]}
+    for name, sh in shapes.items():
+        assert _row(md, name)[4:6] == [f"{sh['torso_height_m']:.3f}", f"{sh['stance_width_m']:.3f}"]
+        assert not sh["fell"], name
+    # m_p changes the body as eq. (4) says: h raises the torso, w_y spreads the feet, g_c lifts them
+    assert shapes["low"]["torso_height_m"] < shapes["default"]["torso_height_m"] < shapes["tall"]["torso_height_m"]
+    assert shapes["narrow"]["stance_width_m"] < shapes["default"]["stance_width_m"] < shapes["wide"]["stance_width_m"]
+    assert shapes["high step"]["foot_lift_m"] > shapes["default"]["foot_lift_m"]
 
     osc = json.loads((figs / "fig2e_osc.json").read_text())
     assert osc["trace_equals_runtime"]

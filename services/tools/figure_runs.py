@@ -1,5 +1,5 @@
-"""In-process runs that make the paper's CPG and skill figures (``cns figure walk|osc|gaits``), each writing a PNG and a
-JSON of what it measured, so that ``cns report`` can quote the numbers without running anything.
+"""In-process runs that make the paper's CPG and skill figures (``cns figure walk|shapes|osc|gaits``), each writing a
+PNG and a JSON of what it measured, so that ``cns report`` can quote the numbers without running anything.
 
 - ``walk`` (Fig. 2b, 2c): the CPG alone (neutral μ, ω: the tripod from α, eq. (1)–(4)) walks forward with the default
   step length l and backward with −l; the gait diagram of the forward walk (measured contact and commanded stance).
@@ -8,6 +8,9 @@ JSON of what it measured, so that ``cns report`` can quote the numbers without r
   ``z_norm_low`` at ``fall_end_s`` and held there: ω_m = u(‖z‖) Ω falls, and α, θ and φ slow together. Measured
   rates are compared with eq. (1)'s: α̇ = ω_m / 2 (tripod locked, coupling 0), θ̇ = f(ω_i), r → f(μ_i); foot X and Z
   with eq. (4)'s stride l (r − 1) (amplitude-limited, docs/cpg.md) and −h + g_c, −h − g_p.
+- ``shapes`` (Fig. 2d): the CPG alone walks forward with each of ``SHAPES`` (the default m_p and one Table 1 extreme
+  at a time); measured from the bodies' poses over the last ``window_s``: torso height, the width between the left
+  and right feet, each foot's lift and stride in the torso frame; a front view of each shape where GL renders.
 - ``gaits`` (Fig. 3c): the shipped mid policy with the 24 skills of ``cns eval skills`` (‖z‖ = 1/3, 2/3, 1 ×
   β = 0°, 45°, ..., 315°; the unit skills are z1..z8) on the default morphology, ω_m = u(‖z‖) Ω; gait diagrams of
   z1, z3, z5, z7 (the paper's four) over the last ``plot_window_s``, and per unit skill over the last
@@ -96,6 +99,133 @@ def walk_figure(cfg: WalkFigureConfig, out_dir: Path) -> dict[str, Any]:
             result["png"] = gait_plot(contact, phase, out_dir / "fig2b_gait.png", cfg.gait_window_s, title).name
     (out_dir / "fig2c_walk.json").write_text(json.dumps(result, indent=2) + "\n")
     return result
+
+
+# -- Fig. 2d -------------------------------------------------------------------------------------------
+SHAPES: tuple[tuple[str, dict[str, float]], ...] = (
+    ("default", {}),
+    ("low", {"h": 0.02}),
+    ("tall", {"h": 0.08}),
+    ("narrow", {"wy": 1.1}),
+    ("wide", {"wy": 1.5}),
+    ("high step", {"gc": 0.08}),
+)
+"""Fig. 2d's shapes: the default m_p and one Table 1 extreme at a time of the parameters that change the posture
+(h, w_y) and the swing (g_c); the paper's figure shows shapes, not values, so these are chosen"""
+
+
+@dataclass(frozen=True)
+class ShapesFigureConfig:
+    """The Fig. 2d runs: the CPG alone walking forward with each of ``SHAPES``."""
+
+    seconds: float = 6.0
+    """length of each walk [s]"""
+    window_s: float = 3.0
+    """the shape is measured over the last this many seconds [s]"""
+    z_norm: float = 0.5
+    """‖z‖ on the lateral pathway (ω_m = u(‖z‖) Ω), as ``cns walk``"""
+    seed: int = 0
+    """seed of the initial-state noise"""
+    render: bool = True
+    """a front view of each shape (MuJoCo offscreen GL; where there is none the figure has the plots only)"""
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.window_s <= self.seconds:
+            raise ValueError("window_s must be in (0, seconds]")
+
+
+FRONT_CAMERA = {"distance_m": 0.55, "azimuth_deg": 180.0, "elevation_deg": -6.0}
+"""Fig. 2d's view: from ahead of the robot (it walks along +x), slightly above the torso"""
+
+
+def shapes_figure(cfg: ShapesFigureConfig, out_dir: Path) -> dict[str, Any]:
+    """Walk each shape; measure it from the bodies' poses; writes ``fig2d_shapes.json`` and ``fig2d_shapes.png``."""
+    import mujoco
+
+    from services.cpg.morphology import MORPH_NAMES, morphology_from_kwargs
+    from services.figures.shapes import shapes_plot
+    from services.runtime.walk import WalkConfig, walk
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    n_window = round(cfg.window_s / CPG_DT_S)
+    shapes: list[dict[str, Any]] = []
+    feet_torso: list[np.ndarray] = []  # per shape (ticks, 6, 3): foot centres in the torso frame [m]
+    images: list[np.ndarray | None] = []
+    gl_error = ""
+    for name, overrides in SHAPES:
+        morph = morphology_from_kwargs(**overrides)
+        metrics, rec, rt = walk(WalkConfig(seconds=cfg.seconds, morphology=morph, z_norm=cfg.z_norm, seed=cfg.seed,
+                                           record=True))  # fmt: skip
+        qpos = rec.arrays()[0][-n_window:] if rec is not None else np.empty((0, rt.model.nq))
+        model, data = rt.model, mujoco.MjData(rt.model)
+        sites = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"{leg}_foot") for leg in LEG_NAMES]
+        feet = np.empty((len(qpos), N_LEGS, 3))
+        for k, q in enumerate(qpos):
+            data.qpos[:] = q
+            mujoco.mj_kinematics(model, data)
+            rot = data.xmat[rt.index.torso_body].reshape(3, 3)
+            feet[k] = (data.site_xpos[sites] - data.xpos[rt.index.torso_body]) @ rot  # world -> torso frame
+        left = [i for i, leg in enumerate(LEG_NAMES) if leg.startswith("L")]
+        right = [i for i, leg in enumerate(LEG_NAMES) if leg.startswith("R")]
+        shapes.append(
+            {
+                "name": name,
+                "morphology": dict(zip(MORPH_NAMES, _list4(morph), strict=True)),
+                "torso_height_m": _r4(qpos[:, 2].mean()),
+                "stance_width_m": _r4(feet[:, left, 1].mean() - feet[:, right, 1].mean()),
+                "foot_lift_m": _r4(float(np.mean(feet[:, :, 2].max(axis=0) - feet[:, :, 2].min(axis=0)))),
+                "stride_m": _r4(float(np.mean(feet[:, :, 0].max(axis=0) - feet[:, :, 0].min(axis=0)))),
+                "forward_m": metrics["forward_m"],
+                "fell": metrics["fell"],
+            }
+        )
+        feet_torso.append(feet)
+        image = None
+        if cfg.render and not gl_error:
+            try:
+                image = _front_view(model, data, qpos[-1])
+            except Exception as e:  # no offscreen GL here (ImportError, RuntimeError or mujoco.FatalError)
+                gl_error = f"{type(e).__name__}: {(str(e).splitlines() or [''])[0]}"
+        images.append(image)
+        rt.close()
+    result: dict[str, Any] = {
+        "protocol": asdict(cfg),
+        "legs": list(LEG_NAMES),
+        "shapes": shapes,
+        "rendered": all(im is not None for im in images),
+    }
+    if gl_error:
+        result["render_error"] = gl_error
+    title = (
+        f"Fig. 2d: shapes from m_p, the CPG alone walking (‖z‖ = {cfg.z_norm:g}, last {cfg.window_s:g} s of "
+        f"{cfg.seconds:g} s)"
+    )
+    result["png"] = shapes_plot(shapes, feet_torso, images, list(LEG_NAMES), out_dir / "fig2d_shapes.png", title).name
+    (out_dir / "fig2d_shapes.json").write_text(json.dumps(result, indent=2) + "\n")
+    return result
+
+
+def _front_view(model: Any, data: Any, qpos: np.ndarray, width: int = 320, height: int = 192) -> np.ndarray:
+    """One RGB frame (H, W, 3) of the robot posed at ``qpos``, seen from ahead (``FRONT_CAMERA``)."""
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import mujoco
+
+    g = model.vis.global_
+    g.offwidth, g.offheight = max(g.offwidth, width), max(g.offheight, height)
+    model.vis.quality.offsamples = 0  # software GL: no multisampling (services/tools/video.py)
+    data.qpos[:] = qpos
+    mujoco.mj_forward(model, data)
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.distance, cam.azimuth = FRONT_CAMERA["distance_m"], FRONT_CAMERA["azimuth_deg"]
+    cam.elevation = FRONT_CAMERA["elevation_deg"]
+    cam.lookat[:] = [qpos[0], qpos[1], 0.5 * qpos[2]]  # between the torso and the ground
+    with mujoco.Renderer(model, height, width) as renderer:
+        renderer.update_scene(data, cam)
+        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        return renderer.render().copy()
 
 
 # -- Fig. 2e -------------------------------------------------------------------------------------------
@@ -368,25 +498,27 @@ def _plot_gaits(contact: np.ndarray, skills: list[dict[str, Any]], cfg: GaitsFig
 
 # -- command line ------------------------------------------------------------------------------------
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``cns figure walk|osc|gaits``."""
+    """Add ``cns figure walk|shapes|osc|gaits``."""
     from services.clitools import positive_float
 
     p = subparsers.add_parser(
         "figure",
-        help="the paper's CPG and skill figures from in-process runs (walk: Fig. 2b/2c, osc: Fig. 2e, gaits: Fig. 3c)",
+        help="the paper's CPG and skill figures from in-process runs "
+        "(walk: Fig. 2b/2c, shapes: Fig. 2d, osc: Fig. 2e, gaits: Fig. 3c)",
         description="Run a figure's protocol in process and write its PNG and a JSON of what it measured "
-        f"(default --out {FIG_DIR}, where docs/results.md finds them; `cns report` runs all three).",
+        f"(default --out {FIG_DIR}, where docs/results.md finds them; `cns report` runs all four).",
     )
     ps = p.add_subparsers(dest="figure", metavar="WHICH")
     ps.required = True
     for name, help_ in (
         ("walk", "Fig. 2b/2c: the CPG alone walks forward (l) and backward (−l); gait diagram"),
+        ("shapes", "Fig. 2d: the robot's shapes from m_p (height, width, swing), front views and feet"),
         ("osc", "Fig. 2e: r, α, θ, foot X/Z and joint targets with per-leg (μ, ω), ω_m falling over 12–24 s"),
         ("gaits", "Fig. 3c: gait maps and statistics of the unit skills of a mid policy"),
     ):
         q = ps.add_parser(name, help=help_, description=help_ + ".")
         q.add_argument("--out", type=Path, default=FIG_DIR, help=f"output folder (default {FIG_DIR})")
-        q.add_argument("--seconds", type=positive_float, help="run length [s] (walk 20, osc 30, gaits 30)")
+        q.add_argument("--seconds", type=positive_float, help="run length [s] (walk 20, shapes 6, osc 30, gaits 30)")
         q.add_argument("--seed", type=int, default=0, help="seed of the initial-state noise")
         q.add_argument("--json", action="store_true", help="print the JSON instead of the PNG's path")
         if name == "gaits":
@@ -409,10 +541,16 @@ def _run_figure(args: argparse.Namespace) -> int:
 def run_figure(
     which: str, out_dir: Path, seconds: float | None = None, seed: int = 0, checkpoint: str | None = None
 ) -> dict[str, Any]:
-    """One figure by name (walk, osc, gaits) with its default protocol; ``seconds`` scales osc's 12–24 s window."""
+    """One figure by name (walk, shapes, osc, gaits) with its default protocol; ``seconds`` scales osc's 12–24 s
+    window."""
     if which == "walk":
         wcfg = WalkFigureConfig(seed=seed) if seconds is None else WalkFigureConfig(seconds=seconds, seed=seed)
         return walk_figure(wcfg, out_dir)
+    if which == "shapes":
+        scfg = ShapesFigureConfig(seed=seed)
+        if seconds is not None:
+            scfg = ShapesFigureConfig(seconds=seconds, window_s=min(scfg.window_s, seconds / 2.0), seed=seed)
+        return shapes_figure(scfg, out_dir)
     if which == "osc":
         return osc_figure(scaled_osc(seconds or 30.0, seed), out_dir)
     if which == "gaits":
@@ -426,7 +564,7 @@ def run_figure(
                 seed=seed,
             )
         return gaits_figure(g, out_dir)
-    raise ValueError(f"unknown figure {which!r}; choose walk, osc or gaits")
+    raise ValueError(f"unknown figure {which!r}; choose walk, shapes, osc or gaits")
 
 
 def scaled_osc(seconds: float, seed: int = 0) -> OscFigureConfig:

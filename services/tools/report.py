@@ -2,7 +2,7 @@
 the paper states, in one markdown file.
 
 Two modes:
-- full (default): runs the three cheap in-process figure protocols (``cns figure walk|osc|gaits``, about a minute
+- full (default): runs the four cheap in-process figure protocols (``cns figure walk|shapes|osc|gaits``, about a minute
   on an idle 2-core machine) into ``<out folder>/results/``, then reads those JSONs and the recorded evaluations
   shipped with the checkpoints (``RECORDED``) and writes the markdown and the figures drawn from JSONs.
   ``--recorded-only`` skips the runs and reads the figure JSONs already there. The markdown depends on the JSONs
@@ -72,6 +72,8 @@ class QuickProtocol:
 
     walk_s: float = 4.0
     """each CPG-alone walk [s]"""
+    shapes_s: float = 2.0
+    """each Fig. 2d walk [s] (measured over the last half; no front views)"""
     osc_s: float = 6.0
     """the Fig. 2e run [s]; ω_m falls over 40–80 % of it"""
     gaits_s: float = 4.0
@@ -103,6 +105,7 @@ class Inputs:
 
     quick: bool
     walk: tuple[str, dict[str, Any]] | None = None
+    shapes: tuple[str, dict[str, Any]] | None = None
     osc: tuple[str, dict[str, Any]] | None = None
     gaits: tuple[str, dict[str, Any]] | None = None
     skills: tuple[str, dict[str, Any]] | None = None
@@ -152,6 +155,7 @@ def _read_figures(inp: Inputs, fig_dir: Path, shown_dir: str) -> Inputs:
         return None if data is None else (f"{shown_dir}/{name}", data)
 
     inp.walk, inp.osc, inp.gaits = one("fig2c_walk.json"), one("fig2e_osc.json"), one("fig3c_gaits.json")
+    inp.shapes = one("fig2d_shapes.json")
     return inp
 
 
@@ -190,6 +194,8 @@ def collect_quick(fig_dir: Path, q: QuickProtocol = QUICK, say: Callable[[str], 
     shown = fig_dir.name
     say(f"quick: Fig. 2b/2c walks ({q.walk_s:g} s each)")
     fr.walk_figure(fr.WalkFigureConfig(seconds=q.walk_s, gait_window_s=min(4.0, q.walk_s / 2)), fig_dir)
+    say(f"quick: Fig. 2d shapes ({q.shapes_s:g} s each, not rendered)")
+    fr.shapes_figure(fr.ShapesFigureConfig(seconds=q.shapes_s, window_s=q.shapes_s / 2, render=False), fig_dir)
     say(f"quick: Fig. 2e ({q.osc_s:g} s)")
     fr.osc_figure(fr.scaled_osc(q.osc_s), fig_dir)
     say(f"quick: Fig. 3c gaits ({q.gaits_s:g} s)")
@@ -270,7 +276,7 @@ def figure_links(inp: Inputs, fig_dir: Path, md_dir: Path) -> dict[str, str]:
         return os.path.relpath(p, md_dir).replace(os.sep, "/")
 
     links: dict[str, str] = {}
-    for key, src in (("walk", inp.walk), ("osc", inp.osc), ("gaits", inp.gaits)):
+    for key, src in (("walk", inp.walk), ("shapes", inp.shapes), ("osc", inp.osc), ("gaits", inp.gaits)):
         if src is not None:
             links[key] = rel(fig_dir / str(src[1]["png"]))
     if inp.skills is not None:
@@ -398,7 +404,52 @@ def _section_walk(inp: Inputs) -> list[str]:
         rows,
     )  # fmt: skip
     out += ["", f"![Fig. 2b: gait diagram of the forward walk]({inp.figures.get('walk', '')})", ""]
-    out += _missing("Fig. 2d (shapes from m_p)", "no figure; `cns walk --l --h --gp --gc --wy` sets the shape")
+    return out
+
+
+def _section_shapes(inp: Inputs) -> list[str]:
+    out = ["## Fig. 2d — shapes from the morphological parameters", ""]
+    out += _paper(
+        "Fig. 2 caption",
+        "“The robot can present different shapes by adjusting the morphological parameters of the CPG module "
+        "through the lateral loop.” m_p = {l, h, g_p, g_c, w_y} (Methods §3.2, Table 1) set the body height, the "
+        "width, the ground penetration and clearance and the step length of eq. (4).",
+    )
+    if inp.shapes is None:
+        return out + _missing("Fig. 2d", "run `cns figure shapes` (or `cns report`)")
+    src, r = inp.shapes
+    p = r["protocol"]
+    out += [
+        f"**Here** (`cns figure shapes`; protocol: the CPG alone walking forward on flat ground, 1 robot, "
+        f"{p['seconds']:g} s per shape, neutral μ, ω, ‖z‖ = {p['z_norm']:g}, seed {p['seed']}; measured from the "
+        f"bodies' poses over the last {p['window_s']:g} s, feet in the torso frame; each shape is the default m_p "
+        f"with one Table 1 extreme; source `{src}`):",
+        "",
+    ]
+    rows = []
+    for sh in r["shapes"]:
+        m = sh["morphology"]
+        rows.append(
+            (
+                sh["name"],
+                f"{m['h']:.2f}",
+                f"{m['wy']:.2f}",
+                f"{m['gc']:.2f}",
+                _f(sh["torso_height_m"], 3),
+                _f(sh["stance_width_m"], 3),
+                _f(sh["foot_lift_m"], 3),
+                _f(sh["stride_m"], 3),
+                _f(sh["forward_m"], 2),
+                "yes" if sh["fell"] else "no",
+            )
+        )
+    out += _table(
+        ("shape", "h [m]", "w_y", "g_c [m]", "torso height [m]", "left–right feet [m]", "foot lift [m]",
+         "stride [m]", "forward [m]", "fell"),
+        rows,
+    )  # fmt: skip
+    view = "front views and feet" if r.get("rendered") else "feet only (no offscreen GL where it ran)"
+    out += ["", f"![Fig. 2d: shapes from m_p, {view}]({inp.figures.get('shapes', '')})", ""]
     return out
 
 
@@ -800,7 +851,7 @@ def _summary(inp: Inputs) -> list[str]:
             base.append(BASELINES[n] + ("" if len(have) == len(TEACHER_TASKS) else f" ({', '.join(have)} only)"))
     rows = [
         ("Fig. 2b, 2c", "CPG alone: tripod, forward and backward", status(inp.walk is not None)),
-        ("Fig. 2d", "shapes from m_p", f"**{NOT_YET}** (no figure)"),
+        ("Fig. 2d", "shapes from m_p", status(inp.shapes is not None)),
         ("Fig. 2e", "r, α, θ, foot X/Z; ω_m falling over 12–24 s", status(inp.osc is not None)),
         ("Fig. 3b", "24 skills, directions and ‖z‖", status(inp.skills is not None)),
         ("Fig. 3c", "gait maps of unit skills", status(inp.gaits is not None)),
@@ -827,9 +878,9 @@ def render_markdown(inp: Inputs) -> str:
             "central nervous system* (arXiv 2408.03525). Each section quotes what the paper states, then what this "
             "code measures, with the protocol that produced it and the JSON it came from.",
             "",
-            "Regenerate: `cns report` (runs the Fig. 2b/2c, 2e and 3c protocols, about a minute, then reads "
+            "Regenerate: `cns report` (runs the Fig. 2b/2c, 2d, 2e and 3c protocols, about a minute, then reads "
             "everything), `cns report --recorded-only` (reads only; after a new evaluation JSON is shipped), "
-            "`cns figure walk|osc|gaits` (one figure). Figures and the figure runs' JSONs are in docs/results/.",
+            "`cns figure walk|shapes|osc|gaits` (one figure). Figures and the figure runs' JSONs are in docs/results/.",
             "",
         ]
     if inp.quick:
@@ -842,6 +893,7 @@ def render_markdown(inp: Inputs) -> str:
     body = [
         *_summary(inp),
         *_section_walk(inp),
+        *_section_shapes(inp),
         *_section_osc(inp),
         *_section_skills(inp),
         *_section_gaits(inp),
@@ -861,7 +913,7 @@ def build_report(out: Path, quick: bool = False, run_figures: bool = True, say: 
         inp = collect_quick(fig_dir, say=say)
     else:
         if run_figures:
-            for which in ("walk", "osc", "gaits"):
+            for which in ("walk", "shapes", "osc", "gaits"):
                 say(f"figure {which}")
                 fr.run_figure(which, fig_dir)
         inp = collect_recorded(Path("."), fig_dir)

@@ -25,6 +25,7 @@ from mcap.writer import Writer
 from mcap_protobuf.decoder import DecoderFactory
 
 from schemas import message_class
+from schemas.body_state_pb2 import BodyState
 from schemas.clock_pb2 import Clock, ClockMode
 from schemas.depth_image_pb2 import DepthImage
 from schemas.heartbeat_pb2 import Heartbeat
@@ -324,6 +325,40 @@ def test_unchunked_writes_every_message_through_and_finishes_its_file(
     recorders.append(rec)
     assert rec.proc.wait(timeout=TIMEOUT_S) == 0, rec.stderr
     assert summary_of(clean).statistics.message_count >= 1  # footer and summary written at the end
+
+
+@pytest.mark.service
+def test_a_recorder_catching_up_writes_every_message_and_thins_only_the_dense_views(
+    hub: Hub, recorders: list[Recorder], tmp_path: Path
+) -> None:
+    """A recorder stopped while the sim publishes finds its FIFOs full on SIGCONT: it writes every bus message,
+    and the 200 Hz Foxglove views (transforms, joint states) for the newest samples only (services.recorder.record,
+    ``DENSE_VIEWS``), so it is back in step sooner."""
+    out = tmp_path / "behind.mcap"
+    rec = Recorder(hub, out, "--unchunked")
+    recorders.append(rec)
+    names = ("body_state", "proprioception", "clock")
+    pubs = publishers(hub.node.session, [key(n) for n in names])
+    rec.proc.send_signal(signal.SIGSTOP)
+    n = 200
+    try:
+        for i in range(n):
+            body = stamp(BodyState(position=[0.001 * i, 0.0, 0.1], orientation=[1.0, 0.0, 0.0, 0.0]), i)
+            pubs[key("body_state")].put(body.SerializeToString())
+            pubs[key("proprioception")].put(proprio(i).SerializeToString())
+            pubs[key("clock")].put(clock(i).SerializeToString())
+    finally:
+        rec.proc.send_signal(signal.SIGCONT)
+    rec.wait_written(dict.fromkeys(names, n))
+    assert rec.stop(signal.SIGINT) == 0, rec.stderr
+    got = decoded(out)
+    for name in names:  # every bus message, in order
+        assert [p.header.sim_tick for _, p in got[key(name)]] == list(range(n)), name
+    prefix = f"{load_topics().prefix}/{ROBOT}/viz"
+    tf, joints = got[f"{prefix}/tf"], got[f"{prefix}/joints"]
+    assert 1 <= len(tf) < n and 1 <= len(joints) < n  # thinned while catching up
+    newest_tf = {t.child_frame_id: t for t in tf[-1][1].transforms}["torso"]  # the newest pose is in the view
+    assert newest_tf.translation.x == pytest.approx(0.001 * (n - 1))
 
 
 def _write_recording(path: Path, n: int, period_ns: int, chunk_size_bytes: int = 256 * 1024) -> list[bytes]:

@@ -167,11 +167,12 @@ def test_a_life_expects_a_sources_messages_from_its_first_heartbeat_on() -> None
         return lf
 
     # seq 1..8 were sent (0.1 .. 0.8 s after the ready) and are not in the file: before mid's first heartbeat in
-    # the file (0.45 s) settling, after it lost
+    # the file (0.45 s) and within the 0.5 s after the ready settling, after both lost
     r = check([life(ready + 45 * s // 10)])
     assert (r.settling, r.lost, r.gap_list[0]["first_seq"], r.gap_list[0]["last_seq"]) == (4, 4, 5, 8)
     assert check([life(None)]).lost == 0  # no beat: routed ROUTE_MAX_S (3 s) after the ready, all settling
-    assert check([life(ready)]).lost == 8  # a beat at once: every one of them expected
+    # a beat at once: expected from the end of the settling window (0.5 s after the ready) on, as after a SIGCONT
+    assert check([life(ready)]).lost == 4
 
 
 @pytest.mark.maths

@@ -57,6 +57,12 @@ FLUSH_PERIOD_S = 1.0
 TOPIC_METADATA = "cns.topic"  # channel metadata: the topic name of schemas/topics.yaml
 FIFO_CAPACITY = 1 << 16
 _DRAIN_BATCH = 1000  # messages per topic and loop pass before the timers are served
+DENSE_VIEWS = frozenset({"body_state", "proprioception"})
+"""topics whose Foxglove view (the 200 Hz transforms and joint states) a recorder that is behind makes for the newest
+sample of a pass only: every bus message is still written, and catching up after a stall takes less than half the
+time (services.viz costs about 60 % of a message's write)"""
+BEHIND = 4
+"""samples taken from one FIFO in one pass above which the recorder counts as catching up"""
 _IDLE_S = 0.001  # sleep when every FIFO is empty: bounds the error of the receive time stamp
 
 
@@ -141,8 +147,9 @@ class McapSink:
             ch = self.channels[key_expr] = ChannelStats(key_expr, t.name, cid)
         return ch
 
-    def write(self, key_expr: str, t: Topic, payload: bytes, log_time_ns: int) -> bool:
-        """Check that the payload decodes as the topic's message and write it; False if skipped."""
+    def write(self, key_expr: str, t: Topic, payload: bytes, log_time_ns: int, view: bool = True) -> bool:
+        """Check that the payload decodes as the topic's message and write it; False if skipped. ``view``: also the
+        Foxglove messages it gives (with a view)."""
         msg: Message = message_class(t.message)()
         try:
             msg.ParseFromString(payload)
@@ -165,11 +172,21 @@ class McapSink:
         )
         ch.messages += 1
         ch.bytes += len(payload)
+        if view:
+            self._view(key_expr, t, msg, log_time_ns)
+        return True
+
+    def write_view(self, key_expr: str, t: Topic, payload: bytes, log_time_ns: int) -> None:
+        """The Foxglove messages of a payload already written with ``view=False`` (a thinned batch's newest)."""
+        msg: Message = message_class(t.message)()
+        msg.ParseFromString(payload)  # it decoded when written
+        self._view(key_expr, t, msg, log_time_ns)
+
+    def _view(self, key_expr: str, t: Topic, msg: Message, log_time_ns: int) -> None:
         if self.view is not None:
             service = key_expr.split("/")[-2] if t.name == "heartbeat" else ""
             for viz_topic, viz_msg in self.view.on_message(t.name, msg, log_time_ns, service):
                 self.write_viz(viz_topic, viz_msg, log_time_ns)
-        return True
 
     def write_viz(self, topic: str, msg: FoxgloveMessage, log_time_ns: int) -> None:
         """A Foxglove message on ``cns/<robot>/<topic>``, its well-known schema registered on first use."""
@@ -325,12 +342,13 @@ def record(
             declared = sorted(topics, key=lambda t: t.name == "heartbeat")
 
             def drain() -> int:
-                """Write what the FIFOs hold (at most a batch per topic); stamped with the time taken out."""
+                """Write what the FIFOs hold (at most a batch per topic); stamped with the time taken out. Behind
+                (more than ``BEHIND`` samples of one topic in a pass), a ``DENSE_VIEWS`` topic's view is made for
+                the newest of them only."""
                 n = 0
                 for i, h in enumerate(handlers):
-                    for _ in range(_DRAIN_BATCH):
-                        if h is None:
-                            break
+                    batch: list[zenoh.Sample] = []
+                    while h is not None and len(batch) < _DRAIN_BATCH:
                         try:
                             sample = h.try_recv()
                         except zenoh.ZError:  # undeclared and empty
@@ -338,9 +356,18 @@ def record(
                             break
                         if sample is None:
                             break
-                        if sample.kind == zenoh.SampleKind.PUT:
-                            sink.write(str(sample.key_expr), declared[i], sample.payload.to_bytes(), time.time_ns())
-                        n += 1
+                        batch.append(sample)
+                    t = declared[i]
+                    puts = [s for s in batch if s.kind == zenoh.SampleKind.PUT]
+                    thin = t.name in DENSE_VIEWS and len(puts) > BEHIND
+                    newest: tuple[str, bytes, int] | None = None  # thinned: the newest payload that decoded
+                    for sample in puts:
+                        k, payload, t_ns = str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()
+                        if sink.write(k, t, payload, t_ns, view=not thin) and thin:
+                            newest = (k, payload, t_ns)
+                    if newest is not None:
+                        sink.write_view(newest[0], t, newest[1], newest[2])
+                    n += len(batch)
                 return n
 
             try:

@@ -20,9 +20,11 @@ source (``Header.source_id``) in the life's file — the recorder declares its h
 declarations travel in order, so a source that has it has every other one too. No heartbeat of a source in the file:
 its route counts as up ``ROUTE_MAX_S`` after the ready (a source the recorder never hears from still loses its
 messages). A message of a stream sent in an up piece ``[a, b]`` is *expected* in that life's file if
-``start <= t <= b - IN_FLIGHT_S``, ``start`` being the route of its source in the first piece and ``a + SETTLE_S``
-after a SIGCONT; sent within ``IN_FLIGHT_S`` before ``b`` it is *in flight* (on the wire, in the recorder's queues),
-before ``start`` it is *settling* (no route yet, or after SIGCONT its publisher still drops what its queue held):
+``start <= t <= b - IN_FLIGHT_S``, ``start`` being ``a + SETTLE_S`` (after the ready or a SIGCONT), and in the first
+piece not before the route of its source (an unseen message's send time is interpolated, and a loaded 200 Hz
+publisher jitters by ~10 ms: one estimated just after the route may have gone out before it); sent within
+``IN_FLIGHT_S`` before ``b`` it is *in flight* (on the wire, in the recorder's queues), before ``start`` it is
+*settling* (no route yet, or after SIGCONT its publisher still drops what its queue held):
 both are counted, neither is lost. Times are the senders' ``time.monotonic_ns()``: one host.
 """
 
@@ -42,7 +44,7 @@ from services.recorder.record import TOPIC_METADATA, RecorderError, default_reco
 IN_FLIGHT_S = 0.5
 """messages sent this long before a recorder's kill or stop are in flight, not lost [s]"""
 SETTLE_S = 0.5
-"""messages sent this long after a recorder's SIGCONT are settling, not lost [s]"""
+"""messages sent this long after a recorder's ready or SIGCONT are settling, not lost [s]"""
 ROUTE_MAX_S = 3.0
 """a source whose heartbeat is not in a life's file counts as routed this long after the life's ready [s]"""
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -169,7 +171,8 @@ class CheckResult:
     in_flight: int = 0
     """messages sent within IN_FLIGHT_S before a kill or stop, not in the file"""
     settling: int = 0
-    """messages sent before their source's route in a life, or within SETTLE_S after a SIGCONT, not in the file"""
+    """messages sent before their source's route in a life, or within SETTLE_S after its ready or a SIGCONT, not in
+    the file"""
     unseen_head: int = 0
     """seq numbers below the first seen of a stream (sent before it, at unknown times)"""
     recorded: int = 0
@@ -262,7 +265,7 @@ def check(
             have = life.streams.get(stream, {})
             route_ns = life.routes.get(stream[1], (life.ready_ns or 0) + int(ROUTE_MAX_S * 1e9))
             for k, (a, b) in enumerate(pieces):
-                start = max(a, route_ns) if k == 0 else a + settle_ns
+                start = max(a + settle_ns, route_ns) if k == 0 else a + settle_ns  # after a start or SIGCONT
                 lo = bisect.bisect_left(times, a)
                 hi = bisect.bisect_right(times, b)
                 run: list[int] = []

@@ -7,6 +7,7 @@ The test's own ``Node("sim")`` is the hub and publishes; the recorder runs as a 
 from __future__ import annotations
 
 import itertools
+import json
 import os
 import signal
 import subprocess
@@ -491,3 +492,22 @@ def test_replay_refuses_live_sim_from_the_command_line(hub: Hub, tmp_path: Path)
     assert done.returncode == 2
     assert "live sim" in done.stderr and "Traceback" not in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.service
+def test_bench_recorder_writes_cns_up_traffic_in_step_and_catching_up() -> None:
+    """``cns bench recorder`` as users run it; speed itself is not asserted (the benchmark measures it)."""
+    from services.bench.recorder import TRAFFIC, traffic
+    from tests.test_cli import cns
+
+    msgs = traffic(1.0)
+    assert {t for t, _, _ in msgs} == set(TRAFFIC) and len(msgs) == 5 * 200 + 17 + 2 + 6 * 10
+    out = cns("bench", "recorder", "--json", "--seconds", "1", "--batch", "50")
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout)
+    assert r["messages"] == len(msgs) and r["batch"] == 50
+    for mode in ("in_step", "catching_up", "no_view"):
+        assert r[f"{mode}_msg_per_s"] > 0
+        assert r[f"{mode}_rtf"] == pytest.approx(r[f"{mode}_msg_per_s"] / r["stack_msg_per_s"], rel=2e-2)
+    bad = cns("bench", "recorder", "--batch", "0")
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1, bad.stderr

@@ -78,7 +78,20 @@ class BusBench:
         require(self, positive=("seconds",), at_least_one=("round_trips", "ticks"))
 
 
-def measure(name: str, cfg: PhysicsBench | TrainBench | CameraBench | BusBench) -> dict:
+@dataclass(frozen=True)
+class RecorderBench:
+    """``cns bench recorder``: ``services.bench.recorder.bench_recorder``."""
+
+    seconds: float = 10.0
+    """sim time of ``cns up`` traffic written per measurement [s]"""
+    batch: int = 200
+    """catching up: samples per topic and pass (200: a recorder 1 s behind)"""
+
+    def __post_init__(self) -> None:
+        require(self, positive=("seconds",), at_least_one=("batch",))
+
+
+def measure(name: str, cfg: PhysicsBench | TrainBench | CameraBench | BusBench | RecorderBench) -> dict:
     """Run the benchmark ``name`` with its config; the JSON-able result."""
     if isinstance(cfg, PhysicsBench):
         from services.bench.physics import bench_physics
@@ -92,6 +105,10 @@ def measure(name: str, cfg: PhysicsBench | TrainBench | CameraBench | BusBench) 
         from services.bench.camera import bench_camera
 
         return bench_camera(seconds=cfg.seconds, sizes=(1, 64), nthread=cfg.threads)
+    if isinstance(cfg, RecorderBench):
+        from services.bench.recorder import bench_recorder
+
+        return bench_recorder(seconds=cfg.seconds, batch=cfg.batch)
     from services.bench.bus import bench_bus, bench_realtime
 
     if cfg.clock == "realtime":
@@ -161,6 +178,17 @@ COMMANDS: tuple[ConfigCommand, ...] = (
         "real-time factor of the lockstep sim + cpg + mid stack and of the same robot in one process, all in one run "
         "on loopback. --clock realtime: the tick period of the realtime sim (p50, p99, max) with every service of "
         "cns up running.",
+        "one-line JSON",
+    ),
+    ConfigCommand(
+        "recorder",
+        RecorderBench,
+        lambda: (Flag("seconds"), Flag("batch")),
+        _run,
+        "recorder messages/s into MCAP: in step, catching up (thinned views), without the Foxglove view",
+        "Messages/s the recorder's sink writes into an unchunked MCAP file from cns up's traffic (real payloads): "
+        "in step (every Foxglove view), catching up a backlog of --batch samples per topic (the 200 Hz views for the "
+        "newest only) and without the view, each also over the stack's message rate, in one run.",
         "one-line JSON",
     ),
 )

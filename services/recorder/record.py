@@ -210,6 +210,20 @@ class McapSink:
         ch.bytes += len(data)
 
 
+def write_batch(sink: McapSink, t: Topic, batch: Sequence[tuple[str, bytes]]) -> None:
+    """One topic's (key, payload) samples taken from its FIFO in one pass, in order, each stamped with the time it
+    is written. Behind (more than ``BEHIND`` of them), a ``DENSE_VIEWS`` topic's Foxglove view is made for the
+    newest one that decodes only."""
+    thin = t.name in DENSE_VIEWS and len(batch) > BEHIND
+    newest: tuple[str, bytes, int] | None = None
+    for key_expr, payload in batch:
+        t_ns = time.time_ns()
+        if sink.write(key_expr, t, payload, t_ns, view=not thin) and thin:
+            newest = (key_expr, payload, t_ns)
+    if newest is not None:
+        sink.write_view(newest[0], t, newest[1], newest[2])
+
+
 # -- the service ---------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class RecorderConfig:
@@ -342,9 +356,7 @@ def record(
             declared = sorted(topics, key=lambda t: t.name == "heartbeat")
 
             def drain() -> int:
-                """Write what the FIFOs hold (at most a batch per topic); stamped with the time taken out. Behind
-                (more than ``BEHIND`` samples of one topic in a pass), a ``DENSE_VIEWS`` topic's view is made for
-                the newest of them only."""
+                """Write what the FIFOs hold (at most a batch per topic, ``write_batch``)."""
                 n = 0
                 for i, h in enumerate(handlers):
                     batch: list[zenoh.Sample] = []
@@ -357,16 +369,8 @@ def record(
                         if sample is None:
                             break
                         batch.append(sample)
-                    t = declared[i]
-                    puts = [s for s in batch if s.kind == zenoh.SampleKind.PUT]
-                    thin = t.name in DENSE_VIEWS and len(puts) > BEHIND
-                    newest: tuple[str, bytes, int] | None = None  # thinned: the newest payload that decoded
-                    for sample in puts:
-                        k, payload, t_ns = str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()
-                        if sink.write(k, t, payload, t_ns, view=not thin) and thin:
-                            newest = (k, payload, t_ns)
-                    if newest is not None:
-                        sink.write_view(newest[0], t, newest[1], newest[2])
+                    puts = [(str(s.key_expr), s.payload.to_bytes()) for s in batch if s.kind == zenoh.SampleKind.PUT]
+                    write_batch(sink, declared[i], puts)
                     n += len(batch)
                 return n
 

@@ -86,7 +86,7 @@ def test_quick_report_runs_and_quotes_its_jsons(tmp_path: Path) -> None:
     for s in SECTIONS:
         assert s in md, s
     figs = tmp_path / "results"
-    pngs = ("fig2b_gait", "fig2d_shapes", "fig2e_osc", "fig3b_skills", "fig3c_gaits", "fig4c_tasks")
+    pngs = ("fig2b_gait", "fig2d_shapes", "fig2e_osc", "fig3b_skills", "fig3c_gaits", "fig4c_tasks", "fig5bc_damage")
     for png in (f"{p}.png" for p in pngs):
         assert (figs / png).stat().st_size > 10_000, png
         assert f"](results/{png})" in md
@@ -140,6 +140,12 @@ def test_quick_report_runs_and_quotes_its_jsons(tmp_path: Path) -> None:
         if not (ROOT / f"checkpoints/baselines/{name}").is_dir():
             assert NOT_YET in _row(md, BASELINES[name])[2]
     assert any(line.startswith("| Fig. 5a") and NOT_YET in line for line in md.splitlines())
+    damage = json.loads((figs / "fig5bc_damage.json").read_text())
+    assert list(damage["runs"]) == ["healthy", "LM broken"] and damage["protocol"]["seconds"] == 3.0
+    for name, run in damage["runs"].items():
+        assert _row(md, name)[4:6] == [f"{run['forward_m']:.2f}", f"{run['step_hz']:.2f}"]
+        assert run["forward_m"] > 0.05, name  # the teacher walks it towards the gap either way
+    assert damage["runs"]["LM broken"]["broken_legs"] == ["LM"] and not damage["runs"]["healthy"]["broken_legs"]
     worlds = json.loads((figs / "worlds" / "worlds.json").read_text())
     assert "2 robots × 3 s × 1 run, a reduced protocol" in md
     for w, c in worlds["worlds"].items():

@@ -235,41 +235,10 @@ def test_sim_publishes_privileged_terrain_on_a_task() -> None:
 
 
 def _high_inprocess(task: str, level: int, task_seed: int, seed: int, ticks: int, decide: Any) -> np.ndarray:
-    """The in-process rollout of the bus's robot: one ``VecRuntime`` on the sim's course (``TaskScene.model``) with
-    the sim's initial state, ``decide(rt, scene, o)`` (o: the teacher's observation from ``policy_io``'s builders)
-    giving a^h every 120 ticks, the mid policy every 12 ticks (both row by row, as the services call them), and the
-    rest once the final target is reached."""
-    from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS
-    from services.high.policy_io import REST_ACTION, decode_action, high_observation_vector, privileged_terrain_arrays
-    from services.learning.checkpoint import load_policy
-    from services.mid.lsd import policy_observation
-    from services.mid.policy_io import MID_SPEC
-    from services.robot.frames import yaw_from_quat
-    from services.sim.scanner import HeightScanner
-    from services.sim.targets import reached_final
-    from services.sim.tasks import build_task
+    """The in-process rollout of the bus's robot (``services.high.rollout``): its torso at the end."""
+    from services.high.rollout import rollout
 
-    scene = build_task(task, level, task_seed)
-    model = scene.model()
-    mid = load_policy(ROOT / "checkpoints/mid/policy.pt", MID_SPEC)
-    scanner = HeightScanner(model)
-    final = False
-    with VecRuntime(RuntimeConfig(n_robots=1, seed=seed), model=model) as rt:
-        while rt.tick < ticks:
-            if rt.tick % HIGH_PERIOD_TICKS == 0:
-                h, d = privileged_terrain_arrays(
-                    scanner, rt.torso_xyz(), yaw_from_quat(rt.torso_quat()), scene.targets_m[None]
-                )
-                o = high_observation_vector(rt.proprioception(), h, d)[0]
-                a = REST_ACTION if final else decide(rt, scene, o)
-                delta, z, z_norm = decode_action(np.asarray(a, dtype=float)[None])
-                rt.set_lateral(delta, z_norm, rest=np.array([True]) if final else None)
-            n = min(MID_PERIOD_TICKS, ticks - rt.tick)
-            rt.cpg.set_action(np.asarray(mid(policy_observation(rt, z)[0]), dtype=float)[None])
-            states, _, _ = rt.step_ticks(n)
-            xy = rt.torso_xyz(states)[0, :, :2]
-            final = final or bool(reached_final(xy, np.broadcast_to(scene.targets_m, (n, 2, 2))).any())
-        return rt.torso_xyz()[0].copy()
+    return rollout(task, level, task_seed, seed, ticks, decide, mid_checkpoint=ROOT / "checkpoints/mid/policy.pt")
 
 
 def test_lockstep_parity_with_a_teacher_on_a_task_course() -> None:

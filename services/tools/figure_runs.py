@@ -1,5 +1,5 @@
-"""In-process runs that make the paper's CPG and skill figures (``cns figure walk|shapes|osc|gaits``), each writing a
-PNG and a JSON of what it measured, so that ``cns report`` can quote the numbers without running anything.
+"""In-process runs that make the paper's CPG and skill figures (``cns figure walk|shapes|osc|gaits|damage``), each
+writing a PNG and a JSON of what it measured, so that ``cns report`` can quote the numbers without running anything.
 
 - ``walk`` (Fig. 2b, 2c): the CPG alone (neutral μ, ω: the tripod from α, eq. (1)–(4)) walks forward with the default
   step length l and backward with −l; the gait diagram of the forward walk (measured contact and commanded stance).
@@ -11,6 +11,10 @@ PNG and a JSON of what it measured, so that ``cns report`` can quote the numbers
 - ``shapes`` (Fig. 2d): the CPG alone walks forward with each of ``SHAPES`` (the default m_p and one Table 1 extreme
   at a time); measured from the bodies' poses over the last ``window_s``: torso height, the width between the left
   and right feet, each foot's lift and stride in the torso frame; a front view of each shape where GL renders.
+- ``damage`` (Fig. 5b, 5c): one robot crossing the gap (level 3: the paper's difficulty 0.6, docs/broken_leg.md) with
+  the shipped healthy gap teacher, healthy and with LM broken (no relearned policy is shipped: issue 16's bar is not
+  met), in process as on the bus (``services.high.rollout``); the gait map and each foot's X in the torso frame over
+  the first ``window_s``, step frequency and duty factor of the stepping legs until the goal.
 - ``gaits`` (Fig. 3c): the shipped mid policy with the 24 skills of ``cns eval skills`` (‖z‖ = 1/3, 2/3, 1 ×
   β = 0°, 45°, ..., 315°; the unit skills are z1..z8) on the default morphology, ω_m = u(‖z‖) Ω; gait diagrams of
   z1, z3, z5, z7 (the paper's four) over the last ``plot_window_s``, and per unit skill over the last
@@ -226,6 +230,108 @@ def _front_view(model: Any, data: Any, qpos: np.ndarray, width: int = 320, heigh
         renderer.update_scene(data, cam)
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         return renderer.render().copy()
+
+
+# -- Fig. 5b / 5c -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class DamageFigureConfig:
+    """The Fig. 5b/5c runs: one robot crossing a gap with a teacher, healthy and with a leg broken."""
+
+    teacher: str = "checkpoints/high/gap/policy.pt"
+    """the high policy (the shipped healthy gap teacher; no relearned policy is shipped, docs/broken_leg.md)"""
+    level: int = 3
+    """gap level (3: the paper's difficulty 0.6 read linearly, docs/broken_leg.md)"""
+    leg: str = "LM"
+    """the broken leg (the paper's: the left middle one)"""
+    seconds: float = 30.0
+    """length of each run [s] (the paper: 30 s)"""
+    seed: int = 0
+    """seed of the initial-state noise"""
+    task_seed: int = 0
+    """seed of the course's targets"""
+    window_s: float = 6.0
+    """time shown in the gait maps and foot X (the start of the crossing) [s]"""
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.window_s <= self.seconds:
+            raise ValueError("window_s must be in (0, seconds]")
+
+
+class _FootTrace:
+    """``rollout``'s ``on_block``: per tick, the stance flags (6,), the feet's x in the torso frame (6,) [m] (forward
+    kinematics of the block's qpos) and the torso's xy [m], world."""
+
+    def __init__(self) -> None:
+        self.contact: list[np.ndarray] = []
+        self.foot_x: list[np.ndarray] = []
+        self.xy: list[np.ndarray] = []
+        self.fell = False
+        self._data: Any = None
+        self._sites: list[int] = []
+
+    def __call__(self, rt: Any, states: np.ndarray, sensordata: np.ndarray) -> None:
+        import mujoco
+
+        if self._data is None:
+            self._data = mujoco.MjData(rt.model)
+            self._sites = [mujoco.mj_name2id(rt.model, mujoco.mjtObj.mjOBJ_SITE, f"{g}_foot") for g in LEG_NAMES]
+        data, torso = self._data, rt.index.torso_body
+        self.contact.append(rt.foot_contact(sensordata))
+        self.fell = self.fell or bool(rt.fallen()[0])
+        self.xy.append(rt.torso_xyz(states)[:, :2].copy())  # a view of the runtime's reused block buffer else
+        for q in rt.qpos(states):
+            data.qpos[:] = q
+            mujoco.mj_kinematics(rt.model, data)
+            rel = (data.site_xpos[self._sites] - data.xpos[torso]) @ data.xmat[torso].reshape(3, 3)  # world -> torso
+            self.foot_x.append(rel[:, 0])
+
+
+def damage_figure(cfg: DamageFigureConfig, out_dir: Path) -> dict[str, Any]:
+    """Both runs (``services.high.rollout``); writes ``fig5bc_damage.json`` and ``fig5bc_damage.png``."""
+    from services.constants import HIGH_PERIOD_TICKS
+    from services.figures.damage import damage_plot
+    from services.high.policy_io import HIGH_SPEC
+    from services.high.rollout import rollout
+    from services.learning.checkpoint import load_policy
+    from services.sim.targets import reached_final
+    from services.sim.tasks import build_task
+
+    if cfg.leg not in LEG_NAMES:
+        raise ValueError(f"unknown leg {cfg.leg!r}; choose one of {', '.join(LEG_NAMES)}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    teacher = load_policy(cfg.teacher, HIGH_SPEC)
+    ticks = round(cfg.seconds / CPG_DT_S / HIGH_PERIOD_TICKS) * HIGH_PERIOD_TICKS
+    targets = build_task("gap", cfg.level, cfg.task_seed).targets_m
+    runs: dict[str, dict[str, Any]] = {}
+    traces: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for name, broken in (("healthy", ()), (f"{cfg.leg} broken", (cfg.leg,))):
+        tr = _FootTrace()
+        rollout("gap", cfg.level, cfg.task_seed, cfg.seed, ticks, lambda rt, sc, o: teacher(o), broken, tr)
+        c, x, path = np.concatenate(tr.contact), np.stack(tr.foot_x), np.concatenate(tr.xy)
+        done = reached_final(path, np.broadcast_to(targets, (len(path), 2, 2)))
+        crossing = int(np.argmax(done)) + 1 if done.any() else len(c)  # the ticks up to the goal
+        working = c[:crossing, [k for k, g in enumerate(LEG_NAMES) if g not in broken]]  # the legs that step
+        touchdowns = (working[1:] & ~working[:-1]).sum(axis=0)
+        runs[name] = {
+            "broken_legs": list(broken),
+            "reached_goal": bool(done.any()),
+            "time_to_goal_s": _r4(crossing * CPG_DT_S) if done.any() else None,
+            "forward_m": _r4(path[crossing - 1, 0] - path[0, 0]),
+            "fell": tr.fell,
+            "step_hz": _r4(float(touchdowns.mean()) / (crossing * CPG_DT_S)),  # touchdowns/s, mean over them
+            "duty_factor": _r4(working.mean()),
+            "duty_factor_legs": _list4(c[:crossing].mean(axis=0)),
+        }
+        n = round(cfg.window_s / CPG_DT_S)
+        traces[name] = (c[:n], x[:n])
+    result: dict[str, Any] = {"protocol": {**asdict(cfg), "ticks": ticks}, "legs": list(LEG_NAMES), "runs": runs}
+    title = (
+        f"Fig. 5b/5c: gap level {cfg.level}, the shipped healthy teacher, healthy vs {cfg.leg} broken "
+        f"(first {cfg.window_s:g} s of {cfg.seconds:g} s)"
+    )
+    result["png"] = damage_plot(traces, runs, list(LEG_NAMES), out_dir / "fig5bc_damage.png", title).name
+    (out_dir / "fig5bc_damage.json").write_text(json.dumps(result, indent=2) + "\n")
+    return result
 
 
 # -- Fig. 2e -------------------------------------------------------------------------------------------
@@ -498,15 +604,15 @@ def _plot_gaits(contact: np.ndarray, skills: list[dict[str, Any]], cfg: GaitsFig
 
 # -- command line ------------------------------------------------------------------------------------
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``cns figure walk|shapes|osc|gaits``."""
+    """Add ``cns figure walk|shapes|osc|gaits|damage``."""
     from services.clitools import positive_float
 
     p = subparsers.add_parser(
         "figure",
         help="the paper's CPG and skill figures from in-process runs "
-        "(walk: Fig. 2b/2c, shapes: Fig. 2d, osc: Fig. 2e, gaits: Fig. 3c)",
+        "(walk: Fig. 2b/2c, shapes: Fig. 2d, osc: Fig. 2e, gaits: Fig. 3c, damage: Fig. 5b/5c)",
         description="Run a figure's protocol in process and write its PNG and a JSON of what it measured "
-        f"(default --out {FIG_DIR}, where docs/results.md finds them; `cns report` runs all four).",
+        f"(default --out {FIG_DIR}, where docs/results.md finds them; `cns report` runs all five).",
     )
     ps = p.add_subparsers(dest="figure", metavar="WHICH")
     ps.required = True
@@ -515,14 +621,19 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         ("shapes", "Fig. 2d: the robot's shapes from m_p (height, width, swing), front views and feet"),
         ("osc", "Fig. 2e: r, α, θ, foot X/Z and joint targets with per-leg (μ, ω), ω_m falling over 12–24 s"),
         ("gaits", "Fig. 3c: gait maps and statistics of the unit skills of a mid policy"),
+        ("damage", "Fig. 5b/5c: gait map and foot X of a teacher crossing a gap, healthy and with LM broken"),
     ):
         q = ps.add_parser(name, help=help_, description=help_ + ".")
         q.add_argument("--out", type=Path, default=FIG_DIR, help=f"output folder (default {FIG_DIR})")
-        q.add_argument("--seconds", type=positive_float, help="run length [s] (walk 20, shapes 6, osc 30, gaits 30)")
+        q.add_argument(
+            "--seconds", type=positive_float, help="run length [s] (walk 20, shapes 6, osc 30, gaits 30, damage 30)"
+        )
         q.add_argument("--seed", type=int, default=0, help="seed of the initial-state noise")
         q.add_argument("--json", action="store_true", help="print the JSON instead of the PNG's path")
         if name == "gaits":
             q.add_argument("--checkpoint", default="checkpoints/mid/policy.pt", help="mid policy checkpoint")
+        if name == "damage":
+            q.add_argument("--checkpoint", default=DamageFigureConfig.teacher, help="the gap teacher checkpoint")
         q.set_defaults(func=_run_figure)
 
 
@@ -541,7 +652,7 @@ def _run_figure(args: argparse.Namespace) -> int:
 def run_figure(
     which: str, out_dir: Path, seconds: float | None = None, seed: int = 0, checkpoint: str | None = None
 ) -> dict[str, Any]:
-    """One figure by name (walk, shapes, osc, gaits) with its default protocol; ``seconds`` scales osc's 12–24 s
+    """One figure by name (walk, shapes, osc, gaits, damage) with its default protocol; ``seconds`` scales osc's 12–24 s
     window."""
     if which == "walk":
         wcfg = WalkFigureConfig(seed=seed) if seconds is None else WalkFigureConfig(seconds=seconds, seed=seed)
@@ -553,6 +664,11 @@ def run_figure(
         return shapes_figure(scfg, out_dir)
     if which == "osc":
         return osc_figure(scaled_osc(seconds or 30.0, seed), out_dir)
+    if which == "damage":
+        d = DamageFigureConfig(seed=seed, teacher=checkpoint or DamageFigureConfig.teacher)
+        if seconds is not None:
+            d = DamageFigureConfig(teacher=d.teacher, seconds=seconds, window_s=min(d.window_s, seconds), seed=seed)
+        return damage_figure(d, out_dir)
     if which == "gaits":
         g = GaitsFigureConfig(seed=seed, checkpoint=checkpoint or GaitsFigureConfig.checkpoint)
         if seconds is not None:
@@ -564,7 +680,7 @@ def run_figure(
                 seed=seed,
             )
         return gaits_figure(g, out_dir)
-    raise ValueError(f"unknown figure {which!r}; choose walk, shapes, osc or gaits")
+    raise ValueError(f"unknown figure {which!r}; choose walk, shapes, osc, gaits or damage")
 
 
 def scaled_osc(seconds: float, seed: int = 0) -> OscFigureConfig:

@@ -2,8 +2,8 @@
 the paper states, in one markdown file.
 
 Two modes:
-- full (default): runs the four cheap in-process figure protocols (``cns figure walk|shapes|osc|gaits``, about a minute
-  on an idle 2-core machine) into ``<out folder>/results/``, then reads those JSONs and the recorded evaluations
+- full (default): runs the five cheap in-process figure protocols (``cns figure walk|shapes|osc|gaits|damage``,
+  1–2 min on an idle 2-core machine) into ``<out folder>/results/``, then reads those JSONs and the recorded evaluations
   shipped with the checkpoints (``RECORDED``) and writes the markdown and the figures drawn from JSONs.
   ``--recorded-only`` skips the runs and reads the figure JSONs already there. The markdown depends on the JSONs
   alone (no time stamps, no wall times of this run), so ``render_markdown(collect_recorded(...))`` of the
@@ -74,6 +74,8 @@ class QuickProtocol:
     """each CPG-alone walk [s]"""
     shapes_s: float = 2.0
     """each Fig. 2d walk [s] (measured over the last half; no front views)"""
+    damage_s: float = 3.0
+    """each Fig. 5b/5c run (healthy, LM broken) [s]"""
     osc_s: float = 6.0
     """the Fig. 2e run [s]; ω_m falls over 40–80 % of it"""
     gaits_s: float = 4.0
@@ -106,6 +108,7 @@ class Inputs:
     quick: bool
     walk: tuple[str, dict[str, Any]] | None = None
     shapes: tuple[str, dict[str, Any]] | None = None
+    damage: tuple[str, dict[str, Any]] | None = None
     osc: tuple[str, dict[str, Any]] | None = None
     gaits: tuple[str, dict[str, Any]] | None = None
     skills: tuple[str, dict[str, Any]] | None = None
@@ -155,7 +158,7 @@ def _read_figures(inp: Inputs, fig_dir: Path, shown_dir: str) -> Inputs:
         return None if data is None else (f"{shown_dir}/{name}", data)
 
     inp.walk, inp.osc, inp.gaits = one("fig2c_walk.json"), one("fig2e_osc.json"), one("fig3c_gaits.json")
-    inp.shapes = one("fig2d_shapes.json")
+    inp.shapes, inp.damage = one("fig2d_shapes.json"), one("fig5bc_damage.json")
     return inp
 
 
@@ -196,6 +199,8 @@ def collect_quick(fig_dir: Path, q: QuickProtocol = QUICK, say: Callable[[str], 
     fr.walk_figure(fr.WalkFigureConfig(seconds=q.walk_s, gait_window_s=min(4.0, q.walk_s / 2)), fig_dir)
     say(f"quick: Fig. 2d shapes ({q.shapes_s:g} s each, not rendered)")
     fr.shapes_figure(fr.ShapesFigureConfig(seconds=q.shapes_s, window_s=q.shapes_s / 2, render=False), fig_dir)
+    say(f"quick: Fig. 5b/5c ({q.damage_s:g} s each)")
+    fr.damage_figure(fr.DamageFigureConfig(seconds=q.damage_s, window_s=q.damage_s), fig_dir)
     say(f"quick: Fig. 2e ({q.osc_s:g} s)")
     fr.osc_figure(fr.scaled_osc(q.osc_s), fig_dir)
     say(f"quick: Fig. 3c gaits ({q.gaits_s:g} s)")
@@ -276,7 +281,8 @@ def figure_links(inp: Inputs, fig_dir: Path, md_dir: Path) -> dict[str, str]:
         return os.path.relpath(p, md_dir).replace(os.sep, "/")
 
     links: dict[str, str] = {}
-    for key, src in (("walk", inp.walk), ("shapes", inp.shapes), ("osc", inp.osc), ("gaits", inp.gaits)):
+    figure_runs = (("walk", inp.walk), ("shapes", inp.shapes), ("osc", inp.osc), ("gaits", inp.gaits))
+    for key, src in (*figure_runs, ("damage", inp.damage)):
         if src is not None:
             links[key] = rel(fig_dir / str(src[1]["png"]))
     if inp.skills is not None:
@@ -782,6 +788,41 @@ def _section_learning(inp: Inputs) -> list[str]:
     return out
 
 
+def _damage_runs(inp: Inputs) -> list[str]:
+    assert inp.damage is not None
+    src, r = inp.damage
+    p = r["protocol"]
+    out = [
+        f"Fig. 5b, 5c (`cns figure damage`; protocol: 1 robot on gap level {p['level']} (the paper's difficulty 0.6 "
+        f"read linearly, docs/broken_leg.md), {p['seconds']:g} s, seed {p['seed']}, the shipped **healthy** gap "
+        f"teacher `{p['teacher']}` with and without {p['leg']} broken, in process as on the bus; no relearned policy "
+        f"is shipped, so this is the damaged robot *before* relearning, not the paper's relearned one; step "
+        f"frequency and duty factor of the stepping legs up to the goal or the end; a broken leg is held at fixed "
+        f"folded angles, and its foot still touches the ground when the torso sinks or rolls; source `{src}`):",
+        "",
+    ]
+    rows = []
+    for name, run in r["runs"].items():
+        duty = " ".join(f"{leg} {d:.2f}" for leg, d in zip(r["legs"], run["duty_factor_legs"], strict=True))
+        rows.append(
+            (
+                name,
+                "yes" if run["reached_goal"] else "no",
+                "yes" if run["fell"] else "no",
+                _f(run["time_to_goal_s"], 1),
+                _f(run["forward_m"]),
+                _f(run["step_hz"]),
+                _f(run["duty_factor"]),
+                duty,
+            )
+        )
+    out += _table(
+        ("run", "goal", "fell", "time to goal [s]", "forward [m]", "steps/s", "duty factor", "stance per leg"), rows
+    )
+    out += ["", f"![Fig. 5b/5c: gait map and foot X]({inp.figures.get('damage', '')})", ""]
+    return out
+
+
 def _section_damage_and_worlds(inp: Inputs) -> list[str]:
     out = ["## Fig. 5 and Fig. 6 — limb damage and unknown worlds", ""]
     out += _paper(
@@ -794,9 +835,12 @@ def _section_damage_and_worlds(inp: Inputs) -> list[str]:
         ("Fig. 5a: gap success with a front, middle, hind leg broken, before and after relearning",
          f"**{NOT_YET}** as a shipped result: `cns train high --broken-leg` runs; first measurements, no policy "
          "shipped: docs/broken_leg.md (issue 16 item 1)"),
-        ("Fig. 5b, 5c: gait map and foot X, healthy vs LM broken", f"**{NOT_YET}** (issue 16 item 1)"),
     ]  # fmt: skip
+    if inp.damage is None:
+        rows.append(("Fig. 5b, 5c: gait map and foot X, healthy vs LM broken", f"**{NOT_YET}** (`cns figure damage`)"))
     out += [*_table(("piece", "status"), rows), ""]
+    if inp.damage is not None:
+        out += _damage_runs(inp)
     out += _paper(
         "Results §2.6, *Results of unknown environment adaption*",
         "“The robot can move independently on the outdoor dirt ground and cross the stone path … climb the stone "
@@ -861,7 +905,8 @@ def _summary(inp: Inputs) -> list[str]:
          f"{', '.join(base)} reproduced" if base else f"**{NOT_YET}**"),
         ("Fig. 4d", "shape in the alley", "full report only" if inp.quick else status("alley" in inp.figures)),
         ("Methods §3.4", "high learns in ~1/3 of mid's time", status(bool(inp.learning))),
-        ("Fig. 5", "broken leg, relearning", f"**{NOT_YET}**"),
+        ("Fig. 5", "broken leg, relearning",
+         f"5b/5c before relearning measured (below); relearning **{NOT_YET}**" if inp.damage else f"**{NOT_YET}**"),
         ("Fig. 6", "unknown worlds", "Fig. 6a measured (below)" if inp.worlds is not None else f"**{NOT_YET}**"),
     ]  # fmt: skip
     return [*_table(("paper", "claim", "status"), rows), ""]
@@ -878,9 +923,10 @@ def render_markdown(inp: Inputs) -> str:
             "central nervous system* (arXiv 2408.03525). Each section quotes what the paper states, then what this "
             "code measures, with the protocol that produced it and the JSON it came from.",
             "",
-            "Regenerate: `cns report` (runs the Fig. 2b/2c, 2d, 2e and 3c protocols, about a minute, then reads "
-            "everything), `cns report --recorded-only` (reads only; after a new evaluation JSON is shipped), "
-            "`cns figure walk|shapes|osc|gaits` (one figure). Figures and the figure runs' JSONs are in docs/results/.",
+            "Regenerate: `cns report` (runs the Fig. 2b/2c, 2d, 2e, 3c and 5b/5c protocols, about two minutes, then "
+            "reads everything), `cns report --recorded-only` (reads only; after a new evaluation JSON is shipped), "
+            "`cns figure walk|shapes|osc|gaits|damage` (one figure). Figures and the figure runs' JSONs are in "
+            "docs/results/.",
             "",
         ]
     if inp.quick:
@@ -913,7 +959,7 @@ def build_report(out: Path, quick: bool = False, run_figures: bool = True, say: 
         inp = collect_quick(fig_dir, say=say)
     else:
         if run_figures:
-            for which in ("walk", "shapes", "osc", "gaits"):
+            for which in ("walk", "shapes", "osc", "gaits", "damage"):
                 say(f"figure {which}")
                 fr.run_figure(which, fig_dir)
         inp = collect_recorded(Path("."), fig_dir)

@@ -145,3 +145,25 @@ def default_leg_geometry() -> LegGeometry:
 
 def foot_radius_m(model: mujoco.MjModel) -> float:
     return float(model.geom_size[_id(model, mujoco.mjtObj.mjOBJ_GEOM, "LF_foot")][0])
+
+
+class FeetInTorsoFrame:
+    """The six foot centres in the torso frame [m] (x forward, y left, z up) of qpos rows, by MuJoCo's forward
+    kinematics on a data of its own (figures of recorded or traced runs: Fig. 2d, Fig. 5c)."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.sites = [_id(model, mujoco.mjtObj.mjOBJ_SITE, f"{leg}_foot") for leg in LEG_NAMES]
+        self.torso = _id(model, mujoco.mjtObj.mjOBJ_BODY, "torso")
+
+    def __call__(self, qpos: np.ndarray) -> np.ndarray:
+        """qpos (ticks, nq) -> (ticks, 6, 3)."""
+        rows = np.atleast_2d(qpos)
+        out = np.empty((len(rows), N_LEGS, 3))
+        d, t = self.data, self.torso
+        for k, q in enumerate(rows):
+            d.qpos[:] = q
+            mujoco.mj_kinematics(self.model, d)
+            out[k] = (d.site_xpos[self.sites] - d.xpos[t]) @ d.xmat[t].reshape(3, 3)  # world -> torso
+        return out

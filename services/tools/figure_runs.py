@@ -148,6 +148,7 @@ def shapes_figure(cfg: ShapesFigureConfig, out_dir: Path) -> dict[str, Any]:
 
     from services.cpg.morphology import MORPH_NAMES, morphology_from_kwargs
     from services.figures.shapes import shapes_plot
+    from services.robot.model import FeetInTorsoFrame
     from services.runtime.walk import WalkConfig, walk
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -162,13 +163,7 @@ def shapes_figure(cfg: ShapesFigureConfig, out_dir: Path) -> dict[str, Any]:
                                            record=True))  # fmt: skip
         qpos = rec.arrays()[0][-n_window:] if rec is not None else np.empty((0, rt.model.nq))
         model, data = rt.model, mujoco.MjData(rt.model)
-        sites = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"{leg}_foot") for leg in LEG_NAMES]
-        feet = np.empty((len(qpos), N_LEGS, 3))
-        for k, q in enumerate(qpos):
-            data.qpos[:] = q
-            mujoco.mj_kinematics(model, data)
-            rot = data.xmat[rt.index.torso_body].reshape(3, 3)
-            feet[k] = (data.site_xpos[sites] - data.xpos[rt.index.torso_body]) @ rot  # world -> torso frame
+        feet = FeetInTorsoFrame(model)(qpos)
         left = [i for i, leg in enumerate(LEG_NAMES) if leg.startswith("L")]
         right = [i for i, leg in enumerate(LEG_NAMES) if leg.startswith("R")]
         shapes.append(
@@ -266,24 +261,17 @@ class _FootTrace:
         self.foot_x: list[np.ndarray] = []
         self.xy: list[np.ndarray] = []
         self.fell = False
-        self._data: Any = None
-        self._sites: list[int] = []
+        self._feet: Any = None
 
     def __call__(self, rt: Any, states: np.ndarray, sensordata: np.ndarray) -> None:
-        import mujoco
+        from services.robot.model import FeetInTorsoFrame
 
-        if self._data is None:
-            self._data = mujoco.MjData(rt.model)
-            self._sites = [mujoco.mj_name2id(rt.model, mujoco.mjtObj.mjOBJ_SITE, f"{g}_foot") for g in LEG_NAMES]
-        data, torso = self._data, rt.index.torso_body
+        if self._feet is None:
+            self._feet = FeetInTorsoFrame(rt.model)
         self.contact.append(rt.foot_contact(sensordata))
         self.fell = self.fell or bool(rt.fallen()[0])
         self.xy.append(rt.torso_xyz(states)[:, :2].copy())  # a view of the runtime's reused block buffer else
-        for q in rt.qpos(states):
-            data.qpos[:] = q
-            mujoco.mj_kinematics(rt.model, data)
-            rel = (data.site_xpos[self._sites] - data.xpos[torso]) @ data.xmat[torso].reshape(3, 3)  # world -> torso
-            self.foot_x.append(rel[:, 0])
+        self.foot_x.extend(self._feet(rt.qpos(states))[:, :, 0])
 
 
 def damage_figure(cfg: DamageFigureConfig, out_dir: Path) -> dict[str, Any]:

@@ -18,9 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from services.high.baselines import PROPOSED_MID_CHECKPOINT
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
-
-MID_CHECKPOINT = Path("checkpoints/mid/policy.pt")
 
 Decide = Callable[[VecRuntime, Any, np.ndarray], np.ndarray]
 """(runtime, task scene, teacher observation (157,)) -> a^h"""
@@ -37,7 +36,7 @@ def rollout(
     decide: Decide,
     broken_legs: Sequence[str] = (),
     on_block: OnBlock | None = None,
-    mid_checkpoint: Path = MID_CHECKPOINT,
+    mid_checkpoint: str | Path = PROPOSED_MID_CHECKPOINT,
 ) -> np.ndarray:
     """Run the robot for ``ticks`` CPG ticks (module docstring); its torso position [m], world, at the end."""
     from services.constants import HIGH_PERIOD_TICKS, MID_PERIOD_TICKS

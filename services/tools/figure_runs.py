@@ -144,8 +144,6 @@ FRONT_CAMERA = {"distance_m": 0.55, "azimuth_deg": 180.0, "elevation_deg": -6.0}
 
 def shapes_figure(cfg: ShapesFigureConfig, out_dir: Path) -> dict[str, Any]:
     """Walk each shape; measure it from the bodies' poses; writes ``fig2d_shapes.json`` and ``fig2d_shapes.png``."""
-    import mujoco
-
     from services.cpg.morphology import MORPH_NAMES, morphology_from_kwargs
     from services.figures.shapes import shapes_plot
     from services.robot.model import FeetInTorsoFrame
@@ -161,9 +159,9 @@ def shapes_figure(cfg: ShapesFigureConfig, out_dir: Path) -> dict[str, Any]:
         morph = morphology_from_kwargs(**overrides)
         metrics, rec, rt = walk(WalkConfig(seconds=cfg.seconds, morphology=morph, z_norm=cfg.z_norm, seed=cfg.seed,
                                            record=True))  # fmt: skip
-        qpos = rec.arrays()[0][-n_window:] if rec is not None else np.empty((0, rt.model.nq))
-        model, data = rt.model, mujoco.MjData(rt.model)
-        feet = FeetInTorsoFrame(model)(qpos)
+        assert rec is not None  # record=True
+        qpos = rec.arrays()[0][-n_window:]
+        feet = FeetInTorsoFrame(rt.model)(qpos)
         left = [i for i, leg in enumerate(LEG_NAMES) if leg.startswith("L")]
         right = [i for i, leg in enumerate(LEG_NAMES) if leg.startswith("R")]
         shapes.append(
@@ -182,7 +180,7 @@ def shapes_figure(cfg: ShapesFigureConfig, out_dir: Path) -> dict[str, Any]:
         image = None
         if cfg.render and not gl_error:
             try:
-                image = _front_view(model, data, qpos[-1])
+                image = _front_view(rt.model, qpos[-1])
             except Exception as e:  # no offscreen GL here (ImportError, RuntimeError or mujoco.FatalError)
                 gl_error = f"{type(e).__name__}: {(str(e).splitlines() or [''])[0]}"
         images.append(image)
@@ -204,7 +202,7 @@ def shapes_figure(cfg: ShapesFigureConfig, out_dir: Path) -> dict[str, Any]:
     return result
 
 
-def _front_view(model: Any, data: Any, qpos: np.ndarray, width: int = 320, height: int = 192) -> np.ndarray:
+def _front_view(model: Any, qpos: np.ndarray, width: int = 320, height: int = 192) -> np.ndarray:
     """One RGB frame (H, W, 3) of the robot posed at ``qpos``, seen from ahead (``FRONT_CAMERA``)."""
     import os
 
@@ -214,6 +212,7 @@ def _front_view(model: Any, data: Any, qpos: np.ndarray, width: int = 320, heigh
     g = model.vis.global_
     g.offwidth, g.offheight = max(g.offwidth, width), max(g.offheight, height)
     model.vis.quality.offsamples = 0  # software GL: no multisampling (services/tools/video.py)
+    data = mujoco.MjData(model)
     data.qpos[:] = qpos
     mujoco.mj_forward(model, data)
     cam = mujoco.MjvCamera()

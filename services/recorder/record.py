@@ -59,8 +59,8 @@ FIFO_CAPACITY = 1 << 16
 _DRAIN_BATCH = 1000  # messages per topic and loop pass before the timers are served
 DENSE_VIEWS = frozenset({"body_state", "proprioception"})
 """topics whose Foxglove view (the 200 Hz transforms and joint states) a recorder that is behind makes for the newest
-sample of a pass only: every bus message is still written, and catching up after a stall takes less than half the
-time (services.viz costs about 60 % of a message's write)"""
+sample of a pass only: every bus message is still written, and catching up after a stall takes about a third of the
+time (``cns bench recorder``)"""
 BEHIND = 4
 """samples taken from one FIFO in one pass above which the recorder counts as catching up"""
 _IDLE_S = 0.001  # sleep when every FIFO is empty: bounds the error of the receive time stamp

@@ -65,3 +65,41 @@ def test_late_levels_replace_the_levels_after_their_decisions() -> None:
     assert set(StudentTrainer.draw_levels(tr, 200).tolist()) == {1, 2}  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="late levels"):
         StudentAlgoConfig(late_levels=(6,))
+
+
+@pytest.mark.maths
+def test_the_dataset_is_a_fifo_with_or_without_images() -> None:
+    from services.high.train_student import Dataset
+
+    for hw in ((2, 3), None):
+        ds = Dataset(5, hw, n_heights=4)
+        for start in (0, 3, 6):  # 3 + 3 + 3 samples into 5 slots: the oldest 4 are overwritten
+            n = np.arange(start, start + 3, dtype=np.float32)
+            depth = None if hw is None else np.repeat(n, 6).reshape(3, 2, 3)
+            ds.add(depth, np.repeat(n, 34).reshape(3, 34), np.zeros((3, 4)), np.zeros((3, 2)), np.zeros((3, 7)))
+        assert ds.size == 5 and ds.next == 4
+        assert sorted(ds.s[:, 0].tolist()) == [4.0, 5.0, 6.0, 7.0, 8.0]
+        if hw is not None:
+            assert np.array_equal(ds.depth[:, 0, 0].astype(np.float32), ds.s[:, 0])
+        assert set(ds.state_dict()) == {"size", "next", *ds.keys}
+
+
+@pytest.mark.service  # cns train student as a subprocess
+def test_the_pretraining_fits_the_action_head_once_and_a_resume_skips_it(tmp_path: Path) -> None:
+    pre = ["--pretrain-decisions", "48", "--pretrain-updates", "30", "--actor-batch-size", "32"]
+    first = _train(tmp_path, *pre)
+    _, meta = load_student(tmp_path / "t" / "policy.pt")
+    facts = meta["pretrain"]
+    assert facts["decisions"] >= 48 and facts["updates"] == 30 and np.isfinite(facts["loss_action_true_last_1000"])
+    resumed = subprocess.run(
+        [sys.executable, "-m", "services.cli", "train", "student", "--name", "t", "--runs-dir", str(tmp_path),
+         *TINY, "--resume", "--total-decisions", "240"],
+        capture_output=True, text=True, timeout=240,
+    )  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert "pretraining:" not in resumed.stderr and load_student(tmp_path / "t" / "policy.pt")[1]["pretrain"] == facts
+    assert first["decisions"] >= 160
+    with pytest.raises(ValueError, match="pretrain_updates needs"):
+        from services.high.train_student import StudentAlgoConfig
+
+        StudentAlgoConfig(pretrain_updates=10)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from collections import deque
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -121,6 +122,13 @@ class StudentAlgoConfig:
     fraction of an image update's cost); tried in student-v3, docs/student.md"""
     actor_batch_size: int = 512
     """samples per action-head update"""
+    pretrain_decisions: int = 0
+    """before DAgger: transitions of teacher-driven rollouts with no camera, labels only (s, h, d, a_T), on
+    ``pretrain_levels`` (0: none); cheap, since nothing is rendered (docs/student.md, "Pretraining")"""
+    pretrain_levels: tuple[int, ...] = (1, 2, 3, 4, 5)
+    """levels the pretraining rollouts draw from"""
+    pretrain_updates: int = 0
+    """updates of the action head alone on those labels (true s, h, d; batch ``actor_batch_size``) before DAgger"""
     nthread: int = 1
     """physics threads of the rollout"""
     net: Any = None
@@ -133,6 +141,12 @@ class StudentAlgoConfig:
             raise ValueError("actor_updates_per_step >= 0 and actor_batch_size >= 1 required")
         if not self.levels or not all(1 <= lv <= 5 for lv in self.levels):
             raise ValueError(f"levels must be in 1..5, got {self.levels}")
+        if not self.pretrain_levels or not all(1 <= lv <= 5 for lv in self.pretrain_levels):
+            raise ValueError(f"pretrain levels must be in 1..5, got {self.pretrain_levels}")
+        if self.pretrain_decisions < 0 or self.pretrain_updates < 0:
+            raise ValueError("pretrain_decisions and pretrain_updates >= 0 required")
+        if self.pretrain_updates and not self.pretrain_decisions:
+            raise ValueError("pretrain_updates needs pretrain_decisions > 0 (the labels they learn from)")
         if not all(1 <= lv <= 5 for lv in self.late_levels) or self.late_after_decisions < 0:
             raise ValueError(f"late levels must be in 1..5 and late_after_decisions >= 0, got {self.late_levels}")
 
@@ -171,11 +185,14 @@ def config_from_dict(d: dict[str, Any]) -> TrainStudentConfig:
 
 
 class Dataset:
-    """The aggregated DAgger dataset: a FIFO of (depth, s, h, d, a_T) samples, with ``state_dict``."""
+    """The aggregated DAgger dataset: a FIFO of (depth, s, h, d, a_T) samples, with ``state_dict``; with
+    ``image_hw`` None it holds labels only (s, h, d, a_T: the pretraining's)."""
 
-    def __init__(self, capacity: int, image_hw: tuple[int, int], n_heights: int) -> None:
+    KEYS = ("depth", "s", "heights", "headings", "action")
+
+    def __init__(self, capacity: int, image_hw: tuple[int, int] | None, n_heights: int) -> None:
         self.capacity = capacity
-        self.depth = np.zeros((capacity, *image_hw), np.float16)
+        self.depth = np.zeros((capacity, *image_hw) if image_hw else (0,), np.float16)
         self.s = np.zeros((capacity, 34), np.float32)
         self.heights = np.zeros((capacity, n_heights), np.float32)
         self.headings = np.zeros((capacity, 2), np.float32)  # angles [rad]
@@ -183,18 +200,24 @@ class Dataset:
         self.size = 0
         self.next = 0
 
-    def add(self, depth: np.ndarray, s: np.ndarray, h: np.ndarray, d: np.ndarray, a: np.ndarray) -> None:
-        for k in range(depth.shape[0]):
-            i = self.next
-            self.depth[i], self.s[i], self.heights[i], self.headings[i], self.action[i] = (
-                depth[k],
-                s[k],
-                h[k],
-                d[k],
-                a[k],
-            )
-            self.next = (i + 1) % self.capacity
-            self.size = min(self.size + 1, self.capacity)
+    @property
+    def keys(self) -> tuple[str, ...]:
+        return self.KEYS if self.depth.ndim > 1 else self.KEYS[1:]
+
+    def add(self, depth: np.ndarray | None, s: np.ndarray, h: np.ndarray, d: np.ndarray, a: np.ndarray) -> None:
+        n = s.shape[0]
+        if n > self.capacity:  # only the newest fit
+            keep = slice(n - self.capacity, n)
+            depth = None if depth is None else depth[keep]
+            s, h, d, a = s[keep], h[keep], d[keep], a[keep]
+            n = self.capacity
+        i = (self.next + np.arange(n)) % self.capacity
+        if self.depth.ndim > 1:
+            assert depth is not None, "this dataset stores images"
+            self.depth[i] = depth
+        self.s[i], self.heights[i], self.headings[i], self.action[i] = s, h, d, a
+        self.next = int((self.next + n) % self.capacity)
+        self.size = min(self.size + n, self.capacity)
 
     def sample(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, ...]:
         i = rng.integers(0, self.size, n)
@@ -209,18 +232,11 @@ class Dataset:
         import torch
 
         n = self.size
-        return {
-            "size": n,
-            "next": self.next,
-            **{
-                k: torch.from_numpy(getattr(self, k)[:n].copy())
-                for k in ("depth", "s", "heights", "headings", "action")
-            },
-        }
+        return {"size": n, "next": self.next, **{k: torch.from_numpy(getattr(self, k)[:n].copy()) for k in self.keys}}
 
     def load_state_dict(self, state: dict[str, object]) -> None:
         n = int(state["size"])  # type: ignore[call-overload]
-        for k in ("depth", "s", "heights", "headings", "action"):
+        for k in self.keys:
             getattr(self, k)[:n] = state[k].numpy()  # type: ignore[attr-defined]
         self.size, self.next = n, int(state["next"])  # type: ignore[call-overload]
 
@@ -274,6 +290,57 @@ class StudentTrainer:
         self.last_miss = float("nan")
         self._losses: list[dict[str, float]] = []
         self._actor_losses: list[float] = []
+        self.pretrain_facts: dict[str, float] | None = None  # set once the pretraining is done (or there is none)
+        if not (a.pretrain_decisions or a.pretrain_updates):
+            self.pretrain_facts = {}
+
+    def pretrain(self, bar: Any = None) -> dict[str, float]:
+        """Before DAgger: ``pretrain_decisions`` transitions of teacher-driven rollouts on ``pretrain_levels`` with no
+        camera (labels only), then ``pretrain_updates`` updates of the action head alone on their true s, h, d; the
+        robots start DAgger on fresh episodes of its own levels. ``bar`` (tqdm) counts both phases."""
+        import time
+
+        import torch
+
+        from services.high.student import headings_to_vectors
+
+        a, env = self.cfg.student, self.env
+        t0 = time.perf_counter()
+        labels = Dataset(a.pretrain_decisions + env.n, None, env.n_heights)
+        pick = np.asarray(a.pretrain_levels, np.int64)
+        obs = env.reset(np.ones(env.n, bool), levels=self.rng.choice(pick, size=env.n))
+        while labels.size < a.pretrain_decisions:
+            running = ~env.done
+            s, heights, d = obs[:, :34], obs[:, self.h_slice], obs[:, -2:]
+            a_teacher = self.teacher_actions(obs)
+            if not self.norm_set:
+                self.net.set_proprio_norm(s[running].mean(0), s[running].std(0) + 0.05)
+                self.norm_set = True
+            labels.add(None, s[running], heights[running], d[running], a_teacher[running])
+            if bar is not None:
+                bar.update(int(running.sum()))
+            step = env.step(a_teacher)
+            obs = env.reset(step.done, levels=self.rng.choice(pick, size=env.n)) if step.done.any() else step.obs
+        rollout_s = time.perf_counter() - t0
+        losses: list[float] = []
+        for _ in range(a.pretrain_updates):
+            s_, h_, d_, act = (torch.as_tensor(x) for x in labels.sample_labels(self.rng, a.actor_batch_size))
+            la = ((self.net.act(self.net.normalise(s_), h_, headings_to_vectors(d_)) - act) ** 2).sum(-1).mean()
+            self.actor_opt.zero_grad()
+            la.backward()
+            self.actor_opt.step()
+            losses.append(la.item())
+            if bar is not None:
+                bar.update(1)
+        self.obs = env.reset(np.ones(env.n, bool), levels=self.draw_levels(env.n))
+        self.pretrain_facts = {
+            "decisions": float(labels.size),
+            "updates": float(a.pretrain_updates),
+            "loss_action_true_last_1000": float(np.mean(losses[-1000:])) if losses else math.nan,
+            "rollout_s": round(rollout_s, 1),
+            "updates_s": round(time.perf_counter() - t0 - rollout_s, 1),
+        }
+        return self.pretrain_facts
 
     def draw_levels(self, n: int) -> np.ndarray:
         """Levels of n new episodes, uniform over ``levels`` (repeats weigh more), over ``late_levels`` late."""
@@ -378,6 +445,7 @@ class StudentTrainer:
             "counters": [self.decisions, self.updates, self.episodes],
             "norm_set": self.norm_set,
             "teacher_drives": self.teacher_drives.tolist(),
+            "pretrain": self.pretrain_facts,
         }
 
     def load_state_dict(self, state: dict[str, object]) -> None:
@@ -388,6 +456,7 @@ class StudentTrainer:
         self.decisions, self.updates, self.episodes = (int(x) for x in state["counters"])  # type: ignore[attr-defined]
         self.norm_set = bool(state["norm_set"])
         self.teacher_drives = np.asarray(state["teacher_drives"], dtype=bool)
+        self.pretrain_facts = state.get("pretrain", {})  # type: ignore[assignment]  # None: stopped before its end
         if is_late(self.cfg.student, self.decisions):
             self.obs = self.env.reset(np.ones(self.env.n, bool), levels=self.draw_levels(self.env.n))  # resumed late
 
@@ -432,6 +501,7 @@ def save(run: RunDir, tr: StudentTrainer, last: dict[str, Any]) -> Path:
         "teachers": {t: str(p.path) for t, p in tr.teachers.items()},
         "mid_checkpoint": cfg.mid_checkpoint,
         "success_rate": last.get("success_rate") if math.isfinite(last.get("success_rate", math.nan)) else None,
+        "pretrain": tr.pretrain_facts,
         "student_config": runs.config_to_dict(cfg)["student"],
     }
 
@@ -467,6 +537,11 @@ def train_student(cfg: TrainStudentConfig, command: str | None = None) -> dict[s
     )
     tr = StudentTrainer(cfg)
     run.restore(tr)
+    if tr.pretrain_facts is None:  # a fresh run (or one stopped during its pretraining) with a pretraining
+        a = cfg.student
+        total = a.pretrain_decisions + a.pretrain_updates
+        with run.progress_bar(total, 0, "pretrain action head", "it", cfg.progress) as pbar:
+            print(f"pretraining: {tr.pretrain(pbar)}", file=sys.stderr, flush=True)
     window: deque[tuple[str, bool, bool]] = deque(maxlen=cfg.stats_window_episodes)
     speed = Speed(tr.decisions, tr.updates)
     next_log = (tr.decisions // cfg.log_every_decisions + 1) * cfg.log_every_decisions
@@ -531,6 +606,9 @@ def flags() -> tuple[Flag, ...]:
         Flag("student.detach_heights"),
         Flag("student.actor_updates_per_step"),
         Flag("student.actor_batch_size"),
+        Flag("student.pretrain_decisions"),
+        Flag("student.pretrain_levels", choices=(1, 2, 3, 4, 5)),
+        Flag("student.pretrain_updates"),
         Flag("student.nthread", "--physics-threads"),
         Flag("student.seed"),
         Flag("torch_threads"),

@@ -52,3 +52,17 @@ def test_leg_damage_command_on_the_bus() -> None:
         assert st.procs["sim"].poll() is None
         out.put(LegDamage(leg_name="RF", broken=False), 0)
         wait_for(lambda: not broken(), 5.0, "RF repaired")
+
+
+@pytest.mark.maths
+def test_the_folded_leg_is_clear_of_the_ground_the_others_stand_on() -> None:
+    from services.robot.model import FeetInTorsoFrame, load_model
+
+    model = load_model()
+    feet = FeetInTorsoFrame(model)
+    stand = model.key_qpos[0].copy()  # the standing keyframe
+    folded = stand.copy()
+    k = leg_index("LM")
+    folded[7 + 3 * k : 10 + 3 * k] = FOLDED_RAD
+    z_stand, z_folded = feet(stand)[0, :, 2], feet(folded)[0, :, 2]  # torso frame [m]
+    assert z_folded[k] > z_stand.max() + 0.10  # 10 cm above the feet on the ground

@@ -5,7 +5,9 @@ the proprioception it builds; the sim service applies it to the targets it recei
 Proprioception it publishes, switched by ``LegDamage`` messages on ``cns/<robot>/sim/leg_damage``.
 
 By default a broken leg is held folded up, clear of the ground (coxa 0, femur +1.2 rad, tibia
--2.4 rad): the robot has to walk on five legs, as in the paper's damage experiment.
+-1.2 rad: the foot 0.07 m above the torso's centre, 0.12 m above the standing feet): the robot has to walk on
+five legs, as in the paper's damage experiment. (Until 2026-12-24 the tibia was held at -2.4 rad, which folds
+the foot back down to the standing feet's height: the "broken" leg dragged on the ground; docs/broken_leg.md.)
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import numpy as np
 
 from services.constants import JOINTS_PER_LEG, LEG_NAMES, N_JOINTS, N_LEGS
 
-FOLDED_RAD = np.array([0.0, 1.2, -2.4])  # coxa, femur, tibia of a broken leg [rad]
+FOLDED_RAD = np.array([0.0, 1.2, -1.2])  # coxa, femur, tibia of a broken leg [rad]
 
 
 def leg_index(leg: str | int) -> int:

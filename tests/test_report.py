@@ -139,9 +139,18 @@ def test_quick_report_runs_and_quotes_its_jsons(tmp_path: Path) -> None:
     for name in BASELINES:
         if not (ROOT / f"checkpoints/baselines/{name}").is_dir():
             assert NOT_YET in _row(md, BASELINES[name])[2]
-    assert any(line.startswith("| Fig. 5a") and NOT_YET in line for line in md.splitlines())
+    relearned = json.loads((ROOT / "checkpoints/broken_leg/eval.json").read_text())
+    quick_5a = json.loads((figs / "broken_leg" / "eval.json").read_text())
+    assert set(quick_5a["legs"]) == set(relearned["legs"]) == {"LF", "LM", "LH"}
+    for leg, c in quick_5a["legs"].items():
+        cells = _row(md, f"{leg} ({ {'F': 'front', 'M': 'middle', 'H': 'hind'}[leg[1]] })")
+        assert (
+            cells[1] == f"{c['teacher']['5']['success_mean']:.2f}"
+            and cells[3] == f"{c['relearned']['5']['success_mean']:.2f}"
+        )
     damage = json.loads((figs / "fig5bc_damage.json").read_text())
-    assert list(damage["runs"]) == ["healthy", "LM broken"] and damage["protocol"]["seconds"] == 3.0
+    assert list(damage["runs"]) == ["healthy", "LM broken", "LM broken, relearned"]
+    assert damage["protocol"]["seconds"] == 3.0
     for name, run in damage["runs"].items():
         assert _row(md, name)[4:6] == [f"{run['forward_m']:.2f}", f"{run['step_hz']:.2f}"]
         assert run["forward_m"] > 0.05, name  # the teacher walks it towards the gap either way

@@ -232,7 +232,9 @@ class DamageFigureConfig:
     """The Fig. 5b/5c runs: one robot crossing a gap with a teacher, healthy and with a leg broken."""
 
     teacher: str = "checkpoints/high/gap/policy.pt"
-    """the high policy (the shipped healthy gap teacher; no relearned policy is shipped, docs/broken_leg.md)"""
+    """the healthy high policy (the shipped gap teacher): the healthy run and the broken run before relearning"""
+    relearned: str = "checkpoints/broken_leg/gap-LM/policy.pt"
+    """the policy relearned with ``leg`` broken (docs/broken_leg.md), a third run; empty or missing: none"""
     level: int = 3
     """gap level (3: the paper's difficulty 0.6 read linearly, docs/broken_leg.md)"""
     leg: str = "LM"
@@ -273,6 +275,11 @@ class _FootTrace:
         self.foot_x.extend(self._feet(rt.qpos(states))[:, :, 0])
 
 
+def _decide_with(policy: Any) -> Any:
+    """``rollout``'s ``decide`` of a high policy: its action on the observation."""
+    return lambda rt, scan, obs: policy(obs)
+
+
 def damage_figure(cfg: DamageFigureConfig, out_dir: Path) -> dict[str, Any]:
     """Both runs (``services.high.rollout``); writes ``fig5bc_damage.json`` and ``fig5bc_damage.png``."""
     from services.constants import HIGH_PERIOD_TICKS
@@ -287,13 +294,19 @@ def damage_figure(cfg: DamageFigureConfig, out_dir: Path) -> dict[str, Any]:
         raise ValueError(f"unknown leg {cfg.leg!r}; choose one of {', '.join(LEG_NAMES)}")
     out_dir.mkdir(parents=True, exist_ok=True)
     teacher = load_policy(cfg.teacher, HIGH_SPEC)
+    policies = [("healthy", (), teacher), (f"{cfg.leg} broken", (cfg.leg,), teacher)]
+    if cfg.relearned and Path(cfg.relearned).is_file():
+        relearned = load_policy(cfg.relearned, HIGH_SPEC)
+        if tuple(relearned.meta.get("teacher_config", {}).get("broken_legs") or ()) != (cfg.leg,):
+            raise ValueError(f"{cfg.relearned} was not relearned with {cfg.leg} broken")
+        policies.append((f"{cfg.leg} broken, relearned", (cfg.leg,), relearned))
     ticks = round(cfg.seconds / CPG_DT_S / HIGH_PERIOD_TICKS) * HIGH_PERIOD_TICKS
     targets = build_task("gap", cfg.level, cfg.task_seed).targets_m
     runs: dict[str, dict[str, Any]] = {}
     traces: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    for name, broken in (("healthy", ()), (f"{cfg.leg} broken", (cfg.leg,))):
+    for name, broken, policy in policies:
         tr = _FootTrace()
-        rollout("gap", cfg.level, cfg.task_seed, cfg.seed, ticks, lambda rt, sc, o: teacher(o), broken, tr)
+        rollout("gap", cfg.level, cfg.task_seed, cfg.seed, ticks, _decide_with(policy), broken, tr)
         c, x, path = np.concatenate(tr.contact), np.stack(tr.foot_x), np.concatenate(tr.xy)
         done = reached_final(path, np.broadcast_to(targets, (len(path), 2, 2)))
         crossing = int(np.argmax(done)) + 1 if done.any() else len(c)  # the ticks up to the goal
@@ -313,8 +326,9 @@ def damage_figure(cfg: DamageFigureConfig, out_dir: Path) -> dict[str, Any]:
         traces[name] = (c[:n], x[:n])
     result: dict[str, Any] = {"protocol": {**asdict(cfg), "ticks": ticks}, "legs": list(LEG_NAMES), "runs": runs}
     title = (
-        f"Fig. 5b/5c: gap level {cfg.level}, the shipped healthy teacher, healthy vs {cfg.leg} broken "
-        f"(first {cfg.window_s:g} s of {cfg.seconds:g} s)"
+        f"Fig. 5b/5c: gap level {cfg.level}, the shipped healthy teacher, healthy vs {cfg.leg} broken"
+        + (f", and the policy relearned with {cfg.leg} broken" if len(policies) > 2 else "")
+        + f" (first {cfg.window_s:g} s of {cfg.seconds:g} s)"
     )
     result["png"] = damage_plot(traces, runs, list(LEG_NAMES), out_dir / "fig5bc_damage.png", title).name
     (out_dir / "fig5bc_damage.json").write_text(json.dumps(result, indent=2) + "\n")
@@ -608,7 +622,11 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         ("shapes", "Fig. 2d: the robot's shapes from m_p (height, width, swing), front views and feet"),
         ("osc", "Fig. 2e: r, α, θ, foot X/Z and joint targets with per-leg (μ, ω), ω_m falling over 12–24 s"),
         ("gaits", "Fig. 3c: gait maps and statistics of the unit skills of a mid policy"),
-        ("damage", "Fig. 5b/5c: gait map and foot X of a teacher crossing a gap, healthy and with LM broken"),
+        (
+            "damage",
+            "Fig. 5b/5c: gait map and foot X crossing a gap: the healthy teacher healthy and with LM broken, "
+            "and the policy relearned with LM broken (checkpoints/broken_leg/gap-LM)",
+        ),
     ):
         q = ps.add_parser(name, help=help_, description=help_ + ".")
         q.add_argument("--out", type=Path, default=FIG_DIR, help=f"output folder (default {FIG_DIR})")

@@ -41,7 +41,11 @@ RECORDED: dict[str, str] = {
     "teachers": "checkpoints/high/eval_teachers.json",
     "scripted": "checkpoints/high/eval_scripted.json",
     "worlds": "docs/results/fig6/worlds.json",  # `cns eval worlds --json --out docs/results/fig6` (the student)
+    "broken_leg": "checkpoints/broken_leg/eval.json",  # Fig. 5a: docs/broken_leg.md
 }
+#: Fig. 5a's bar (issue 16): relearned success at least this, and above the healthy teacher's with the leg broken
+RELEARN_BAR = 0.8
+LEG_POSITION = {"F": "front", "M": "middle", "H": "hind"}  # the second letter of a leg's name
 STUDENT_GLOB = ("checkpoints/student", "eval_*.json")
 #: the baselines of Fig. 4c (issue 15): folder name under checkpoints/baselines -> the paper's name
 BASELINES: dict[str, str] = {"noalpha": "NoAlpha", "novpath": "NoVpath", "nolpath": "NoLpath", "cpgrl": "CPG-RL"}
@@ -117,6 +121,8 @@ class Inputs:
     baselines: dict[str, tuple[str, dict[str, Any]] | None] = field(default_factory=dict)
     worlds: tuple[str, dict[str, Any]] | None = None
     """Fig. 6: ``cns eval worlds`` of the student"""
+    broken_leg: tuple[str, dict[str, Any]] | None = None
+    """Fig. 5a: the healthy teacher and the relearned policies with a leg broken (docs/broken_leg.md)"""
     learning: list[tuple[str, str, str, float]] = field(default_factory=list)
     """(what, run name, log path, wall time [s]) of each shipped training run"""
     figures: dict[str, str] = field(default_factory=dict)
@@ -184,8 +190,38 @@ def collect_recorded(root: Path = Path("."), fig_dir: Path | None = None) -> Inp
     for name in BASELINES:
         inp.baselines[name] = _named(root, BASELINE_EVAL.replace("<name>", name))
     inp.worlds = _named(root, RECORDED["worlds"])
+    inp.broken_leg = _named(root, RECORDED["broken_leg"])
     inp.learning = _learning(root)
     return inp
+
+
+def _quick_relearning(
+    fig_dir: Path, shown: str, q: QuickProtocol, say: Callable[[str], None]
+) -> tuple[str, dict[str, Any]] | None:
+    """Fig. 5a on the quick protocol: the healthy gap teacher and each shipped relearned policy
+    (``checkpoints/broken_leg/gap-<LEG>``) with that leg broken, gap level 5; None when none is shipped."""
+    from services.high.eval import EvalTasksConfig, eval_tasks
+
+    recorded = _load(Path(RECORDED["broken_leg"]))
+    if recorded is None:
+        return None
+    legs_shipped = ", ".join(recorded["legs"])
+    say(f"quick: Fig. 5a ({q.task_robots} robot(s) x {q.task_s:g} s x 1 run, gap level 5, {legs_shipped} broken)")
+    legs: dict[str, Any] = {}
+    for leg, c in recorded["legs"].items():
+        got = {}
+        for key, policy in (("teacher", "checkpoints/high/gap/policy.pt"), ("relearned", c["policy"])):
+            out = fig_dir / "broken_leg" / f"{key}_{leg}"
+            cfg = EvalTasksConfig(policy=policy, robots=q.task_robots, seconds=q.task_s, runs=1, tasks=("gap",),
+                                  levels=(5,), broken_legs=(leg,), out_dir=str(out), progress=False)  # fmt: skip
+            eval_tasks(cfg)
+            got[key] = json.loads((out / "tasks.json").read_text())["tasks"]["gap"]["levels"]
+        legs[leg] = {**got, "relearn_wall_s": c["relearn_wall_s"], "policy": c["policy"]}
+    protocol = {"robots": q.task_robots, "seconds": q.task_s, "runs": 1, "seed": 0, "task": "gap", "levels": [5]}
+    result = {"protocol": protocol, "healthy": {}, "legs": legs}  # no healthy run in the quick protocol
+    path = fig_dir / "broken_leg" / "eval.json"
+    path.write_text(json.dumps(result, indent=2) + "\n")
+    return f"{shown}/broken_leg/eval.json", result
 
 
 def collect_quick(fig_dir: Path, q: QuickProtocol = QUICK, say: Callable[[str], None] = print) -> Inputs:
@@ -242,6 +278,7 @@ def collect_quick(fig_dir: Path, q: QuickProtocol = QUICK, say: Callable[[str], 
             inp.tasks[key] = got
     for name in BASELINES:
         inp.baselines.setdefault(name, None)
+    inp.broken_leg = _quick_relearning(fig_dir, shown, q, say)
     if Path(DEFAULT_STUDENT).is_file():
         from services.high.worlds import EvalWorldsConfig, eval_worlds
 
@@ -788,6 +825,39 @@ def _section_learning(inp: Inputs) -> list[str]:
     return out
 
 
+def relearn_verdict(leg: dict[str, Any], level: str) -> bool:
+    """Fig. 5a's bar for one leg at ``level``: relearned success >= ``RELEARN_BAR`` and above the healthy teacher's
+    with that leg broken."""
+    after, before = leg["relearned"][level]["success_mean"], leg["teacher"][level]["success_mean"]
+    return bool(after >= RELEARN_BAR and after > before)
+
+
+def _relearning(inp: Inputs) -> list[str]:
+    assert inp.broken_leg is not None
+    src, r = inp.broken_leg
+    p = r["protocol"]
+    lv = str(max(p["levels"]))
+    out = [
+        f"Fig. 5a (`cns train high --broken-leg LEG --init-from checkpoints/high/gap/policy.pt`, "
+        f"{max(c['relearn_wall_s'] for c in r['legs'].values()) / 60:.0f} min at most each, then `cns eval tasks "
+        f"--broken-leg LEG`; protocol: {p['robots']} robots × {p['seconds']:g} s × {p['runs']} runs on gap level {lv} "
+        f"(where a broken leg costs the healthy teacher; docs/broken_leg.md)"
+        + (f"; no leg broken: {success_cell(r['healthy'][lv], p['runs'])}" if lv in r["healthy"] else "")
+        + f"; source `{src}`, the policies in `checkpoints/broken_leg/`):",
+        "",
+    ]
+    rows = []
+    for leg, c in r["legs"].items():
+        t, a = c["teacher"][lv], c["relearned"][lv]
+        name = f"{leg} ({LEG_POSITION.get(leg[1:], leg)})"
+        rows.append((name, success_cell(t, p["runs"]), _f(t["fall_rate"]), success_cell(a, p["runs"]),
+                     _f(a["fall_rate"]), f"{c['relearn_wall_s']:.0f}",
+                     "met" if relearn_verdict(c, lv) else "**not met**"))  # fmt: skip
+    header = ("leg broken", "healthy teacher", "falls", "relearned", "falls", "relearning [s]",
+              f"≥ {RELEARN_BAR:g} and above the teacher")  # fmt: skip
+    return [*out, *_table(header, rows), ""]
+
+
 def _damage_runs(inp: Inputs) -> list[str]:
     assert inp.damage is not None
     src, r = inp.damage
@@ -795,10 +865,10 @@ def _damage_runs(inp: Inputs) -> list[str]:
     out = [
         f"Fig. 5b, 5c (`cns figure damage`; protocol: 1 robot on gap level {p['level']} (the paper's difficulty 0.6 "
         f"read linearly, docs/broken_leg.md), {p['seconds']:g} s, seed {p['seed']}, the shipped **healthy** gap "
-        f"teacher `{p['teacher']}` with and without {p['leg']} broken, in process as on the bus; no relearned policy "
-        f"is shipped, so this is the damaged robot *before* relearning, not the paper's relearned one; step "
-        f"frequency and duty factor of the stepping legs up to the goal or the end; a broken leg is held at fixed "
-        f"folded angles, and its foot still touches the ground when the torso sinks or rolls; source `{src}`):",
+        f"teacher `{p['teacher']}` with and without {p['leg']} broken"
+        + (f", and `{p['relearned']}` relearned with {p['leg']} broken" if len(r["runs"]) > 2 else "")
+        + f", in process as on the bus; step frequency and duty factor of the stepping legs up to the goal or the end; "
+        f"a broken leg is held folded up, clear of the ground; source `{src}`):",
         "",
     ]
     rows = []
@@ -831,14 +901,16 @@ def _section_damage_and_worlds(inp: Inputs) -> list[str]:
         "middle, and hind legs are broken, respectively … After the failure of the middle leg, the other five legs of "
         "the robot adjust their gait … the robot's gait frequency decreases.”",
     )
-    rows = [
-        ("Fig. 5a: gap success with a front, middle, hind leg broken, before and after relearning",
-         f"**{NOT_YET}** as a shipped result: `cns train high --broken-leg` runs; first measurements, no policy "
-         "shipped: docs/broken_leg.md (issue 16 item 1)"),
-    ]  # fmt: skip
+    rows = []
+    if inp.broken_leg is None:
+        rows.append(("Fig. 5a: gap success with a front, middle, hind leg broken, before and after relearning",
+                     f"**{NOT_YET}** (docs/broken_leg.md)"))  # fmt: skip
     if inp.damage is None:
         rows.append(("Fig. 5b, 5c: gait map and foot X, healthy vs LM broken", f"**{NOT_YET}** (`cns figure damage`)"))
-    out += [*_table(("piece", "status"), rows), ""]
+    if rows:
+        out += [*_table(("piece", "status"), rows), ""]
+    if inp.broken_leg is not None:
+        out += _relearning(inp)
     if inp.damage is not None:
         out += _damage_runs(inp)
     out += _paper(
@@ -906,10 +978,26 @@ def _summary(inp: Inputs) -> list[str]:
         ("Fig. 4d", "shape in the alley", "full report only" if inp.quick else status("alley" in inp.figures)),
         ("Methods §3.4", "high learns in ~1/3 of mid's time", status(bool(inp.learning))),
         ("Fig. 5", "broken leg, relearning",
-         f"5b/5c before relearning measured (below); relearning **{NOT_YET}**" if inp.damage else f"**{NOT_YET}**"),
+         _fig5_status(inp)),
         ("Fig. 6", "unknown worlds", "Fig. 6a measured (below)" if inp.worlds is not None else f"**{NOT_YET}**"),
     ]  # fmt: skip
     return [*_table(("paper", "claim", "status"), rows), ""]
+
+
+def _fig5_status(inp: Inputs) -> str:
+    parts = []
+    if inp.broken_leg is not None:
+        _, r = inp.broken_leg
+        lv = str(max(r["protocol"]["levels"]))
+        met = [leg for leg, c in r["legs"].items() if relearn_verdict(c, lv)]
+        parts.append(
+            f"5a relearning measured (bar met for {len(met)} of {len(r['legs'])} legs: {', '.join(met) or 'none'})"
+        )
+    else:
+        parts.append(f"5a relearning **{NOT_YET}**")
+    if inp.damage is not None:
+        parts.append("5b/5c measured")
+    return "; ".join(parts) + " (below)"
 
 
 def render_markdown(inp: Inputs) -> str:

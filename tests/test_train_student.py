@@ -18,6 +18,7 @@ from services.high.student import load_student, student_action
 TINY = [
     "--robots", "8", "--total-decisions", "160", "--teacher-decisions", "80", "--learning-starts", "40",
     "--updates-per-step", "1", "--batch-size", "16", "--log-every", "80", "--buffer", "500", "--no-progress",
+    "--pretrain-decisions", "0", "--pretrain-updates", "0",
 ]  # fmt: skip
 
 
@@ -86,20 +87,20 @@ def test_the_dataset_is_a_fifo_with_or_without_images() -> None:
 
 @pytest.mark.service  # cns train student as a subprocess
 def test_the_pretraining_fits_the_action_head_once_and_a_resume_skips_it(tmp_path: Path) -> None:
-    pre = ["--pretrain-decisions", "48", "--pretrain-updates", "30", "--actor-batch-size", "32"]
+    pre = ["--pretrain-decisions", "48", "--pretrain-updates", "30", "--actor-batch-size", "32"]  # after TINY's 0s
     first = _train(tmp_path, *pre)
     _, meta = load_student(tmp_path / "t" / "policy.pt")
     facts = meta["pretrain"]
     assert facts["decisions"] >= 48 and facts["updates"] == 30 and np.isfinite(facts["loss_action_true_last_1000"])
     resumed = subprocess.run(
         [sys.executable, "-m", "services.cli", "train", "student", "--name", "t", "--runs-dir", str(tmp_path),
-         *TINY, "--resume", "--total-decisions", "240"],
+         *TINY, *pre, "--resume", "--total-decisions", "240"],
         capture_output=True, text=True, timeout=240,
     )  # fmt: skip
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     assert "pretraining:" not in resumed.stderr and load_student(tmp_path / "t" / "policy.pt")[1]["pretrain"] == facts
     assert first["decisions"] >= 160
-    with pytest.raises(ValueError, match="pretrain_updates needs"):
+    with pytest.raises(ValueError, match="pretrain_decisions and pretrain_updates >= 0"):
         from services.high.train_student import StudentAlgoConfig
 
-        StudentAlgoConfig(pretrain_updates=10)
+        StudentAlgoConfig(pretrain_updates=-1)

@@ -85,10 +85,10 @@ class StudentAlgoConfig:
     levels: tuple[int, ...] = (5,)
     """levels an episode is drawn from, uniformly (a repeated level counts more); the default is the most difficult
     level, as in the paper; ``1 2 3 4 5 5 5 5`` (level 5 half the episodes) was tried, docs/student.md"""
-    late_levels: tuple[int, ...] = ()
+    late_levels: tuple[int, ...] = (1, 2, 3, 4, 5, 5, 5, 5)
     """levels drawn instead of ``levels`` once ``late_after_decisions`` transitions are collected (empty: never): a
-    curriculum that learns level 5 first and the easier courses afterwards (student-v5, docs/student.md)"""
-    late_after_decisions: int = 60_000
+    curriculum that learns level 5 first and the easier courses afterwards (student-v5, v6; docs/student.md)"""
+    late_after_decisions: int = 55_000
     """transitions after which episodes draw their level from ``late_levels``"""
     seed: int = 0
     """seed of the network, the arena's noise and targets, and the camera noise"""
@@ -122,13 +122,14 @@ class StudentAlgoConfig:
     fraction of an image update's cost); tried in student-v3, docs/student.md"""
     actor_batch_size: int = 512
     """samples per action-head update"""
-    pretrain_decisions: int = 0
+    pretrain_decisions: int = 96_000
     """before DAgger: transitions of teacher-driven rollouts with no camera, labels only (s, h, d, a_T), on
     ``pretrain_levels`` (0: none); cheap, since nothing is rendered (docs/student.md, "Pretraining")"""
     pretrain_levels: tuple[int, ...] = (1, 2, 3, 4, 5)
     """levels the pretraining rollouts draw from"""
-    pretrain_updates: int = 0
-    """updates of the action head alone on those labels (true s, h, d; batch ``actor_batch_size``) before DAgger"""
+    pretrain_updates: int = 40_000
+    """updates of the action head alone on those labels (true s, h, d; batch ``actor_batch_size``) before DAgger
+    (none without ``pretrain_decisions``)"""
     nthread: int = 1
     """physics threads of the rollout"""
     net: Any = None
@@ -145,8 +146,6 @@ class StudentAlgoConfig:
             raise ValueError(f"pretrain levels must be in 1..5, got {self.pretrain_levels}")
         if self.pretrain_decisions < 0 or self.pretrain_updates < 0:
             raise ValueError("pretrain_decisions and pretrain_updates >= 0 required")
-        if self.pretrain_updates and not self.pretrain_decisions:
-            raise ValueError("pretrain_updates needs pretrain_decisions > 0 (the labels they learn from)")
         if not all(1 <= lv <= 5 for lv in self.late_levels) or self.late_after_decisions < 0:
             raise ValueError(f"late levels must be in 1..5 and late_after_decisions >= 0, got {self.late_levels}")
 
@@ -291,7 +290,7 @@ class StudentTrainer:
         self._losses: list[dict[str, float]] = []
         self._actor_losses: list[float] = []
         self.pretrain_facts: dict[str, float] | None = None  # set once the pretraining is done (or there is none)
-        if not (a.pretrain_decisions or a.pretrain_updates):
+        if not a.pretrain_decisions:  # no pretraining (its updates need its labels)
             self.pretrain_facts = {}
 
     def pretrain(self, bar: Any = None) -> dict[str, float]:

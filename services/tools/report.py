@@ -59,14 +59,14 @@ LEARNING_RUNS: tuple[tuple[str, str], ...] = (
 FIG4D_PNG = "docs/alley_morph_teacher.png"  # Fig. 4d from a bus recording (docs/high.md), not redrawn here
 FIG6B_PNG = "docs/results/fig6/curb_morph.png"  # Fig. 6b from a bus recording of the student on the curb
 FIG6B_HOW = (
-    "`cns up --env curb --duration 40 --json` (the student and the camera as processes, realtime, the trainings "
-    "paused; that run: success in 20.6 s, no fall; a second run beside two trainings fell), then `cns plot morph "
-    "runs/<run>.mcap --out docs/results/fig6/curb_morph.png`"
+    "`cns up --env curb --duration 40 --json` (the shipped student, student-v6, and the camera as processes, "
+    "realtime, the trainings paused; that run: success in 19.4 s, no fall; the run just before it, the same command, "
+    "fell), then `cns plot morph runs/<run>.mcap --out docs/results/fig6/curb_morph.png`"
 )
 FIG6C_PNG = "docs/results/fig6/curb_skill.png"  # Fig. 6c from the same recording
 FIG6C_HOW = (
     "the same recording, `cns plot skill runs/<run>.mcap --out docs/results/fig6/curb_skill.png`: z per decision "
-    "step (0.6 s); after the final target (step 34) the high level sends z = 0 and the robot rests there"
+    "step (0.6 s); after the final target (step 33) the high level sends z = 0 and the robot rests there"
 )
 
 

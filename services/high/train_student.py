@@ -293,15 +293,30 @@ class StudentTrainer:
         if not a.pretrain_decisions:  # no pretraining (its updates need its labels)
             self.pretrain_facts = {}
 
+    def _set_norm_once(self, s: np.ndarray) -> None:
+        """The s normalisation from the first decision's running robots (fixed afterwards, saved)."""
+        if not self.norm_set:
+            self.net.set_proprio_norm(s.mean(0), s.std(0) + 0.05)
+            self.norm_set = True
+
+    def _actor_step(self, data: Dataset) -> float:
+        """One update of the action head alone on a batch of ``data``'s true s, h, d; its loss ‖â − a_T‖²."""
+        import torch
+
+        from services.high.student import headings_to_vectors
+
+        s, h, d, act = (torch.as_tensor(x) for x in data.sample_labels(self.rng, self.cfg.student.actor_batch_size))
+        loss = ((self.net.act(self.net.normalise(s), h, headings_to_vectors(d)) - act) ** 2).sum(-1).mean()
+        self.actor_opt.zero_grad()
+        loss.backward()
+        self.actor_opt.step()
+        return float(loss.item())
+
     def pretrain(self, bar: Any = None) -> dict[str, float]:
         """Before DAgger: ``pretrain_decisions`` transitions of teacher-driven rollouts on ``pretrain_levels`` with no
         camera (labels only), then ``pretrain_updates`` updates of the action head alone on their true s, h, d; the
         robots start DAgger on fresh episodes of its own levels. ``bar`` (tqdm) counts both phases."""
         import time
-
-        import torch
-
-        from services.high.student import headings_to_vectors
 
         a, env = self.cfg.student, self.env
         t0 = time.perf_counter()
@@ -312,9 +327,7 @@ class StudentTrainer:
             running = ~env.done
             s, heights, d = obs[:, :34], obs[:, self.h_slice], obs[:, -2:]
             a_teacher = self.teacher_actions(obs)
-            if not self.norm_set:
-                self.net.set_proprio_norm(s[running].mean(0), s[running].std(0) + 0.05)
-                self.norm_set = True
+            self._set_norm_once(s[running])
             labels.add(None, s[running], heights[running], d[running], a_teacher[running])
             if bar is not None:
                 bar.update(int(running.sum()))
@@ -323,12 +336,7 @@ class StudentTrainer:
         rollout_s = time.perf_counter() - t0
         losses: list[float] = []
         for _ in range(a.pretrain_updates):
-            s_, h_, d_, act = (torch.as_tensor(x) for x in labels.sample_labels(self.rng, a.actor_batch_size))
-            la = ((self.net.act(self.net.normalise(s_), h_, headings_to_vectors(d_)) - act) ** 2).sum(-1).mean()
-            self.actor_opt.zero_grad()
-            la.backward()
-            self.actor_opt.step()
-            losses.append(la.item())
+            losses.append(self._actor_step(labels))
             if bar is not None:
                 bar.update(1)
         self.obs = env.reset(np.ones(env.n, bool), levels=self.draw_levels(env.n))
@@ -369,9 +377,7 @@ class StudentTrainer:
         depth = self.cameras.render(env.rt.qpos(), env.targets_m, running)
         s, heights, d = obs[:, :34], obs[:, self.h_slice], obs[:, -2:]
         a_teacher = self.teacher_actions(obs)
-        if not self.norm_set:  # s normalisation from the first decision's robots (fixed afterwards, saved)
-            self.net.set_proprio_norm(s[running].mean(0), s[running].std(0) + 0.05)
-            self.norm_set = True
+        self._set_norm_once(s[running])
         action = a_teacher
         rows = np.flatnonzero(running & ~self.teacher_drives)
         if rows.size:
@@ -421,12 +427,7 @@ class StudentTrainer:
             self.updates += 1
             self._losses.append({"loss": loss.item(), **terms})
         for _ in range(a.actor_updates_per_step):
-            s, h, d, act = (torch.as_tensor(x) for x in self.buffer.sample_labels(self.rng, a.actor_batch_size))
-            la = ((self.net.act(self.net.normalise(s), h, headings_to_vectors(d)) - act) ** 2).sum(-1).mean()
-            self.actor_opt.zero_grad()
-            la.backward()
-            self.actor_opt.step()
-            self._actor_losses.append(la.item())
+            self._actor_losses.append(self._actor_step(self.buffer))
 
     def pop_losses(self) -> dict[str, float]:
         keys = ("loss", "loss_action", "loss_heading", "loss_heights")

@@ -210,7 +210,7 @@ def _quick_relearning(
     legs: dict[str, Any] = {}
     for leg, c in recorded["legs"].items():
         got = {}
-        for key, policy in (("teacher", "checkpoints/high/gap/policy.pt"), ("relearned", c["policy"])):
+        for key, policy in (("teacher", fr.DamageFigureConfig.teacher), ("relearned", c["policy"])):
             out = fig_dir / "broken_leg" / f"{key}_{leg}"
             cfg = EvalTasksConfig(policy=policy, robots=q.task_robots, seconds=q.task_s, runs=1, tasks=("gap",),
                                   levels=(5,), broken_legs=(leg,), out_dir=str(out), progress=False)  # fmt: skip

@@ -16,7 +16,7 @@ from services.camera.image import ENCODING
 from services.cpg.morphology import N_MORPH
 from services.high.node import command_messages, high_observation
 from services.high.policy_io import HIGH_SPEC
-from services.high.student import StudentNet, load_student, save_student
+from services.high.student import StudentNet, StudentPilot, load_student, save_student
 from services.high.student_node import decide
 from services.learning.checkpoint import load_policy, random_policy_checkpoint
 from tests.messages import home_proprioception
@@ -87,7 +87,7 @@ def test_high_student_decides_from_depth_images_without_terrain_holds_without_th
     PrivilegedTerrain without any heights that says ``final_reached`` makes it rest, with no image."""
     torch.manual_seed(3)
     ckpt = save_student(tmp_path / "student.pt", StudentNet())
-    net, _ = load_student(ckpt)
+    pilot = StudentPilot(load_student(ckpt)[0], 1)  # the service's decisions, with its heading memory
     far, wall = np.full((64, 64), 3.0, np.float32), np.full((64, 64), 0.3, np.float32)
     bus = Bus("high")
     try:
@@ -103,7 +103,7 @@ def test_high_student_decides_from_depth_images_without_terrain_holds_without_th
                 bus.out["proprioception"].put(home_proprioception(tick), tick)
                 lateral = next_message(lateral_in, tick, f"the LateralCommand of tick {tick}")
                 skill = next_message(skill_in, tick, f"the Skill of tick {tick}")
-                a = decide(net, home_proprioception(tick), None, _depth_image(image))
+                a = decide(pilot, home_proprioception(tick), None, _depth_image(image))
                 expected_lateral, expected_skill = command_messages(a[:N_MORPH], a[N_MORPH:])
                 assert np.allclose(lateral.delta_m_p, expected_lateral.delta_m_p, atol=1e-5)
                 assert np.allclose(skill.z, expected_skill.z, atol=1e-5) and not lateral.rest

@@ -282,7 +282,7 @@ def test_lockstep_parity_with_the_student_and_the_camera_on_a_task_course() -> N
 
     from services.camera.depth import STUDENT_NOISE
     from services.camera.robots import RobotCameras
-    from services.high.student import load_student, student_action
+    from services.high.student import StudentPilot, load_student
 
     task, level, task_seed, seed, camera_seed, ticks = "alley", 5, 0, 0, 7, 4000
     student_ckpt = ROOT / "checkpoints/student/policy.pt"
@@ -301,7 +301,7 @@ def test_lockstep_parity_with_the_student_and_the_camera_on_a_task_course() -> N
         st.start("cpg", "--seed", str(seed), "--expect", "mid,high")
         st.start("high", "--policy", str(student_ckpt))
         last = _run_to_end(sim, body)
-    net, _ = load_student(student_ckpt)
+    pilot = StudentPilot(load_student(student_ckpt)[0], 1)  # its heading memory, as the service keeps it
     torch.set_num_threads(1)  # as the high service runs it
     cams: dict[str, RobotCameras] = {}
 
@@ -309,7 +309,7 @@ def test_lockstep_parity_with_the_student_and_the_camera_on_a_task_course() -> N
         if not cams:
             cams["c"] = RobotCameras.for_terrain(scene.terrain, noise=replace(STUDENT_NOISE, seed=camera_seed))
         depth = cams["c"].render(rt.qpos(), scene.targets_m[None])
-        return student_action(net, depth, o[None, :34])[0][0]
+        return pilot(depth, o[None, :34])[0][0]
 
     try:
         expect = _high_inprocess(task, level, task_seed, seed, ticks, decide)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from services.high.student import load_student, student_action
+from services.high.student import StudentPilot, load_student
 
 TINY = [
     "--robots", "8", "--total-decisions", "160", "--teacher-decisions", "80", "--learning-starts", "40",
@@ -38,7 +38,7 @@ def test_train_save_load_resume(tmp_path: Path) -> None:
     assert len(rows) == 2 and float(rows[-1]["beta"]) == 0.0 and np.isfinite(float(rows[-1]["loss"]))
     net, meta = load_student(run / "policy.pt")
     assert meta["decisions"] == first["decisions"] and set(meta["teachers"]) == {"stairs", "gap", "alley", "slope"}
-    a, d = student_action(net, np.full((2, 64, 64), 1.0, np.float32), np.zeros((2, 34), np.float32))
+    a, d = StudentPilot(net, 2)(np.full((2, 64, 64), 1.0, np.float32), np.zeros((2, 34), np.float32))
     assert a.shape == (2, 7) and np.all(np.abs(a) <= 1.0) and d.shape == (2, 2)
     resumed = _train(tmp_path, "--resume", "--total-decisions", "240")
     assert resumed["decisions"] >= 240 and resumed["updates"] > first["updates"]

@@ -145,7 +145,7 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
 
     torch.set_num_threads(1)  # small batches: more threads only spin against the physics threads
     from services.camera.depth import STUDENT_NOISE
-    from services.high.student import load_student, student_action
+    from services.high.student import StudentPilot, load_student
     from services.runtime.observations import PROPRIO_DIM
 
     student_path = student_checkpoint(cfg.policy)
@@ -194,6 +194,7 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
         with HighTaskEnv(mid, env_cfg, task_of=task_of, level=level_of) as env:
             controller = None if calibration is None else ScriptedController(calibration, n, scripted)
             cameras = None if student is None else env.cameras(noise=replace(STUDENT_NOISE, seed=cfg.seed + r))
+            pilot = None if student is None else StudentPilot(student[0], n)  # one episode per robot: no resets
             obs = env.observation()
             bar = tqdm(
                 range(env.max_decisions),
@@ -204,12 +205,12 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
             for _ in bar:
                 if controller is not None:
                     action = controller(env)
-                elif student is not None and cameras is not None:  # the camera in the loop, no privileged input
+                elif pilot is not None and cameras is not None:  # the camera in the loop, no privileged input
                     action = np.zeros((n, HIGH_ACT_DIM), np.float64)
                     rows = np.flatnonzero(~env.done)
                     if rows.size:
                         depth = env.depth_images(cameras, ~env.done)[rows]
-                        action[rows] = student_action(student[0], depth, obs[rows, :PROPRIO_DIM])[0]
+                        action[rows] = pilot(depth, obs[rows, :PROPRIO_DIM], rows)[0]
                 else:
                     action = np.empty((n, env.act_dim), np.float32)
                     for t, rows in rows_of.items():

@@ -11,6 +11,7 @@ Input, ``StudentNet.forward``:
 |-------|----------------|------|------------------------------------------------------------------------|
 | depth | (N, H, W)      | m    | z-depth of the head camera (``CameraConfig``: 64 x 64, 0.05–3 m), noisy |
 | s     | (N, 34)        | SI   | proprioception (``PROPRIO_LAYOUT``: joints, IMU, m_p, ω_m), clipped      |
+| memory | (N, 5)        | -    | ``HeadingMemory``: the last decision's d̂ in today's yaw frame, a flag   |
 
 Output ``StudentOut``: ĥ (N, n) [m] in the teacher's x-major grid order, d̂ (N, 2, 2) unit vectors (forward,
 left) in the yaw frame, â^h (N, 7) in [-1, 1].
@@ -19,6 +20,12 @@ Network (the paper's Supplementary, with its sizes, is not available; chosen for
 strided CNN (64 → 4 px) gives a 128-d image code; with the normalised s an MLP trunk (256, 256) gives the
 features that two linear heads read (ĥ, d̂); the action head is an MLP (256, 256) over [s, ĥ, d_mix] with a
 tanh output, so the action sees the predictions the teacher would have seen as observations.
+
+Heading memory (``StudentNetConfig.heading_memory``; docs/student.md, "Heading memory"): a target out of the
+camera's 60° — beside the robot on the final approach, or behind it after a near miss — cannot be seen, and a
+student that reads only the image of now loses it (measured on student-v6, docs/student.md). The trunk also reads
+the student's own d̂ of the previous decision, turned by the yaw change since (the IMU quaternion of s), and a flag
+that is 0 at an episode's first decision; ``StudentPilot`` keeps it per robot for evaluation and the service alike.
 """
 
 from __future__ import annotations
@@ -42,12 +49,15 @@ from services.learning.checkpoint import (
     write_checkpoint,
 )
 from services.learning.networks import mlp
-from services.runtime.observations import PROPRIO_LAYOUT
+from services.robot.frames import yaw_from_quat
+from services.runtime.observations import PROPRIO, PROPRIO_LAYOUT
 
 HEADING_TOLERANCE = 0.6
 """eq. (19): the student's own heading d̂ replaces the true d in its action input where ‖d − d̂‖ < 0.6"""
 N_TARGETS = 2
 """targets whose headings are predicted (intermediate, final)"""
+MEMORY_DIM = 2 * N_TARGETS + 1
+"""``HeadingMemory.inputs``: the last d̂ (2 unit vectors) in the current yaw frame and a valid flag"""
 
 
 @dataclass(frozen=True)
@@ -72,6 +82,8 @@ class StudentNetConfig:
     """hidden sizes of the trunk over [image code, s]"""
     actor: tuple[int, ...] = (256, 256)
     """hidden sizes of the action head over [s, ĥ, d_mix]"""
+    heading_memory: bool = True
+    """the trunk also reads ``HeadingMemory.inputs`` (module docstring); checkpoints from before it have none"""
 
     def __post_init__(self) -> None:
         h, w = self.image_hw
@@ -126,7 +138,8 @@ class StudentNet(nn.Module):
         k = 2 ** len(cfg.channels)
         layers += [nn.Flatten(), nn.Linear(c_in * (h // k) * (w // k), cfg.image_code), nn.ELU()]
         self.encoder = nn.Sequential(*layers)
-        self.trunk = mlp(cfg.image_code + cfg.proprio_dim, cfg.trunk[-1], cfg.trunk[:-1], act="elu", output_act="elu")
+        n_in = cfg.image_code + cfg.proprio_dim + (MEMORY_DIM if cfg.heading_memory else 0)
+        self.trunk = mlp(n_in, cfg.trunk[-1], cfg.trunk[:-1], act="elu", output_act="elu")
         self.height_head = nn.Linear(cfg.trunk[-1], cfg.n_heights)
         self.heading_head = nn.Linear(cfg.trunk[-1], 2 * N_TARGETS)
         self.actor = mlp(cfg.proprio_dim + cfg.n_heights + 2 * N_TARGETS, cfg.act_dim, cfg.actor, act="elu")
@@ -141,11 +154,17 @@ class StudentNet(nn.Module):
         self.s_mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
         self.s_std.copy_(torch.as_tensor(np.maximum(std, 1e-3), dtype=torch.float32))
 
-    def features(self, depth_m: torch.Tensor, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """(features, normalised s, d̂) of a batch; d̂ as unit vectors (N, 2, 2)."""
+    def features(
+        self, depth_m: torch.Tensor, s: torch.Tensor, memory: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(features, normalised s, d̂) of a batch; d̂ as unit vectors (N, 2, 2); ``memory`` (N, 5) is required
+        with ``heading_memory`` and refused without."""
+        if (memory is None) == self.cfg.heading_memory:
+            raise ValueError("this student reads a heading memory" if memory is None else "this student has no memory")
         x = (1.0 - depth_m / self.cfg.max_range_m).clamp(0.0, 1.0).unsqueeze(1)
         s_n = self.normalise(s)
-        f = self.trunk(torch.cat([self.encoder(x), s_n], dim=-1))
+        parts = [self.encoder(x), s_n] if memory is None else [self.encoder(x), s_n, memory]
+        f = self.trunk(torch.cat(parts, dim=-1))
         d = self.heading_head(f).reshape(-1, N_TARGETS, 2)
         d = d / torch.linalg.vector_norm(d, dim=-1, keepdim=True).clamp_min(1e-6)
         return f, s_n, d
@@ -159,13 +178,18 @@ class StudentNet(nn.Module):
         return torch.tanh(self.actor(torch.cat([s_n, heights_m, d.reshape(-1, 2 * N_TARGETS)], dim=-1)))
 
     def forward(
-        self, depth_m: torch.Tensor, s: torch.Tensor, d_true: torch.Tensor | None = None, detach_heights: bool = False
+        self,
+        depth_m: torch.Tensor,
+        s: torch.Tensor,
+        d_true: torch.Tensor | None = None,
+        detach_heights: bool = False,
+        memory: torch.Tensor | None = None,
     ) -> StudentOut:
         """ĥ, d̂ and â^h; with ``d_true`` (N, 2, 2) the action reads eq. (19)'s mix (training, DAgger rollouts),
         without it the student's own d̂ (deployment: no privileged heading). ``detach_heights``: the action head
         reads ĥ without passing its gradient back, so that only the height term trains ĥ (training only; the
-        output is the same)."""
-        f, s_n, d_hat = self.features(depth_m, s)
+        output is the same). ``memory``: ``HeadingMemory.inputs`` (N, 5), for a student with ``heading_memory``."""
+        f, s_n, d_hat = self.features(depth_m, s, memory)
         heights = self.height_head(f)
         d_in = d_hat.detach() if d_true is None else mix_headings(d_true, d_hat.detach())
         return StudentOut(heights, d_hat, self.act(s_n, heights.detach() if detach_heights else heights, d_in))
@@ -198,19 +222,86 @@ def student_loss(
     }
 
 
-def heading_error_rate(out: StudentOut, d_true: torch.Tensor, tol: float = HEADING_TOLERANCE) -> float:
-    """Share of (robot, target) pairs whose d̂ is outside eq. (19)'s tolerance of d."""
-    return float((torch.linalg.vector_norm(out.headings - d_true, dim=-1) >= tol).float().mean())
+def heading_miss_rate(d_hat: torch.Tensor, d_true: torch.Tensor, tol: float = HEADING_TOLERANCE) -> float:
+    """Share of (robot, target) pairs whose d̂ (..., 2, 2) is outside eq. (19)'s tolerance of d."""
+    return float((torch.linalg.vector_norm(d_hat - d_true, dim=-1) >= tol).float().mean())
 
 
 def student_action(
-    net: StudentNet, depth_m: np.ndarray, s: np.ndarray, d_true_rad: np.ndarray | None = None
+    net: StudentNet,
+    depth_m: np.ndarray,
+    s: np.ndarray,
+    d_true_rad: np.ndarray | None = None,
+    memory: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """â^h (N, 7) float64 and d̂ (N, 2) [rad] of N robots, no gradient; ``d_true_rad`` (N, 2) mixes by eq. (19)."""
+    """â^h (N, 7) float64 and d̂ (N, 2) [rad] of N robots, no gradient; ``d_true_rad`` (N, 2) mixes by eq. (19);
+    ``memory`` (N, 5): ``HeadingMemory.inputs`` for a student with one (``StudentPilot`` keeps it)."""
     with torch.inference_mode():
         d = None if d_true_rad is None else headings_to_vectors(d_true_rad)
-        out = net(torch.as_tensor(depth_m, dtype=torch.float32), torch.as_tensor(s, dtype=torch.float32), d)
+        mem = None if memory is None else torch.as_tensor(memory, dtype=torch.float32)
+        out = net(torch.as_tensor(depth_m, dtype=torch.float32), torch.as_tensor(s, dtype=torch.float32), d, memory=mem)
     return out.action.numpy().astype(np.float64), vectors_to_headings(out.headings).numpy().astype(np.float64)
+
+
+def _rotate(v: np.ndarray, angle_rad: np.ndarray) -> np.ndarray:
+    """Vectors v (N, K, 2) turned by angle (N,) [rad], counter-clockwise."""
+    c, s = np.cos(angle_rad)[:, None], np.sin(angle_rad)[:, None]
+    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
+
+
+class HeadingMemory:
+    """Each robot's last d̂, kept in the world frame (turned by the yaw of its decision, from the IMU quaternion of
+    s) and handed back in the yaw frame of now: what the student saw a decision ago, with no privileged input."""
+
+    def __init__(self, n_robots: int) -> None:
+        self.world = np.zeros((n_robots, N_TARGETS, 2), np.float64)
+        self.valid = np.zeros(n_robots, dtype=bool)
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """Forget the robots of ``mask`` (N,) bool (all without): a new episode."""
+        m = slice(None) if mask is None else mask
+        self.world[m] = 0.0
+        self.valid[m] = False
+
+    def inputs(self, s: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """(len(rows), 5) float32: the last d̂ of robots ``rows`` turned into the yaw frame of their s (len(rows), 34)
+        now (zeros where there is none), and 1 where there is one."""
+        yaw = yaw_from_quat(np.asarray(s[:, PROPRIO["imu_quat"]], np.float64))
+        valid = self.valid[rows]
+        d = _rotate(self.world[rows], -yaw) * valid[:, None, None]
+        return np.concatenate([d.reshape(len(rows), -1), valid[:, None]], axis=1).astype(np.float32)
+
+    def update(self, s: np.ndarray, d_hat_rad: np.ndarray, rows: np.ndarray) -> None:
+        """Remember d̂ (len(rows), 2) [rad] of robots ``rows``, decided with s (len(rows), 34)."""
+        yaw = yaw_from_quat(np.asarray(s[:, PROPRIO["imu_quat"]], np.float64))
+        self.world[rows] = _rotate(np.stack([np.cos(d_hat_rad), np.sin(d_hat_rad)], axis=-1), yaw)
+        self.valid[rows] = True
+
+
+class StudentPilot:
+    """A student and the state it keeps across decisions (``HeadingMemory``) for N robots: what evaluation, the
+    unknown worlds and the high service call every decision."""
+
+    def __init__(self, net: StudentNet, n_robots: int) -> None:
+        self.net = net
+        self.memory = HeadingMemory(n_robots) if net.cfg.heading_memory else None
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """New episodes for the robots of ``mask`` (all without)."""
+        if self.memory is not None:
+            self.memory.reset(mask)
+
+    def __call__(
+        self, depth_m: np.ndarray, s: np.ndarray, rows: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """â^h (len(rows), 7) and d̂ (len(rows), 2) [rad] of robots ``rows`` (all without) from their images and s;
+        their memory moves on."""
+        rows = np.arange(len(s)) if rows is None else np.asarray(rows)
+        mem = None if self.memory is None else self.memory.inputs(s, rows)
+        action, d_hat = student_action(self.net, depth_m, s, memory=mem)
+        if self.memory is not None:
+            self.memory.update(s, d_hat, rows)
+        return action, d_hat
 
 
 def parameter_count(modules: Sequence[nn.Module]) -> int:
@@ -253,7 +344,8 @@ def load_student(path: str | Path) -> tuple[StudentNet, dict[str, Any]]:
     if not isinstance(net_cfg, dict) or net_cfg.get("type") != StudentNet.__name__:
         raise CheckpointError(path, f"network type {net_cfg.get('type') if isinstance(net_cfg, dict) else net_cfg!r}")
     try:
-        cfg = runs.build_config(StudentNetConfig, {k: v for k, v in net_cfg.items() if k != "type"}, {})
+        fields = {"heading_memory": False, **{k: v for k, v in net_cfg.items() if k != "type"}}  # older: no memory
+        cfg = runs.build_config(StudentNetConfig, fields, {})
         why = layout_mismatch(ckpt["obs_layout"], student_spec(cfg.image_hw).obs_layout)
         if why is not None:
             raise CheckpointError(path, why)

@@ -6,8 +6,9 @@ camera seen before lives, ``PeerWatch.alive(lockstep=True)``, and up to ``lockst
 seen yet: the sim stands at the tick meanwhile, so the image is the one of the tick) for a ``depth`` image rendered
 at that tick or later, builds s exactly as the
 teacher does (``proprio_vector`` of the tick's Proprioception and the latest CpgState, clipped: ``clip_proprio``, the
-first 34 values of the teacher's observation), computes â^h = ``student_action(net, depth[None], s[None])`` (the
-student's own headings d̂, no privileged input) and publishes it like the teacher (``node.publish_decision``:
+first 34 values of the teacher's observation), computes â^h with ``StudentPilot`` (the
+student's own headings d̂ and its heading memory, no privileged input; the memory starts again when the sim's tick
+goes back) and publishes it like the teacher (``node.publish_decision``:
 LateralCommand and Skill, stamped with the tick).
 
 No privileged terrain: of ``PrivilegedTerrain`` the service reads only ``final_reached``, the rest at the goal
@@ -47,7 +48,7 @@ from services.constants import HIGH_PERIOD_TICKS
 from services.cpg.rules import CPG_STATE_RULES
 from services.high.node import publish_decision, publish_hold, repeat_decision
 from services.high.policy_io import REST_ACTION
-from services.high.student import StudentNet, load_student, student_action
+from services.high.student import StudentPilot, load_student
 from services.learning.checkpoint import CheckpointError
 from services.mid.policy_io import DecisionGate, clip_proprio, proprio_vector
 
@@ -97,14 +98,15 @@ def same_period(a_tick: int, b_tick: int) -> bool:
     return a_tick // HIGH_PERIOD_TICKS == b_tick // HIGH_PERIOD_TICKS
 
 
-def decide(net: StudentNet, prop: Proprioception, cpg_state: CpgState | None, image: DepthImage) -> np.ndarray:
+def decide(pilot: StudentPilot, prop: Proprioception, cpg_state: CpgState | None, image: DepthImage) -> np.ndarray:
     """â^h (7,) of one decision from its proprioception, the latest CpgState and a depth image; ValueError for an
-    image the camera did not encode (``decode_depth``) or of another size than the student's."""
+    image the camera did not encode (``decode_depth``) or of another size than the student's (memory untouched)."""
     depth_m = decode_depth(image)
-    if depth_m.shape != net.cfg.image_hw:
-        raise ValueError(f"depth image {depth_m.shape[0]} x {depth_m.shape[1]}, the student expects {net.cfg.image_hw}")
+    if depth_m.shape != pilot.net.cfg.image_hw:
+        hw = pilot.net.cfg.image_hw
+        raise ValueError(f"depth image {depth_m.shape[0]} x {depth_m.shape[1]}, the student expects {hw}")
     s = clip_proprio(proprio_vector(prop, cpg_state))
-    action, _ = student_action(net, depth_m[None], s[None])
+    action, _ = pilot(depth_m[None], s[None])
     return action[0]
 
 
@@ -117,6 +119,8 @@ def main(cfg: StudentNodeConfig, stop: Stop | None = None) -> int:
         print(f"high: {e}", file=sys.stderr)
         return 2
     log.info("loaded student %s: images %d x %d", cfg.student, *net.cfg.image_hw)
+    pilot = StudentPilot(net, 1)
+    last_decided_tick = -1
     with stop_on_signals(stop) as stop_event, Node(cfg.name, cfg.bus) as node:
         prop_in = node.input("proprioception")
         cpg_in = node.input("cpg_state", rules=CPG_STATE_RULES)
@@ -170,10 +174,13 @@ def main(cfg: StudentNodeConfig, stop: Stop | None = None) -> int:
                     recent = not lockstep and depth_in.age_s() <= cfg.depth_stale_s
                     usable = image is not None and (image_ready or recent)
                     decided = False
+                    if t < last_decided_tick:  # the sim started again: a new episode
+                        pilot.reset()
+                    last_decided_tick = t
                     if resting or usable:
                         try:
                             action = (
-                                REST_ACTION if resting or image is None else decide(net, prop, cpg_in.latest, image)
+                                REST_ACTION if resting or image is None else decide(pilot, prop, cpg_in.latest, image)
                             )
                             last_z = publish_decision(lateral_out, skill_out, action, t, resting)
                             decided, error = True, ""

@@ -184,10 +184,11 @@ def config_from_dict(d: dict[str, Any]) -> TrainStudentConfig:
 
 
 class Dataset:
-    """The aggregated DAgger dataset: a FIFO of (depth, s, h, d, a_T) samples, with ``state_dict``; with
-    ``image_hw`` None it holds labels only (s, h, d, a_T: the pretraining's)."""
+    """The aggregated DAgger dataset: a FIFO of (depth, s, h, d, a_T, memory) samples, with ``state_dict``; with
+    ``image_hw`` None it holds labels only (s, h, d, a_T: the pretraining's). ``memory``: the student's
+    ``HeadingMemory.inputs`` when the state was visited (part of the state a student with a memory acts on)."""
 
-    KEYS = ("depth", "s", "heights", "headings", "action")
+    KEYS = ("depth", "s", "heights", "headings", "action", "memory")
 
     def __init__(self, capacity: int, image_hw: tuple[int, int] | None, n_heights: int) -> None:
         self.capacity = capacity
@@ -196,31 +197,51 @@ class Dataset:
         self.heights = np.zeros((capacity, n_heights), np.float32)
         self.headings = np.zeros((capacity, 2), np.float32)  # angles [rad]
         self.action = np.zeros((capacity, 7), np.float32)
+        from services.high.student import MEMORY_DIM
+
+        self.memory = np.zeros((capacity, MEMORY_DIM) if image_hw else (0,), np.float32)
         self.size = 0
         self.next = 0
 
     @property
     def keys(self) -> tuple[str, ...]:
-        return self.KEYS if self.depth.ndim > 1 else self.KEYS[1:]
+        return self.KEYS if self.depth.ndim > 1 else self.KEYS[1:-1]
 
-    def add(self, depth: np.ndarray | None, s: np.ndarray, h: np.ndarray, d: np.ndarray, a: np.ndarray) -> None:
+    def add(
+        self,
+        depth: np.ndarray | None,
+        s: np.ndarray,
+        h: np.ndarray,
+        d: np.ndarray,
+        a: np.ndarray,
+        memory: np.ndarray | None = None,
+    ) -> None:
         n = s.shape[0]
         if n > self.capacity:  # only the newest fit
             keep = slice(n - self.capacity, n)
             depth = None if depth is None else depth[keep]
+            memory = None if memory is None else memory[keep]
             s, h, d, a = s[keep], h[keep], d[keep], a[keep]
             n = self.capacity
         i = (self.next + np.arange(n)) % self.capacity
         if self.depth.ndim > 1:
             assert depth is not None, "this dataset stores images"
             self.depth[i] = depth
+            self.memory[i] = 0.0 if memory is None else memory
         self.s[i], self.heights[i], self.headings[i], self.action[i] = s, h, d, a
         self.next = int((self.next + n) % self.capacity)
         self.size = min(self.size + n, self.capacity)
 
     def sample(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, ...]:
         i = rng.integers(0, self.size, n)
-        return self.depth[i].astype(np.float32), self.s[i], self.heights[i], self.headings[i], self.action[i]
+        return (
+            self.depth[i].astype(np.float32),
+            self.s[i],
+            self.heights[i],
+            self.headings[i],
+            self.action[i],
+            self.memory[i],
+        )
 
     def sample_labels(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, ...]:
         """(s, h, d, a_T) of n samples, no image."""
@@ -236,7 +257,8 @@ class Dataset:
     def load_state_dict(self, state: dict[str, object]) -> None:
         n = int(state["size"])  # type: ignore[call-overload]
         for k in self.keys:
-            getattr(self, k)[:n] = state[k].numpy()  # type: ignore[attr-defined]
+            if k in state:  # a state from before the memory has none: zeros, as at an episode's start
+                getattr(self, k)[:n] = state[k].numpy()  # type: ignore[attr-defined]
         self.size, self.next = n, int(state["next"])  # type: ignore[call-overload]
 
 
@@ -256,7 +278,7 @@ class StudentTrainer:
         from services.high.env import HighEnvConfig, HighTaskEnv
         from services.high.eval import teacher_paths
         from services.high.policy_io import HIGH_SPEC
-        from services.high.student import LossWeights, StudentNet, StudentNetConfig
+        from services.high.student import HeadingMemory, LossWeights, StudentNet, StudentNetConfig
         from services.learning.checkpoint import load_policy
         from services.mid.policy_io import MID_SPEC
         from services.sim.tasks import TASKS
@@ -277,6 +299,7 @@ class StudentTrainer:
         net_cfg = a.net if a.net is not None else StudentNetConfig(n_heights=self.env.n_heights)
         self.cameras = RobotCameras.for_terrain(self.env.arena.terrain, noise=replace(STUDENT_NOISE, seed=a.seed))
         self.net = StudentNet(net_cfg)
+        self.memory = HeadingMemory(a.n_robots) if net_cfg.heading_memory else None
         self.opt = torch.optim.Adam(self.net.parameters(), lr=a.lr)
         self.actor_opt = torch.optim.Adam(self.net.actor.parameters(), lr=a.lr)  # its own moments: the other
         # parameters get no gradient in its steps, and the main Adam would move them on stale momentum
@@ -340,6 +363,8 @@ class StudentTrainer:
             if bar is not None:
                 bar.update(1)
         self.obs = env.reset(np.ones(env.n, bool), levels=self.draw_levels(env.n))
+        if self.memory is not None:
+            self.memory.reset()
         self.pretrain_facts = {
             "decisions": float(labels.size),
             "updates": float(a.pretrain_updates),
@@ -370,7 +395,9 @@ class StudentTrainer:
     def collect(self) -> list[tuple[str, bool, bool]]:
         """One decision of every robot: render, label, act, store; returns the student-driven episodes that finished
         (task, success, fell)."""
-        from services.high.student import heading_error_rate, headings_to_vectors
+        import torch
+
+        from services.high.student import heading_miss_rate, headings_to_vectors, vectors_to_headings
 
         env, obs = self.env, self.obs
         running = ~env.done
@@ -378,18 +405,21 @@ class StudentTrainer:
         s, heights, d = obs[:, :34], obs[:, self.h_slice], obs[:, -2:]
         a_teacher = self.teacher_actions(obs)
         self._set_norm_once(s[running])
-        action = a_teacher
-        rows = np.flatnonzero(running & ~self.teacher_drives)
+        action = a_teacher.copy()
+        rows = np.flatnonzero(running)
+        memory = None if self.memory is None else self.memory.inputs(s[rows], rows)
         if rows.size:
-            import torch
-
             d_true = headings_to_vectors(d[rows])
+            mem = None if memory is None else torch.as_tensor(memory)
             with torch.inference_mode():  # the student acts on eq. (19)'s mix of its d̂ and the true d
-                out = self.net(torch.as_tensor(depth[rows]), torch.as_tensor(s[rows]), d_true)
-            action = a_teacher.copy()
-            action[rows] = out.action.numpy()
-            self.last_miss = heading_error_rate(out, d_true)
-        self.buffer.add(depth[running], s[running], heights[running], d[running], a_teacher[running])
+                out = self.net(torch.as_tensor(depth[rows]), torch.as_tensor(s[rows]), d_true, memory=mem)
+            drives = ~self.teacher_drives[rows]
+            action[rows[drives]] = out.action.numpy()[drives]
+            if drives.any():
+                self.last_miss = heading_miss_rate(out.headings[drives], d_true[drives])
+            if self.memory is not None:  # every running robot's own d̂, whoever drives (the state it would act on)
+                self.memory.update(s[rows], vectors_to_headings(out.headings).numpy(), rows)
+        self.buffer.add(depth[running], s[running], heights[running], d[running], a_teacher[running], memory)
         self.decisions += int(running.sum())
         step = env.step(action)
         finished = [
@@ -402,6 +432,8 @@ class StudentTrainer:
             levels = np.zeros(env.n, np.int64)
             levels[step.done] = self.draw_levels(int(step.done.sum()))
             self.obs = env.reset(step.done, levels=levels)
+            if self.memory is not None:
+                self.memory.reset(step.done)
         else:
             self.obs = step.obs
         return finished
@@ -417,9 +449,10 @@ class StudentTrainer:
         if self.buffer.size < a.learning_starts:
             return
         for _ in range(a.updates_per_step):
-            depth, s, h, d, act = (torch.as_tensor(x) for x in self.buffer.sample(self.rng, a.batch_size))
+            depth, s, h, d, act, mem = (torch.as_tensor(x) for x in self.buffer.sample(self.rng, a.batch_size))
             d_vec = headings_to_vectors(d)
-            out = self.net(depth, s, d_vec, detach_heights=a.detach_heights)
+            memory = mem if self.net.cfg.heading_memory else None
+            out = self.net(depth, s, d_vec, detach_heights=a.detach_heights, memory=memory)
             loss, terms = student_loss(out, act, d_vec, h, self.weights)
             self.opt.zero_grad()
             loss.backward()

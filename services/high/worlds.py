@@ -163,7 +163,7 @@ def eval_worlds(cfg: EvalWorldsConfig) -> dict[str, Any]:
     from tqdm import tqdm
 
     from services.high.policy_io import HIGH_SPEC, high_observation_vector, privileged_terrain_arrays
-    from services.high.student import load_student, student_action
+    from services.high.student import StudentPilot, load_student
     from services.learning.checkpoint import load_policy
     from services.mid.policy_io import MID_SPEC, clip_proprio
     from services.robot.frames import yaw_from_quat
@@ -173,11 +173,14 @@ def eval_worlds(cfg: EvalWorldsConfig) -> dict[str, Any]:
     student_path = student_checkpoint(cfg.policy)
     if student_path is not None:
         net, meta = load_student(student_path)
+        pilot = StudentPilot(net, cfg.robots)
 
         def decide(rt: Any, scanner: Any, cams: Any, targets: np.ndarray, live: np.ndarray) -> np.ndarray:
+            if rt.tick == 0:  # a new run
+                pilot.reset()
             depth = cams.render(rt.qpos(), targets, live)[live]
             s = clip_proprio(rt.proprioception()[live]).astype(np.float32)
-            return student_action(net, depth, s)[0]
+            return pilot(depth, s, np.flatnonzero(live))[0]
 
         note, kind = str(meta.get("notes", "") or ""), STUDENT
     else:

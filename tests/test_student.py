@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -40,7 +39,7 @@ def _batch(n: int, rng: np.random.Generator) -> tuple[torch.Tensor, ...]:
 
 def test_shapes_and_ranges() -> None:
     torch.manual_seed(0)
-    net = StudentNet()
+    net = StudentNet(StudentNetConfig(heading_memory=True))
     depth, s, _, _, _ = _batch(5, np.random.default_rng(0))
     out = net(depth, s, memory=torch.zeros(5, MEMORY_DIM))
     assert out.heights_m.shape == (5, 121) and out.headings.shape == (5, 2, 2) and out.action.shape == (5, 7)
@@ -62,7 +61,7 @@ def test_heading_mix_is_eq_19() -> None:
 
 def test_the_action_reads_the_mix_only_with_a_true_heading() -> None:
     torch.manual_seed(1)
-    net = StudentNet(StudentNetConfig(heading_memory=False))
+    net = StudentNet()
     depth, s, _, _, _ = _batch(3, np.random.default_rng(1))
     own = net(depth, s).action
     far = -net(depth, s).headings  # every true heading opposite the prediction: the mix takes the true one
@@ -72,7 +71,7 @@ def test_the_action_reads_the_mix_only_with_a_true_heading() -> None:
 
 def test_loss_is_the_sum_of_its_terms_and_can_be_fitted() -> None:
     torch.manual_seed(2)
-    net = StudentNet(StudentNetConfig(channels=(8, 8, 8, 8), trunk=(64, 64), actor=(64,), heading_memory=False))
+    net = StudentNet(StudentNetConfig(channels=(8, 8, 8, 8), trunk=(64, 64), actor=(64,)))
     depth, s, d, h, a = _batch(16, np.random.default_rng(2))
     w = LossWeights(action=1.0, heading=0.5, heights=2.0)
     loss, terms = student_loss(net(depth, s, d), a, d, h, w)
@@ -113,7 +112,7 @@ def test_the_pilot_feeds_each_decision_the_last_one() -> None:
     """The same image and s twice: the second decision reads the first one's d̂, so a student with a memory answers
     differently than a fresh one; after a reset it answers as the first time (same inputs, same output)."""
     torch.manual_seed(4)
-    net = StudentNet().eval()
+    net = StudentNet(StudentNetConfig(heading_memory=True)).eval()
     pilot = StudentPilot(net, 2)
     depth, s, _, _, _ = _batch(2, np.random.default_rng(4))
     s_np = s.numpy()
@@ -134,12 +133,10 @@ def test_a_student_from_before_the_memory_loads_without_one() -> None:
     from services.high.student import load_student
     from services.learning.checkpoint import read_checkpoint
 
-    path = "checkpoints/student/tried/student-v6/policy.pt"
-    if not Path(path).exists():
-        path = "checkpoints/student/policy.pt"
+    path = "checkpoints/student/policy.pt"
     net, _ = load_student(path)
     if "heading_memory" in read_checkpoint(path)["network"]:
-        pytest.skip("the shipped student has a heading memory; no older checkpoint in the repository")
+        pytest.skip("the shipped student has the field; no older checkpoint in the repository")
     assert not net.cfg.heading_memory and StudentPilot(net, 1).memory is None
 
 

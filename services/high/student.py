@@ -82,8 +82,9 @@ class StudentNetConfig:
     """hidden sizes of the trunk over [image code, s]"""
     actor: tuple[int, ...] = (256, 256)
     """hidden sizes of the action head over [s, ĥ, d_mix]"""
-    heading_memory: bool = True
-    """the trunk also reads ``HeadingMemory.inputs`` (module docstring); checkpoints from before it have none"""
+    heading_memory: bool = False
+    """the trunk also reads ``HeadingMemory.inputs`` (module docstring; tried in student-v7); checkpoints from
+    before it have none"""
 
     def __post_init__(self) -> None:
         h, w = self.image_hw
@@ -344,8 +345,7 @@ def load_student(path: str | Path) -> tuple[StudentNet, dict[str, Any]]:
     if not isinstance(net_cfg, dict) or net_cfg.get("type") != StudentNet.__name__:
         raise CheckpointError(path, f"network type {net_cfg.get('type') if isinstance(net_cfg, dict) else net_cfg!r}")
     try:
-        fields = {"heading_memory": False, **{k: v for k, v in net_cfg.items() if k != "type"}}  # older: no memory
-        cfg = runs.build_config(StudentNetConfig, fields, {})
+        cfg = runs.build_config(StudentNetConfig, {k: v for k, v in net_cfg.items() if k != "type"}, {})
         why = layout_mismatch(ckpt["obs_layout"], student_spec(cfg.image_hw).obs_layout)
         if why is not None:
             raise CheckpointError(path, why)

@@ -130,6 +130,9 @@ class StudentAlgoConfig:
     pretrain_updates: int = 40_000
     """updates of the action head alone on those labels (true s, h, d; batch ``actor_batch_size``) before DAgger
     (none without ``pretrain_decisions``)"""
+    heading_memory: bool = False
+    """the student also reads its last d̂, turned into the yaw frame of now (``StudentNetConfig.heading_memory``);
+    tried in student-v7, not shipped (docs/student.md, "Heading memory")"""
     nthread: int = 1
     """physics threads of the rollout"""
     net: Any = None
@@ -296,7 +299,7 @@ class StudentTrainer:
         self.decisions = self.updates = self.episodes = 0  # before the first levels are drawn
         env_cfg = HighEnvConfig(n_robots=a.n_robots, tasks=self.tasks, seed=a.seed, nthread=a.nthread)
         self.env = HighTaskEnv(mid, env_cfg, task_of=task_of, level=self.draw_levels(a.n_robots))
-        net_cfg = a.net if a.net is not None else StudentNetConfig(n_heights=self.env.n_heights)
+        net_cfg = a.net or StudentNetConfig(n_heights=self.env.n_heights, heading_memory=a.heading_memory)
         self.cameras = RobotCameras.for_terrain(self.env.arena.terrain, noise=replace(STUDENT_NOISE, seed=a.seed))
         self.net = StudentNet(net_cfg)
         self.memory = HeadingMemory(a.n_robots) if net_cfg.heading_memory else None
@@ -642,6 +645,7 @@ def flags() -> tuple[Flag, ...]:
         Flag("student.pretrain_decisions"),
         Flag("student.pretrain_levels", choices=(1, 2, 3, 4, 5)),
         Flag("student.pretrain_updates"),
+        Flag("student.heading_memory"),
         Flag("student.nthread", "--physics-threads"),
         Flag("student.seed"),
         Flag("torch_threads"),

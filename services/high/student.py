@@ -244,6 +244,11 @@ def student_action(
     return out.action.numpy().astype(np.float64), vectors_to_headings(out.headings).numpy().astype(np.float64)
 
 
+def _yaw_rad(s: np.ndarray) -> np.ndarray:
+    """Yaw [rad] of the IMU quaternion of s (N, 34)."""
+    return yaw_from_quat(np.asarray(s[:, PROPRIO["imu_quat"]], np.float64))
+
+
 def _rotate(v: np.ndarray, angle_rad: np.ndarray) -> np.ndarray:
     """Vectors v (N, K, 2) turned by angle (N,) [rad], counter-clockwise."""
     c, s = np.cos(angle_rad)[:, None], np.sin(angle_rad)[:, None]
@@ -267,15 +272,13 @@ class HeadingMemory:
     def inputs(self, s: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """(len(rows), 5) float32: the last d̂ of robots ``rows`` turned into the yaw frame of their s (len(rows), 34)
         now (zeros where there is none), and 1 where there is one."""
-        yaw = yaw_from_quat(np.asarray(s[:, PROPRIO["imu_quat"]], np.float64))
         valid = self.valid[rows]
-        d = _rotate(self.world[rows], -yaw) * valid[:, None, None]
+        d = _rotate(self.world[rows], -_yaw_rad(s)) * valid[:, None, None]
         return np.concatenate([d.reshape(len(rows), -1), valid[:, None]], axis=1).astype(np.float32)
 
     def update(self, s: np.ndarray, d_hat_rad: np.ndarray, rows: np.ndarray) -> None:
         """Remember d̂ (len(rows), 2) [rad] of robots ``rows``, decided with s (len(rows), 34)."""
-        yaw = yaw_from_quat(np.asarray(s[:, PROPRIO["imu_quat"]], np.float64))
-        self.world[rows] = _rotate(np.stack([np.cos(d_hat_rad), np.sin(d_hat_rad)], axis=-1), yaw)
+        self.world[rows] = _rotate(np.stack([np.cos(d_hat_rad), np.sin(d_hat_rad)], axis=-1), _yaw_rad(s))
         self.valid[rows] = True
 
 

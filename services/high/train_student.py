@@ -409,7 +409,9 @@ class StudentTrainer:
         a_teacher = self.teacher_actions(obs)
         self._set_norm_once(s[running])
         action = a_teacher.copy()
-        rows = np.flatnonzero(running)
+        # the student's forward pass: for the robots it drives, and with a memory for every running robot (whoever
+        # drives, its memory is the state it would act on)
+        rows = np.flatnonzero(running if self.memory is not None else running & ~self.teacher_drives)
         memory = None if self.memory is None else self.memory.inputs(s[rows], rows)
         if rows.size:
             d_true = headings_to_vectors(d[rows])
@@ -420,7 +422,7 @@ class StudentTrainer:
             action[rows[drives]] = out.action.numpy()[drives]
             if drives.any():
                 self.last_miss = heading_miss_rate(out.headings[drives], d_true[drives])
-            if self.memory is not None:  # every running robot's own d̂, whoever drives (the state it would act on)
+            if self.memory is not None:
                 self.memory.update(s[rows], vectors_to_headings(out.headings).numpy(), rows)
         self.buffer.add(depth[running], s[running], heights[running], d[running], a_teacher[running], memory)
         self.decisions += int(running.sum())

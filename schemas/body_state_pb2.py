@@ -25,7 +25,7 @@ _sym_db = _symbol_database.Default()
 from schemas import header_pb2 as schemas_dot_header__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x18schemas/body_state.proto\x12\x06\x63ns.v1\x1a\x14schemas/header.proto\"\x85\x01\n\tBodyState\x12\x1e\n\x06header\x18\x01 \x01(\x0b\x32\x0e.cns.v1.Header\x12\x10\n\x08position\x18\x02 \x03(\x01\x12\x13\n\x0borientation\x18\x03 \x03(\x01\x12\x17\n\x0flinear_velocity\x18\x04 \x03(\x01\x12\x18\n\x10\x61ngular_velocity\x18\x05 \x03(\x01\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x18schemas/body_state.proto\x12\x06\x63ns.v1\x1a\x14schemas/header.proto\"\xa9\x01\n\tBodyState\x12\x1e\n\x06header\x18\x01 \x01(\x0b\x32\x0e.cns.v1.Header\x12\x10\n\x08position\x18\x02 \x03(\x01\x12\x13\n\x0borientation\x18\x03 \x03(\x01\x12\x17\n\x0flinear_velocity\x18\x04 \x03(\x01\x12\x18\n\x10\x61ngular_velocity\x18\x05 \x03(\x01\x12\"\n\x07\x65\x61rlier\x18\x06 \x03(\x0b\x32\x11.cns.v1.BodyStateb\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -33,5 +33,5 @@ _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'schemas.body_state_pb2', _g
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
   _globals['_BODYSTATE']._serialized_start=59
-  _globals['_BODYSTATE']._serialized_end=192
+  _globals['_BODYSTATE']._serialized_end=228
 # @@protoc_insertion_point(module_scope)

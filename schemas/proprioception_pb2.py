@@ -25,7 +25,7 @@ _sym_db = _symbol_database.Default()
 from schemas import header_pb2 as schemas_dot_header__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1cschemas/proprioception.proto\x12\x06\x63ns.v1\x1a\x14schemas/header.proto\"\xa4\x01\n\x0eProprioception\x12\x1e\n\x06header\x18\x01 \x01(\x0b\x32\x0e.cns.v1.Header\x12\x11\n\tjoint_pos\x18\x02 \x03(\x01\x12\x10\n\x08imu_quat\x18\x03 \x03(\x01\x12\x10\n\x08imu_gyro\x18\x04 \x03(\x01\x12\x11\n\timu_accel\x18\x05 \x03(\x01\x12\x14\n\x0c\x66oot_contact\x18\x06 \x03(\x08\x12\x12\n\nfoot_force\x18\x07 \x03(\x01\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1cschemas/proprioception.proto\x12\x06\x63ns.v1\x1a\x14schemas/header.proto\"\xcd\x01\n\x0eProprioception\x12\x1e\n\x06header\x18\x01 \x01(\x0b\x32\x0e.cns.v1.Header\x12\x11\n\tjoint_pos\x18\x02 \x03(\x01\x12\x10\n\x08imu_quat\x18\x03 \x03(\x01\x12\x10\n\x08imu_gyro\x18\x04 \x03(\x01\x12\x11\n\timu_accel\x18\x05 \x03(\x01\x12\x14\n\x0c\x66oot_contact\x18\x06 \x03(\x08\x12\x12\n\nfoot_force\x18\x07 \x03(\x01\x12\'\n\x07\x65\x61rlier\x18\x08 \x03(\x0b\x32\x16.cns.v1.Proprioceptionb\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -33,5 +33,5 @@ _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'schemas.proprioception_pb2'
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
   _globals['_PROPRIOCEPTION']._serialized_start=63
-  _globals['_PROPRIOCEPTION']._serialized_end=227
+  _globals['_PROPRIOCEPTION']._serialized_end=268
 # @@protoc_insertion_point(module_scope)

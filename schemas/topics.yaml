@@ -27,7 +27,7 @@ topics:
     publisher: sim
     subscribers: [cpg, mid, high, camera]
     latest: true
-    doc: joint angles, IMU, foot contacts and forces; cpg reads it for a bumpless start
+    doc: joint angles, IMU, foot contacts and forces; cpg reads it for a bumpless start; in lockstep once per block of ticks, the earlier ticks as rows (earlier) that inputs drop and the recorder writes
 
   - name: body_state
     key: sim/body_state
@@ -37,7 +37,7 @@ topics:
     publisher: sim
     subscribers: [camera, launcher]
     latest: true
-    doc: ground-truth torso pose and velocities (privileged); the launcher scores the run from it (cns up --json)
+    doc: ground-truth torso pose and velocities (privileged); the launcher scores the run from it (cns up --json); in lockstep once per block, as proprioception
 
   - name: clock
     key: sim/clock
@@ -47,7 +47,7 @@ topics:
     publisher: sim
     subscribers: [cpg, mid, high, camera]
     latest: true
-    doc: sim tick, sim time and clock mode (realtime | lockstep)
+    doc: sim tick, sim time and clock mode (realtime | lockstep); in lockstep once per block of ticks, at the tick the sim asks for
 
   - name: privileged_terrain
     key: sim/privileged_terrain

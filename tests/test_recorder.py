@@ -39,6 +39,7 @@ from services.bus.node import Node, stamp
 from services.recorder import ReplayConfig, Stop, recover, replay
 from services.recorder.cli import main as cli_main
 from services.recorder.record import McapSink, RecorderConfig, RecorderError, output_path
+from services.viz.view import FoxgloveView
 from tests.stack import free_port, wait_for
 
 ROBOT = "phage"
@@ -378,6 +379,36 @@ def _write_recording(path: Path, n: int, period_ns: int, chunk_size_bytes: int =
                 payloads.append(data)
         w.finish()
     return payloads
+
+
+@pytest.mark.maths
+def test_a_lockstep_block_is_recorded_tick_by_tick(tmp_path: Path) -> None:
+    """The sim's one message per lockstep block (``earlier`` rows, issue 17) becomes one recorded message per tick, in
+    tick order, none carrying rows, each with the seq the sim gave it; a Foxglove view for each tick."""
+    table = load_topics()
+    path = tmp_path / "block.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sink = McapSink(w, view=FoxgloveView.for_world({}), robot=ROBOT)
+        t0 = time.time_ns()
+        for block in range(3):
+            last = 12 * block + 11
+            rows = [proprio(t) for t in range(12 * block, last)]
+            for k, row in enumerate(rows):
+                row.header.seq = 12 * block + k
+            msg = proprio(last)
+            msg.header.seq = last
+            msg.earlier.extend(rows)
+            assert sink.write(key("proprioception"), table["proprioception"], msg.SerializeToString(), t0 + block)
+        w.finish()
+    got = decoded(path)
+    props = [p for _, p in got[key("proprioception")]]
+    assert [p.header.sim_tick for p in props] == list(range(36))
+    assert [p.header.seq for p in props] == list(range(36))
+    assert not any(len(p.earlier) for p in props)
+    assert [round(p.imu_gyro[2], 6) for p in props] == [round(0.001 * i, 6) for i in range(36)]
+    assert len(got[f"{table.prefix}/{ROBOT}/viz/joints"]) == 36
 
 
 @pytest.mark.maths

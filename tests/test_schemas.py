@@ -171,8 +171,8 @@ _INTS = {
 }
 
 
-def _value(fd: FieldDescriptor) -> st.SearchStrategy:
-    """Values of one (non-repeated) field."""
+def _value(fd: FieldDescriptor, depth: int = 0) -> st.SearchStrategy:
+    """Values of one (non-repeated) field; ``depth``: of the message that holds it, in rows of its own type."""
     if fd.type in _INTS:
         return st.integers(*_INTS[fd.type])
     if fd.type == _T.TYPE_DOUBLE:
@@ -188,7 +188,7 @@ def _value(fd: FieldDescriptor) -> st.SearchStrategy:
     if fd.type == _T.TYPE_ENUM:
         return st.sampled_from([v.number for v in fd.enum_type.values])
     if fd.type == _T.TYPE_MESSAGE:
-        return messages(fd.message_type)
+        return messages(fd.message_type, depth + (fd.message_type is fd.containing_type))
     raise NotImplementedError(fd.full_name)
 
 
@@ -202,8 +202,9 @@ def _synthetic_oneof(fd: FieldDescriptor) -> bool:
     return o is not None and len(o.fields) == 1 and o.name == f"_{fd.name}"
 
 
-def messages(desc: Descriptor) -> st.SearchStrategy[Message]:
-    """Messages of any type, from its descriptor: every field optional, one member per oneof."""
+def messages(desc: Descriptor, depth: int = 0) -> st.SearchStrategy[Message]:
+    """Messages of any type, from its descriptor: every field optional, one member per oneof; rows of the message's
+    own type (a lockstep block's ``earlier``) one level deep."""
     cls = message_factory.GetMessageClass(desc)
     optional: dict[str, st.SearchStrategy] = {}
     oneofs: list[st.SearchStrategy[dict]] = []
@@ -215,8 +216,10 @@ def messages(desc: Descriptor) -> st.SearchStrategy[Message]:
         if _is_map(fd):
             k, v = fd.message_type.fields_by_name["key"], fd.message_type.fields_by_name["value"]
             optional[fd.name] = st.dictionaries(_value(k), _value(v), max_size=4)
+        elif fd.is_repeated and fd.message_type is desc:  # rows of its own type: a few, one level deep
+            optional[fd.name] = st.just([]) if depth else st.lists(_value(fd, depth), max_size=3)
         elif fd.is_repeated:
-            optional[fd.name] = st.lists(_value(fd), max_size=20)
+            optional[fd.name] = st.lists(_value(fd, depth), max_size=20)
         elif fd.containing_oneof is None or _synthetic_oneof(fd):
             optional[fd.name] = _value(fd)
     parts = st.tuples(st.fixed_dictionaries({}, optional=optional), *oneofs)

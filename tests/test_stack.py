@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 import pytest
 
+from schemas.body_state_pb2 import BodyState
+from schemas.topics import key as topic_key
 from services.bus.node import Input
 from services.runtime.observations import up_z
 from services.runtime.vec_runtime import RuntimeConfig, VecRuntime
@@ -53,12 +55,24 @@ def test_lockstep_reproduces_the_inprocess_runtime(block_ticks: int) -> None:
     ticks, seed = 2000, 3  # 10 s of sim time
     with Stack() as st:
         body = st.probe.input("body_state")
+        wires: list[bytes] = []  # as sent (not the probe's own marked wake-up samples on the key: Input.wait)
+        st.probe.session.declare_subscriber(
+            topic_key("body_state"), lambda s: wires.append(s.payload.to_bytes()) if s.attachment is None else None
+        )
         lockstep = ("--clock", "lockstep", "--max-ticks", str(ticks), "--block-ticks", str(block_ticks))
         sim = st.start("sim", *lockstep, "--seed", str(seed))
         st.wait_alive("sim")  # the probe is on the bus before the run starts (the sim waits for the cpg)
         st.start("cpg", "--seed", str(seed))
         last = _run_to_end(sim, body)
-    assert last is not None and last.header.sim_tick == ticks
+    sent = [BodyState.FromString(w) for w in wires]
+    wire = max(sent, key=lambda m: m.header.sim_tick)  # the newest
+    assert last is not None and last.header.sim_tick == ticks == wire.header.sim_tick
+    # blocks: one message per block, the earlier ticks as rows (the last block, from tick 1992, stops at 2000), every
+    # tick sent once that way; a service's input reads the newest tick only
+    assert [r.header.sim_tick for r in wire.earlier] == (list(range(1993, ticks)) if block_ticks > 1 else [])
+    assert sorted({r.header.sim_tick for m in sent for r in [*m.earlier, m]}) == list(range(ticks + 1))
+    assert len(sent) < ticks / 11 if block_ticks > 1 else len(sent) > ticks
+    assert not last.earlier
     expect = _run_inprocess(ticks, seed)
     assert np.abs(np.asarray(last.position) - expect).max() < 1e-6
     assert expect[0] > 1.0  # it did walk

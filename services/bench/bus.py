@@ -245,8 +245,8 @@ def _lockstep_rtf(hub: str, ticks: int) -> float:
             end = time.monotonic() + 120
             last = 0
             while sim.poll() is None and time.monotonic() < end:
-                msg = clock.wait(0.2)
-                if msg is None:
+                time.sleep(0.01)  # look now and then: an observer woken by every tick would load the stack
+                if (msg := clock.poll()) is None:
                     continue
                 last = int(msg.header.sim_tick)
                 if tick_first is None and last >= 10:

@@ -25,7 +25,7 @@ import secrets
 import socket
 import threading
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Generic, TypeVar
 
@@ -39,7 +39,7 @@ from schemas.heartbeat_pb2 import Heartbeat, ServiceState
 from schemas.topics import key as topic_key
 from schemas.topics import liveliness_key, load_topics
 from services.bus.config import EXPRESS_PRIORITY, BusConfig
-from services.bus.validate import Checker, Rules
+from services.bus.validate import EARLIER, Checker, Rules
 
 M = TypeVar("M", bound=Message)
 log = logging.getLogger("cns.bus")
@@ -124,6 +124,18 @@ class Output(Generic[M]):
             stamp(msg, sim_tick)
         self._last = (sim_tick, self._put(msg), time.monotonic())
         self.sent += 1
+
+    def put_block(self, msg: M, earlier: Sequence[M], sim_tick: int) -> None:
+        """Lockstep with blocks: ``msg`` of tick ``sim_tick`` carrying the block's earlier ticks' messages as its
+        ``earlier`` rows (Proprioception, BodyState), in one put. Each row keeps the sim tick and send time it was
+        ``stamp``-ed with when its tick was stepped, and takes the next ``seq`` and the source id, as if it had gone
+        out alone: the recorder's per-tick messages read as an unbroken stream."""
+        rows = getattr(msg, EARLIER)  # AttributeError for a message without rows: a caller's mistake
+        for row in earlier:
+            row.header.seq = next(self._seq)
+            row.header.source_id = self.source_id
+        rows.extend(earlier)
+        self.put(msg, sim_tick)
 
     def _put(self, msg: M) -> bytes:
         header = msg.header  # every message of the table has one (field 1)
@@ -266,6 +278,9 @@ class Input(Generic[M]):
         self.cls = cls
         self.name = name
         self._check = Checker(cls.DESCRIPTOR, rules)
+        # a lockstep block's earlier ticks (Proprioception, BodyState rows) are the recorder's, which reads the raw
+        # payloads: a service reads the newest tick, so its input drops the rows unread (and unchecked)
+        self._rows = EARLIER in cls.DESCRIPTOR.fields_by_name
         self._waker = waker
         self._sub = session.declare_subscriber(key_expr, zenoh.handlers.RingChannel(self.RING))
         self.received = 0
@@ -324,6 +339,8 @@ class Input(Generic[M]):
         msg = self.cls()
         try:
             msg.ParseFromString(sample.payload.to_bytes())
+            if self._rows:
+                msg.ClearField(EARLIER)
             reason = self._check(msg)
         except (DecodeError, ValueError, TypeError) as e:  # garbage bytes, wrong types
             reason = f"cannot decode as {self.cls.__name__}: {e}"

@@ -24,6 +24,8 @@ from services.constants import HIGH_PERIOD_TICKS, LEG_NAMES, N_JOINTS, N_LEGS
 
 _FLOATS = (FieldDescriptor.TYPE_DOUBLE, FieldDescriptor.TYPE_FLOAT)
 MAX_ROWS = HIGH_PERIOD_TICKS  # a block covers at most one high-level period (Rule.rows)
+EARLIER = "earlier"  # Proprioception / BodyState of a lockstep block: the earlier ticks' messages (schemas); an Input
+# drops them unread (services.bus.node), so only the recorder, which writes each as a message, sees them
 
 
 @dataclass(frozen=True)

@@ -304,9 +304,10 @@ class Supervisor:
                 msg.ParseFromString(s.payload.to_bytes())
             except DecodeError:
                 continue
-            if check(msg) is None:
-                self.body.update(msg)
-                self.sim_tick = msg.header.sim_tick
+            for tick_msg in [*msg.earlier, msg]:  # a lockstep block's earlier ticks first: every tick scored
+                if check(tick_msg) is None:
+                    self.body.update(tick_msg)
+                    self.sim_tick = tick_msg.header.sim_tick
 
     # -- control (services.launcher.control asks, on the main loop) ---------------------------------------
     def rows(self) -> list[Row]:

@@ -46,6 +46,7 @@ from services import __version__
 from services.bus.config import BusConfig
 from services.bus.lifecycle import Stop, stop_on_signals
 from services.bus.node import Node
+from services.bus.validate import EARLIER
 from services.constants import WORLD_ENV, WORLD_METADATA
 from services.viz.view import FoxgloveMessage, FoxgloveView, viz_key
 
@@ -157,6 +158,17 @@ class McapSink:
             self.skipped[key_expr] = self.skipped.get(key_expr, 0) + 1
             self.last_error = f"{key_expr}: cannot decode as {t.message}: {e}"
             return False
+        if EARLIER in msg.DESCRIPTOR.fields_by_name and (rows := getattr(msg, EARLIER)):
+            # a lockstep block (the sim's proprioception, body state): each earlier tick a message of its own, then
+            # the newest without them, so a recording has every tick however the bus carried it
+            for row in rows:
+                self._add(key_expr, t, row, row.SerializeToString(), log_time_ns, view)
+            msg.ClearField(EARLIER)
+            payload = msg.SerializeToString()
+        self._add(key_expr, t, msg, payload, log_time_ns, view)
+        return True
+
+    def _add(self, key_expr: str, t: Topic, msg: Message, payload: bytes, log_time_ns: int, view: bool) -> None:
         publish_time_ns = log_time_ns
         if msg.DESCRIPTOR.fields_by_name.get("header") is not None and msg.HasField("header"):
             publish_time_ns = msg.header.send_time_ns or log_time_ns
@@ -174,7 +186,6 @@ class McapSink:
         ch.bytes += len(payload)
         if view:
             self._view(key_expr, t, msg, log_time_ns)
-        return True
 
     def write_view(self, key_expr: str, t: Topic, payload: bytes, log_time_ns: int) -> None:
         """The Foxglove messages of a payload already written with ``view=False`` (a thinned batch's newest)."""

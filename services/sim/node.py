@@ -8,8 +8,10 @@ Clocks
 - ``realtime``: steps at 200 Hz of wall time with the latest targets, as a robot would;
 - ``lockstep``: steps tick t -> t+1 only when the joint targets of tick t have arrived. The cpg may answer a block
   of ticks at once (``JointTargets.ticks``, at most ``Clock.block_ticks``: a mid period by default, since the CPG
-  is open loop between mid commands); the sim then steps through the block, publishing every tick as usual, and
-  asks again at the first tick after it (issue 17, item 2). It waits
+  is open loop between mid commands); the sim then steps through the block and publishes once, at its last tick:
+  the clock, and the proprioception and body state of that tick carrying the block's earlier ticks as rows
+  (``earlier``; the recorder writes each as a message of its own), and asks again at that tick (issue 17, item 2:
+  one round of messages per mid period). It waits
   for the cpg's first answer; once the cpg has been seen and is then lost (no liveliness token, or
   ``LOCKSTEP_HEARTBEAT_TIMEOUT_S`` without a heartbeat: a slow cpg is waited for), it steps with the held
   targets every ``lockstep_timeout_s``. In lockstep the bus stack reproduces the in-process
@@ -41,7 +43,7 @@ from schemas.proprioception_pb2 import Proprioception
 from services.bus.config import BusConfig
 from services.bus.gate import StartGate
 from services.bus.lifecycle import Stop, stop_on_signals
-from services.bus.node import REPEAT_PERIOD_S, Node
+from services.bus.node import REPEAT_PERIOD_S, Node, stamp
 from services.bus.validate import Rule, Rules
 from services.constants import CPG_DT_S, HIGH_PERIOD_TICKS, MID_PERIOD_TICKS, N_JOINTS, N_LEGS
 from services.robot.frames import yaw_from_quat
@@ -217,12 +219,17 @@ def main(cfg: SimConfig, stop: Stop | None = None) -> int:
         out_terrain = node.output("privileged_terrain")
         watch = node.watch()
 
+        # lockstep: the ticks stepped inside a block, published with its last one (``put_block``): one round of
+        # messages per block, not one per tick (issue 17; the recorder writes every tick as before)
+        rows: list[tuple[Proprioception, BodyState]] = []
+
         def publish() -> None:
             t = body.tick
             clock = Clock(sim_time_s=t * CPG_DT_S, mode=mode, dt_s=CPG_DT_S, block_ticks=block_ticks)
             out_clock.put(clock, t)  # first: it paces the cpg
-            out_prop.put(body.proprioception(), t)
-            out_body.put(body.body_state(), t)
+            out_prop.put_block(body.proprioception(), [p for p, _ in rows], t)
+            out_body.put_block(body.body_state(), [b for _, b in rows], t)
+            rows.clear()
             if t % HIGH_PERIOD_TICKS == 0 and (terrain := body.privileged_terrain()) is not None:
                 out_terrain.put(terrain, t)
 
@@ -272,8 +279,14 @@ def main(cfg: SimConfig, stop: Stop | None = None) -> int:
                 elif delay < -0.1:  # far behind (machine stalled): do not try to catch up
                     next_s = time.monotonic()
             body.step()
+            if cfg.clock == "lockstep" and target_row(block, body.tick) is not None:  # inside a block
+                rows.append((stamp(body.proprioception(), body.tick), stamp(body.body_state(), body.tick)))
+                continue
             publish()
             last_publish_s = time.monotonic()
+        if rows:  # stopped inside a block (``max_ticks``): its last tick goes out with the earlier ones
+            rows.pop()
+            publish()
         node.set_state(ServiceState.SERVICE_STATE_STOPPING)
         node.heartbeat(body.tick, force=True)
     return 0

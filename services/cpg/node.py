@@ -118,6 +118,7 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
         caught_up = 0  # realtime: missed sim ticks the oscillator advanced over
         # (tick, (oscillator, soft-start ticks, rest ticks) after it, targets) computed ahead
         spec: tuple[int, tuple[OscillatorState, np.ndarray, np.ndarray], np.ndarray] | None = None
+        ahead: CpgState | None = None  # lockstep: the CpgState of the next block's first tick, sent with this block
         node.set_state(ServiceState.SERVICE_STATE_WAITING)
         while not stop.requested:
             node.heartbeat(max(last_tick, 0))
@@ -167,8 +168,13 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
             # A mid decision in lockstep waits for it, so then it goes out first; else after the targets.
             state_msg = _state_msg(cpg)
             mid_decides = mid_alive and lockstep and t % MID_PERIOD_TICKS == 0
-            if mid_decides:
+            state_sent = ahead is not None and ahead.header.sim_tick == t  # it went out with the last block
+            if state_sent and ahead is not None and _unstamped(ahead) != state_msg:  # cannot happen (below)
+                log.error("lockstep: the CpgState(%d) sent ahead differs from the one of its tick", t)
+                state_sent = False
+            if mid_decides and not state_sent:
                 out_state.put(state_msg, t)
+                state_sent = True
             if not mid_alive:
                 mid_in.poll()
                 cpg.set_neutral_action()
@@ -196,9 +202,16 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
                 rows.append(q)
             last_msg = JointTargets(position=np.concatenate(rows).tolist(), ticks=n if n > 1 else 0)
             out_q.put(last_msg, t)
-            if not mid_decides:
+            if not state_sent:
                 out_state.put(state_msg, t)  # a block's CpgState: of its first tick only
             last_start, last_tick = t, t + n - 1
+            # the block ends at the next mid decision, whose CpgState is known now unless a lateral command may come
+            # at that tick (a high decision tick): send it ahead, so that the mid has it when the tick's
+            # proprioception arrives and does not wait for the cpg to wake on the clock first (issue 17)
+            ahead = None
+            if lockstep and n > 1 and mid_alive and (t + n) % MID_PERIOD_TICKS == 0 and (t + n) % HIGH_PERIOD_TICKS:
+                ahead = _state_msg(cpg)
+                out_state.put(ahead, t + n)
             if n == 1:  # speculate tick t+1 with the inputs held; used unless a command changes them first
                 saved = cpg.state.copy(), cpg.ticks_since_start.copy(), cpg.rest_ticks.copy()
                 q_next = cpg.step()[0]
@@ -220,6 +233,13 @@ def _inputs(cpg: Cpg) -> tuple[np.ndarray, ...]:
 
 def _same(a: tuple[np.ndarray, ...], b: tuple[np.ndarray, ...]) -> bool:
     return all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def _unstamped(msg: CpgState) -> CpgState:
+    out = CpgState()
+    out.CopyFrom(msg)
+    out.ClearField("header")
+    return out
 
 
 def _state_msg(cpg: Cpg) -> CpgState:

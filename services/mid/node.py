@@ -125,6 +125,7 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> int:
             cpg_in.poll()
             clock_in.poll()
             redo = False
+            wait_for_cpg = wait_for_skill = False  # what a pending decision waits for (lockstep)
             if (skill := skill_in.poll()) is not None:
                 z, skill_seen = skill_z(skill), True
                 # realtime: the high level decided the tick of this period's decision, which went out first with
@@ -187,7 +188,9 @@ def main(cfg: MidConfig, stop: Stop | None = None) -> int:
             node.heartbeat(tick)
             if pending is None:  # idle: sleep until the next proprioception (woken at once when it comes)
                 woke = prop_in.wait(IDLE_WAIT_S)
-            else:  # a decision waits for the Skill or CpgState of its tick: look again soon
+            elif wait_for_cpg and not wait_for_skill:  # only the CpgState of its tick: woken when it comes (the
+                cpg_in.wait(cfg.poll_period_s)  # loop reads its ``latest``; a Skill must go through the poll above)
+            else:  # the Skill of its tick, or a level to come up: look again soon
                 stop_event.wait(cfg.poll_period_s)
         node.set_state(ServiceState.SERVICE_STATE_STOPPING)
         node.heartbeat(tick, force=True)

@@ -31,7 +31,8 @@ def _train(tmp_path: Path, *extra: str) -> dict:
 
 @pytest.mark.service  # cns train student as a subprocess
 def test_train_save_load_resume(tmp_path: Path) -> None:
-    first = _train(tmp_path, "--heading-memory")  # the memory's path through collect, the dataset and learn
+    # the memory's path through collect, the dataset and learn; the channels-last network through training and resume
+    first = _train(tmp_path, "--heading-memory", "--channels-last")
     assert first["decisions"] >= 160 and first["updates"] > 0
     run = tmp_path / "t"
     rows = list(csv.DictReader((run / "log.csv").open()))
@@ -39,6 +40,7 @@ def test_train_save_load_resume(tmp_path: Path) -> None:
     net, meta = load_student(run / "policy.pt")
     assert meta["decisions"] == first["decisions"] and set(meta["teachers"]) == {"stairs", "gap", "alley", "slope"}
     assert net.cfg.heading_memory
+    assert all(p.is_contiguous() for p in net.parameters())  # a checkpoint loads in the default layout
     a, d = StudentPilot(net, 2)(np.full((2, 64, 64), 1.0, np.float32), np.zeros((2, 34), np.float32))
     assert a.shape == (2, 7) and np.all(np.abs(a) <= 1.0) and d.shape == (2, 2)
     resumed = _train(tmp_path, "--resume", "--total-decisions", "240")

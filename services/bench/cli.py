@@ -59,6 +59,21 @@ class CameraBench:
 
 
 @dataclass(frozen=True)
+class StudentBench:
+    """``cns bench student``: ``services.bench.student.bench_student``."""
+
+    seconds: float = 3.0
+    """wall time per layout and thread count [s]"""
+    batch_size: int = 128
+    """samples per update (``cns train student``'s default)"""
+    threads: int = 2
+    """torch threads of the second measurement (beside 1)"""
+
+    def __post_init__(self) -> None:
+        require(self, positive=("seconds",), at_least_one=("batch_size", "threads"))
+
+
+@dataclass(frozen=True)
 class BusBench:
     """``cns bench bus``: ``services.bench.bus.bench_bus``."""
 
@@ -91,7 +106,7 @@ class RecorderBench:
         require(self, positive=("seconds",), at_least_one=("batch",))
 
 
-def measure(name: str, cfg: PhysicsBench | TrainBench | CameraBench | BusBench | RecorderBench) -> dict:
+def measure(name: str, cfg: PhysicsBench | TrainBench | CameraBench | StudentBench | BusBench | RecorderBench) -> dict:
     """Run the benchmark ``name`` with its config; the JSON-able result."""
     if isinstance(cfg, PhysicsBench):
         from services.bench.physics import bench_physics
@@ -105,6 +120,10 @@ def measure(name: str, cfg: PhysicsBench | TrainBench | CameraBench | BusBench |
         from services.bench.camera import bench_camera
 
         return bench_camera(seconds=cfg.seconds, sizes=(1, 64), nthread=cfg.threads)
+    if isinstance(cfg, StudentBench):
+        from services.bench.student import bench_student
+
+        return bench_student(seconds=cfg.seconds, batch_size=cfg.batch_size, threads=cfg.threads)
     if isinstance(cfg, RecorderBench):
         from services.bench.recorder import bench_recorder
 
@@ -160,6 +179,17 @@ COMMANDS: tuple[ConfigCommand, ...] = (
         _run,
         "depth camera frames/s, ray casting and GL, 1 and 64 robots",
         "Frames/s of the head depth camera (docs/camera.md) with both renderers, for 1 and 64 robots.",
+        "one-line JSON",
+    ),
+    ConfigCommand(
+        "student",
+        StudentBench,
+        lambda: (Flag("seconds"), Flag("batch_size"), Flag("threads")),
+        _run,
+        "depth-image student's learner updates/s, contiguous vs channels-last, 1 and N torch threads",
+        "Gradient updates/s of cns train student's learner (the default student network, eq. (20) + the height "
+        "term, Adam) on random batches, in PyTorch's default memory layout and in channels-last "
+        "(--channels-last of cns train student), on 1 and --threads torch threads, taking turns, in one run.",
         "one-line JSON",
     ),
     ConfigCommand(

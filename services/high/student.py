@@ -338,6 +338,12 @@ def save_student(
     )
 
 
+def to_channels_last(net: StudentNet) -> StudentNet:
+    """``net`` with its convolutions' weights in channels-last memory (``StudentAlgoConfig.channels_last``)."""
+    # torch's stubs of Module.to lack memory_format, which it takes (and applies to the 4-d tensors only)
+    return net.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+
+
 def load_student(path: str | Path) -> tuple[StudentNet, dict[str, Any]]:
     """The student network (eval mode) and the meta of a checkpoint; CheckpointError (one line) if it cannot serve."""
     path = Path(path)

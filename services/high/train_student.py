@@ -133,6 +133,10 @@ class StudentAlgoConfig:
     heading_memory: bool = False
     """the student also reads its last d̂, turned into the yaw frame of now (``StudentNetConfig.heading_memory``);
     tried in student-v7, not shipped (docs/student.md, "Heading memory")"""
+    channels_last: bool = False
+    """the network in channels-last memory while it trains (NHWC convolutions: about 1.4x the learner's updates/s
+    on this machine's CPU, ``cns bench student``); its outputs differ from the default layout's in the last float
+    bits (~1e-7), so a run with it is another run than without; the checkpoint loads in the default layout"""
     nthread: int = 1
     """physics threads of the rollout"""
     net: Any = None
@@ -281,7 +285,7 @@ class StudentTrainer:
         from services.high.env import HighEnvConfig, HighTaskEnv
         from services.high.eval import teacher_paths
         from services.high.policy_io import HIGH_SPEC
-        from services.high.student import HeadingMemory, LossWeights, StudentNet, StudentNetConfig
+        from services.high.student import HeadingMemory, LossWeights, StudentNet, StudentNetConfig, to_channels_last
         from services.learning.checkpoint import load_policy
         from services.mid.policy_io import MID_SPEC
         from services.sim.tasks import TASKS
@@ -302,6 +306,8 @@ class StudentTrainer:
         net_cfg = a.net or StudentNetConfig(n_heights=self.env.n_heights, heading_memory=a.heading_memory)
         self.cameras = RobotCameras.for_terrain(self.env.arena.terrain, noise=replace(STUDENT_NOISE, seed=a.seed))
         self.net = StudentNet(net_cfg)
+        if a.channels_last:  # before the optimisers: their moments take the parameters' layout
+            self.net = to_channels_last(self.net)
         self.memory = HeadingMemory(a.n_robots) if net_cfg.heading_memory else None
         self.opt = torch.optim.Adam(self.net.parameters(), lr=a.lr)
         self.actor_opt = torch.optim.Adam(self.net.actor.parameters(), lr=a.lr)  # its own moments: the other
@@ -648,6 +654,7 @@ def flags() -> tuple[Flag, ...]:
         Flag("student.pretrain_levels", choices=(1, 2, 3, 4, 5)),
         Flag("student.pretrain_updates"),
         Flag("student.heading_memory"),
+        Flag("student.channels_last"),
         Flag("student.nthread", "--physics-threads"),
         Flag("student.seed"),
         Flag("torch_threads"),

@@ -168,10 +168,11 @@ def main(cfg: CpgNodeConfig, stop: Stop | None = None) -> int:
             # A mid decision in lockstep waits for it, so then it goes out first; else after the targets.
             state_msg = _state_msg(cpg)
             mid_decides = mid_alive and lockstep and t % MID_PERIOD_TICKS == 0
-            state_sent = ahead is not None and ahead.header.sim_tick == t  # it went out with the last block
-            if state_sent and ahead is not None and _unstamped(ahead) != state_msg:  # cannot happen (below)
-                log.error("lockstep: the CpgState(%d) sent ahead differs from the one of its tick", t)
-                state_sent = False
+            state_sent = False
+            if ahead is not None and ahead.header.sim_tick == t:  # it went out with the last block
+                state_sent = _unstamped(ahead) == state_msg
+                if not state_sent:  # cannot happen (below): send the one of the tick
+                    log.error("lockstep: the CpgState(%d) sent ahead differs from the one of its tick", t)
             if mid_decides and not state_sent:
                 out_state.put(state_msg, t)
                 state_sent = True

@@ -10,15 +10,17 @@ privileged height samples of the world (``HeightScanner``) and the target headin
 task each, so in an unknown world no teacher is "its" teacher; the student is the method's answer there.
 
 Protocol: per world and run, ``robots`` robots on the same world (run r: world and targets drawn from seed + r, its
-own initial-state noise), ``seconds`` long, the high level every 120 ticks, the mid policy every 12, the outcome after
-every mid step (``targets.episode_outcome``, latched at the first success or fall: the one rule ``cns eval tasks``
-uses); a robot that reached the goal rests there (the rest command, as on the bus).
+own initial-state noise), ``seconds`` long (``course_seconds`` on the combined course: four obstacles in one), the
+high level every 120 ticks, the mid policy every 12, the outcome after every mid step (``targets.episode_outcome``,
+latched at the first success or fall: the one rule ``cns eval tasks`` uses); a robot that reached the goal rests
+there (the rest command, as on the bus).
 
 JSON (``worlds.json`` in ``out_dir``, printed with ``--json``)::
 
     {"worlds": {NAME: {"success_mean", "success_std", "progress_mean", "fall_rate", "time_to_goal_s",
-                       "broken_legs", "description"}},
-     "policy", "policy_kind", "policy_note", "robots", "seconds", "runs", "seed", "wall_s", "png", "json"}
+                       "broken_legs", "seconds", "description"}},
+     "policy", "policy_kind", "policy_note", "robots", "seconds", "course_seconds", "runs", "seed", "wall_s",
+     "png", "json"}
 
 - ``progress_mean``: mean over every robot of every run of the way made to the final target at the end of its
   episode (``targets.progress``: 0 at the start, 1 on the target, latched at success or fall).
@@ -66,7 +68,10 @@ class EvalWorldsConfig:
     robots: int = 20
     """robots per world and run"""
     seconds: float = 60.0
-    """episode length [s]"""
+    """episode length [s] (Fig. 4c's, for worlds with one obstacle, 2.5-5.3 m of way as the tasks' 2.2-4.4 m)"""
+    course_seconds: float = 150.0
+    """episode length on the combined course and course-broken [s]: four obstacles over 10.2-10.4 m of way, the
+    stairs task's 60 s for its 4.4 m scaled to that length (141 s), rounded up"""
     runs: int = 1
     """experiments, each with its own seed"""
     seed: int = 0
@@ -83,8 +88,8 @@ class EvalWorldsConfig:
     def __post_init__(self) -> None:
         if self.robots < 1 or self.runs < 1:
             raise ValueError("robots and runs must be >= 1")
-        if not self.seconds > 0.0:
-            raise ValueError(f"seconds must be > 0, got {self.seconds}")
+        if not (self.seconds > 0.0 and self.course_seconds > 0.0):
+            raise ValueError(f"seconds and course_seconds must be > 0, got {self.seconds}, {self.course_seconds}")
         bad = [w for w in self.worlds if w not in WORLDS]
         if bad:
             raise ValueError(f"unknown worlds {bad}; choose from {', '.join(WORLDS)}")
@@ -107,6 +112,11 @@ def _scene(cfg: EvalWorldsConfig, world: str, seed: int) -> Any:
     return tasks.build_user(world, cfg.scale_xy_m, cfg.scale_z_m, seed=seed)
 
 
+def world_seconds(cfg: EvalWorldsConfig, world: str) -> float:
+    """Episode length [s] on ``world``: ``course_seconds`` on the combined course (with or without a leg broken)."""
+    return cfg.course_seconds if world in ("course", BROKEN_COURSE) else cfg.seconds
+
+
 def _run_world(cfg: EvalWorldsConfig, world: str, seed: int, decide: Any, mid: Any, student: bool) -> dict[str, Any]:
     """One run on one world: (success, fell, progress, time to goal) per robot."""
     from services.camera.depth import STUDENT_NOISE
@@ -123,7 +133,8 @@ def _run_world(cfg: EvalWorldsConfig, world: str, seed: int, decide: Any, mid: A
     targets = np.broadcast_to(scene.targets_m, (n, 2, 2)).copy()
     success, fell = np.zeros(n, bool), np.zeros(n, bool)
     progress, t_goal = np.zeros(n), np.full(n, np.nan)
-    ticks = round(cfg.seconds / CPG_DT_S)
+    seconds = world_seconds(cfg, world)
+    ticks = round(seconds / CPG_DT_S)
     cams = RobotCameras.for_terrain(scene.terrain, noise=replace(STUDENT_NOISE, seed=seed)) if student else None
     try:
         with VecRuntime(RuntimeConfig(n_robots=n, seed=seed, nthread=cfg.nthread), model=model) as rt:
@@ -144,7 +155,7 @@ def _run_world(cfg: EvalWorldsConfig, world: str, seed: int, decide: Any, mid: A
                 rt.cpg.set_action(np.asarray(mid(policy_observation(rt, z)), dtype=np.float64))
                 rt.step_ticks(min(MID_PERIOD_TICKS, ticks - rt.tick))
                 time_s = rt.tick * CPG_DT_S  # [s]
-                out = episode_outcome(time_s, start_xy, rt.torso_xyz(), rt.torso_quat(), targets, cfg.seconds)
+                out = episode_outcome(time_s, start_xy, rt.torso_xyz(), rt.torso_quat(), targets, seconds)
                 new = ~(success | fell)
                 progress[new] = out.progress[new]
                 t_goal[new & out.success] = time_s
@@ -210,6 +221,7 @@ def eval_worlds(cfg: EvalWorldsConfig) -> dict[str, Any]:
             "fall_rate": rate(np.concatenate([p["fell"] for p in per_run])),
             "time_to_goal_s": mean_time_to_goal_s(goal),
             "broken_legs": [cfg.broken_leg] if w == BROKEN_COURSE else [],
+            "seconds": world_seconds(cfg, w),
             "description": per_run[0]["description"],
         }
     bar.close()
@@ -223,6 +235,7 @@ def eval_worlds(cfg: EvalWorldsConfig) -> dict[str, Any]:
         "mid_checkpoint": cfg.mid_checkpoint,
         "robots": cfg.robots,
         "seconds": cfg.seconds,
+        "course_seconds": cfg.course_seconds,
         "runs": cfg.runs,
         "seed": cfg.seed,
         "wall_s": round(time.perf_counter() - t0, 2),
@@ -254,7 +267,8 @@ def plot_worlds(result: dict[str, Any], out: Path) -> Path:
     ax.legend(fontsize=7, loc="upper right")
     ax.set_title(
         f"{result['policy_kind']} {Path(result['policy']).parent.name}, zero-shot (F = fall rate)\n"
-        f"{result['robots']} robots x {result['runs']} runs, {result['seconds']:g} s",
+        f"{result['robots']} robots x {result['runs']} runs, {result['seconds']:g} s"
+        + (f" (course {result['course_seconds']:g} s)" if "course_seconds" in result else ""),
         fontsize=8,
     )
     fig.tight_layout()
@@ -274,6 +288,7 @@ FLAGS: tuple[Flag, ...] = (
     Flag("broken_leg", choices=LEG_NAMES),
     Flag("robots"),
     Flag("seconds"),
+    Flag("course_seconds"),
     Flag("runs"),
     Flag("seed"),
     Flag("mid_checkpoint"),
@@ -304,8 +319,8 @@ HELP = "Fig. 6 zero-shot test in unknown worlds (rough, curb, cave, bridge, cour
 """the one line ``cns eval --help`` shows"""
 DESCRIPTION = """The student (default; the camera in the loop) or one teacher checkpoint, zero-shot, in the five
 unknown environments of Fig. 6, the combined course with a leg broken, and any --terrain height map: --robots robots
-per world for --seconds, --runs times. Writes worlds.json (success, progress to the final target, falls, time to
-goal per world) and worlds.png."""
+per world for --seconds (the combined course: --course-seconds), --runs times. Writes worlds.json (success, progress
+to the final target, falls, time to goal per world) and worlds.png."""
 """what ``cns eval worlds --help`` says above the flags"""
 COMMAND = ConfigCommand("worlds", EvalWorldsConfig, lambda: FLAGS, run_eval_worlds, HELP, DESCRIPTION)
 """``cns eval worlds``"""

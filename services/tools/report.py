@@ -929,10 +929,11 @@ def _section_damage_and_worlds(inp: Inputs) -> list[str]:
             ]
         )
     path, r = inp.worlds
+    course_s = f"; the combined course {r['course_seconds']:g} s: four obstacles" if "course_seconds" in r else ""
     out += [
-        f"Fig. 6a: the {r['policy_kind']} zero-shot, camera in the loop ({_tasks_protocol(r)}, a reduced protocol; "
-        f"`cns eval worlds`, from `{path}`). Progress: the way made to the final target at the end of the episode "
-        "(1 = on it).",
+        f"Fig. 6a: the {r['policy_kind']} zero-shot, camera in the loop ({_tasks_protocol(r)}{course_s}, a reduced "
+        f"protocol; `cns eval worlds`, from `{path}`). Progress: the way made to the final target at the end of the "
+        "episode (1 = on it).",
         "",
     ]
     rows2 = []

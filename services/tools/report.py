@@ -284,7 +284,15 @@ def collect_quick(fig_dir: Path, q: QuickProtocol = QUICK, say: Callable[[str], 
 
         say(f"quick: Fig. 6 unknown worlds ({q.worlds_robots} robots x {q.worlds_s:g} s x 1 run)")
         out = fig_dir / "worlds"
-        eval_worlds(EvalWorldsConfig(robots=q.worlds_robots, seconds=q.worlds_s, out_dir=str(out), progress=False))
+        eval_worlds(
+            EvalWorldsConfig(
+                robots=q.worlds_robots,
+                seconds=q.worlds_s,
+                course_seconds=q.worlds_s,
+                out_dir=str(out),
+                progress=False,
+            )
+        )
         inp.worlds = (f"{shown}/worlds/worlds.json", json.loads((out / "worlds.json").read_text()))
     inp.learning = _learning(Path("."))
     return inp
@@ -929,7 +937,8 @@ def _section_damage_and_worlds(inp: Inputs) -> list[str]:
             ]
         )
     path, r = inp.worlds
-    course_s = f"; the combined course {r['course_seconds']:g} s: four obstacles" if "course_seconds" in r else ""
+    course_seconds = r.get("course_seconds", r["seconds"])
+    course_s = f"; the combined course {course_seconds:g} s: four obstacles" if course_seconds != r["seconds"] else ""
     out += [
         f"Fig. 6a: the {r['policy_kind']} zero-shot, camera in the loop ({_tasks_protocol(r)}{course_s}, a reduced "
         f"protocol; `cns eval worlds`, from `{path}`). Progress: the way made to the final target at the end of the "

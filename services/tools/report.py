@@ -938,10 +938,12 @@ def _section_damage_and_worlds(inp: Inputs) -> list[str]:
         )
     path, r = inp.worlds
     course_seconds = r.get("course_seconds", r["seconds"])
-    course_s = f"; the combined course {course_seconds:g} s: four obstacles" if course_seconds != r["seconds"] else ""
+    course_s = (
+        f"; the combined course {course_seconds:g} s, for its four obstacles" if course_seconds != r["seconds"] else ""
+    )
     out += [
-        f"Fig. 6a: the {r['policy_kind']} zero-shot, camera in the loop ({_tasks_protocol(r)}{course_s}, a reduced "
-        f"protocol; `cns eval worlds`, from `{path}`). Progress: the way made to the final target at the end of the "
+        f"Fig. 6a: the {r['policy_kind']} zero-shot, camera in the loop ({_tasks_protocol(r)}, a reduced protocol"
+        f"{course_s}; `cns eval worlds`, from `{path}`). Progress: the way made to the final target at the end of the "
         "episode (1 = on it).",
         "",
     ]

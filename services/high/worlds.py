@@ -306,11 +306,11 @@ def run_eval_worlds(args: argparse.Namespace) -> int:
         print(json.dumps(result))
         return 0
     print(f"policy  {result['policy_kind']} {result['policy']}")
-    print(f"{'world':<16}{'success':>16}{'progress':>10}{'t_goal [s]':>12}{'falls':>8}")
+    print(f"{'world':<16}{'success':>16}{'progress':>10}{'t_goal [s]':>12}{'falls':>8}{'episode [s]':>13}")
     for w, c in result["worlds"].items():
         tg = "-" if c["time_to_goal_s"] is None else f"{c['time_to_goal_s']:.1f}"
         print(f"{w:<16}{c['success_mean']:>10.2f} ± {c['success_std']:.2f}{c['progress_mean']:>10.2f}{tg:>12}"
-              f"{c['fall_rate']:>8.2f}")  # fmt: skip
+              f"{c['fall_rate']:>8.2f}{c['seconds']:>13g}")  # fmt: skip
     print(f"wall_s  {result['wall_s']}\npng     {result['png']}\njson    {result['json']}")
     return 0
 

@@ -18,8 +18,8 @@ pytestmark = pytest.mark.service
 def test_eval_worlds_reports_every_world_and_a_user_map(tmp_path: Path) -> None:
     bumps = tmp_path / "bumps.npy"
     np.save(bumps, 0.2 * np.abs(np.sin(np.linspace(0.0, 12.0, 60)))[None, :].repeat(40, axis=0))  # 0.02 m bumps
-    out = cns("eval", "worlds", "--json", "--robots", "2", "--seconds", "3", "--course-seconds", "4", "--terrain", str(bumps),
-              "--out", str(tmp_path / "ev"))  # fmt: skip
+    out = cns("eval", "worlds", "--json", "--robots", "2", "--seconds", "3", "--course-seconds", "4",
+              "--terrain", str(bumps), "--out", str(tmp_path / "ev"))  # fmt: skip
     assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout)
     assert list(r["worlds"]) == ["rough", "curb", "cave", "bridge", "course", "course-broken", "bumps.npy"]

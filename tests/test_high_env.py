@@ -243,6 +243,36 @@ def test_eval_tasks_end_to_end(
     assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1 and "no such checkpoint" in err
 
 
+def test_sighted_headings_show_what_a_camera_sees_and_remember_the_last_sight() -> None:
+    from services.high.eval import SightedHeadings
+
+    yaw0, yaw1 = np.zeros(1), np.array([0.3])
+    for memory in (False, True):
+        sight = SightedHeadings(1, 60.0, memory)
+        near = np.array([[1.0, 3.5]])  # the final target beyond the 3 m range: never seen, straight ahead
+        np.testing.assert_allclose(sight(np.array([[0.2, 0.1]]), near, yaw0), [[0.2, 0.0]])
+        shown = sight(np.array([[0.8, 0.1]]), near, yaw1)  # turned away: the intermediate one out of the 30° half-FOV
+        np.testing.assert_allclose(shown, [[0.2 - 0.3 if memory else 0.0, 0.0]])
+        np.testing.assert_allclose(sight(np.array([[-0.4, 0.1]]), near, yaw1), [[-0.4, 0.0]])  # in view again
+
+
+def test_eval_tasks_with_camera_limited_headings_is_for_teachers_only(
+    tmp_path: Path, random_mid: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    high = random_policy_checkpoint(tmp_path / "high_random.pt", HIGH_SPEC, seed=1, n_heights=121)
+    common = ["--json", "--robots", "2", "--seconds", "3", "--runs", "1", "--tasks", "gap", "--levels", "1",
+              "--mid-checkpoint", str(random_mid), "--out", str(tmp_path / "e")]  # fmt: skip
+    rc, out, err = _eval(capsys, *common, "--policy", str(high), "--heading-fov", "60", "--heading-memory")
+    assert rc == 0, err
+    r = json.loads(out)
+    assert (r["heading_fov_deg"], r["heading_memory"]) == (60.0, True)
+    for bad, why in (("scripted", "is for teachers"), ("student", "is for teachers")):
+        rc, out, err = _eval(capsys, *common, "--policy", bad, "--heading-fov", "60")
+        assert rc == 2 and out == "" and len(err.strip().splitlines()) == 1 and why in err
+    rc, out, err = _eval(capsys, *common, "--policy", str(high), "--heading-memory")
+    assert rc == 2 and "needs heading_fov_deg" in err
+
+
 # -- cns plot morph -------------------------------------------------------------------------------------------------
 def _cpg_recording(path: Path, ticks: int = 600) -> list[float]:
     """A recording of the cpg_state channel made with the recorder's own sink: a real Cpg stepping at 200 Hz,

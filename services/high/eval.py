@@ -35,6 +35,10 @@ also reports ``fell_after_success`` (fraction of the successful robots that fell
 succeeded) and ``rest_drift_m`` (their mean horizontal distance at the end from where they reached the goal [m]);
 the JSON then has ``"rest": true``.
 
+With ``--heading-fov DEG`` (teachers only, off the protocol's path) the teachers read the target headings a head
+camera of that field of view would show (``SightedHeadings``; ``--heading-memory``: the last sight out of view): how
+much of the student's gap is in what its camera can see. The JSON then has ``heading_fov_deg`` and ``heading_memory``.
+
 ``tasks.png``: Fig. 4c's layout, one panel per task, success per level (bars, mean ± std over runs).
 """
 
@@ -102,6 +106,12 @@ class EvalTasksConfig:
     """robots that reached the goal rest there until the episode's end; reports falls and drift at rest"""
     broken_legs: tuple[str, ...] = ()
     """legs broken on every robot (Fig. 5; held folded)"""
+    heading_fov_deg: float = 0.0
+    """teachers only, a what-if for the student: the target headings as a head camera of this horizontal field of
+    view [deg] and ``SIGHT_RANGE_M`` would show them (out of view: straight ahead, or the last sight with
+    ``heading_memory``); 0: the true headings"""
+    heading_memory: bool = False
+    """with ``heading_fov_deg``: a target out of view reads its last sight, turned by the robot's yaw since"""
     env_overrides: dict[str, Any] = field(default_factory=dict)
     """extra ``HighEnvConfig`` fields (tests, experiments)"""
 
@@ -117,6 +127,34 @@ class EvalTasksConfig:
             raise ValueError(f"levels must be among 1..5, got {list(self.levels)}")
         if not 0.0 < self.scripted_z_norm <= 1.0:
             raise ValueError(f"scripted_z_norm must be in (0, 1], got {self.scripted_z_norm}")
+        if not 0.0 <= self.heading_fov_deg <= 360.0:
+            raise ValueError(f"heading_fov_deg must be in [0, 360], got {self.heading_fov_deg}")
+        if self.heading_memory and not self.heading_fov_deg:
+            raise ValueError("heading_memory needs heading_fov_deg")
+        if self.heading_fov_deg and self.policy in (SCRIPTED, STUDENT):
+            raise ValueError(f"heading_fov_deg is for teachers: the {self.policy} policy reads no true headings")
+
+
+SIGHT_RANGE_M = 3.0
+"""``heading_fov_deg``: a target farther than this is out of sight [m] (the head camera's ``max_range_m``)"""
+
+
+class SightedHeadings:
+    """Eq. (13)'s target headings [rad, yaw frame] as a camera would show them: ``heading_fov_deg`` of
+    ``EvalTasksConfig`` (docs/student.md, "What a 60° camera allows"). No occlusion; one instance per episode."""
+
+    def __init__(self, n_robots: int, fov_deg: float, memory: bool) -> None:
+        self.half_fov_rad = 0.5 * np.radians(fov_deg)
+        self.memory = memory
+        self.last_world_rad = np.full((n_robots, 2), np.nan)  # world heading of each target at its last sight
+
+    def __call__(self, heading_rad: np.ndarray, distance_m: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
+        """(N, 2) shown headings from the true ones (N, 2), the distances to the targets (N, 2) [m], the yaws (N,)."""
+        seen = (np.abs(heading_rad) <= self.half_fov_rad) & (distance_m <= SIGHT_RANGE_M)
+        world = heading_rad + yaw_rad[:, None]
+        self.last_world_rad = np.where(seen, world, self.last_world_rad if self.memory else np.nan)
+        shown = np.angle(np.exp(1j * (self.last_world_rad - yaw_rad[:, None])))
+        return np.where(np.isnan(shown), 0.0, shown)
 
 
 def _note(meta: dict[str, Any]) -> str:
@@ -147,9 +185,12 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     from services.camera.depth import STUDENT_NOISE
     from services.high.student import StudentPilot, load_student
     from services.runtime.observations import PROPRIO_DIM
+    from services.sim.targets import target_distances
 
     student_path = student_checkpoint(cfg.policy)
     student = None if student_path is None else load_student(student_path)
+    if student is not None and cfg.heading_fov_deg:
+        raise ValueError(f"heading_fov_deg is for teachers: the student {student_path} reads no true headings")
     teachers = {} if cfg.policy == SCRIPTED or student is not None else teacher_paths(cfg.policy, cfg.tasks)
     tags = {path: read_checkpoint(path).get("baseline") for path in sorted(set(teachers.values()))}
     if len(set(tags.values())) > 1:
@@ -185,6 +226,7 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     if not high and student is None and mid is not None:
         calibration = calibration_for(mid, z_norm=scripted.z_norm)
     rows_of = {t: task_of == cfg.tasks.index(t) for t in cfg.tasks}
+    hsl = next(iter(loaded.values())).field("target_heading") if loaded else slice(0, 0)
     per_run = []
     t0 = time.perf_counter()
     for r in range(cfg.runs):
@@ -195,6 +237,7 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
             controller = None if calibration is None else ScriptedController(calibration, n, scripted)
             cameras = None if student is None else env.cameras(noise=replace(STUDENT_NOISE, seed=cfg.seed + r))
             pilot = None if student is None else StudentPilot(student[0], n)  # one episode per robot: no resets
+            sight = SightedHeadings(n, cfg.heading_fov_deg, cfg.heading_memory) if cfg.heading_fov_deg else None
             obs = env.observation()
             bar = tqdm(
                 range(env.max_decisions),
@@ -212,6 +255,9 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
                         depth = env.depth_images(cameras, ~env.done)[rows]
                         action[rows] = pilot(depth, obs[rows, :PROPRIO_DIM], rows)[0]
                 else:
+                    if sight is not None:  # what-if: the headings a camera would show (docs/student.md)
+                        obs = obs.copy()
+                        obs[:, hsl] = sight(obs[:, hsl], target_distances(env.torso_xy_m, env.targets_m), env.yaw_rad)
                     action = np.empty((n, env.act_dim), np.float32)
                     for t, rows in rows_of.items():
                         action[rows] = high[t](obs[rows])
@@ -271,6 +317,9 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
         result["camera_noise"] = runs.config_to_dict(STUDENT_NOISE)
     if cfg.rest:
         result["rest"] = True
+    if cfg.heading_fov_deg:
+        result["heading_fov_deg"] = cfg.heading_fov_deg
+        result["heading_memory"] = cfg.heading_memory
     if cfg.broken_legs:
         result["broken_legs"] = list(cfg.broken_legs)
     result["png"] = str(plot_tasks(result, out_dir / "tasks.png"))
@@ -386,6 +435,8 @@ FLAGS: tuple[Flag, ...] = (
     Flag("nthread", "--physics-threads"),
     Flag("rest"),
     Flag("broken_legs", "--broken-leg", choices=LEG_NAMES, unique=True),
+    Flag("heading_fov_deg", "--heading-fov"),
+    Flag("heading_memory"),
 )
 """the flags of ``cns eval tasks``, from ``EvalTasksConfig``"""
 

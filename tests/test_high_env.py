@@ -248,7 +248,7 @@ def test_sighted_headings_show_what_a_camera_sees_and_remember_the_last_sight() 
 
     yaw0, yaw1 = np.zeros(1), np.array([0.3])
     for memory in (False, True):
-        sight = SightedHeadings(1, 60.0, memory)
+        sight = SightedHeadings(1, 60.0, 3.0, memory)
         near = np.array([[1.0, 3.5]])  # the final target beyond the 3 m range: never seen, straight ahead
         np.testing.assert_allclose(sight(np.array([[0.2, 0.1]]), near, yaw0), [[0.2, 0.0]])
         shown = sight(np.array([[0.8, 0.1]]), near, yaw1)  # turned away: the intermediate one out of the 30° half-FOV

@@ -108,8 +108,8 @@ class EvalTasksConfig:
     """legs broken on every robot (Fig. 5; held folded)"""
     heading_fov_deg: float = 0.0
     """teachers only, a what-if for the student: the target headings as a head camera of this horizontal field of
-    view [deg] and ``SIGHT_RANGE_M`` would show them (out of view: straight ahead, or the last sight with
-    ``heading_memory``); 0: the true headings"""
+    view [deg] and its range (``CameraConfig.max_range_m``) would show them (out of view: straight ahead, or the
+    last sight with ``heading_memory``); 0: the true headings"""
     heading_memory: bool = False
     """with ``heading_fov_deg``: a target out of view reads its last sight, turned by the robot's yaw since"""
     env_overrides: dict[str, Any] = field(default_factory=dict)
@@ -135,22 +135,19 @@ class EvalTasksConfig:
             raise ValueError(f"heading_fov_deg is for teachers: the {self.policy} policy reads no true headings")
 
 
-SIGHT_RANGE_M = 3.0
-"""``heading_fov_deg``: a target farther than this is out of sight [m] (the head camera's ``max_range_m``)"""
-
-
 class SightedHeadings:
     """Eq. (13)'s target headings [rad, yaw frame] as a camera would show them: ``heading_fov_deg`` of
     ``EvalTasksConfig`` (docs/student.md, "What a 60° camera allows"). No occlusion; one instance per episode."""
 
-    def __init__(self, n_robots: int, fov_deg: float, memory: bool) -> None:
+    def __init__(self, n_robots: int, fov_deg: float, range_m: float, memory: bool) -> None:
         self.half_fov_rad = 0.5 * np.radians(fov_deg)
+        self.range_m = range_m
         self.memory = memory
         self.last_world_rad = np.full((n_robots, 2), np.nan)  # world heading of each target at its last sight
 
     def __call__(self, heading_rad: np.ndarray, distance_m: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
         """(N, 2) shown headings from the true ones (N, 2), the distances to the targets (N, 2) [m], the yaws (N,)."""
-        seen = (np.abs(heading_rad) <= self.half_fov_rad) & (distance_m <= SIGHT_RANGE_M)
+        seen = (np.abs(heading_rad) <= self.half_fov_rad) & (distance_m <= self.range_m)
         world = heading_rad + yaw_rad[:, None]
         self.last_world_rad = np.where(seen, world, self.last_world_rad if self.memory else np.nan)
         shown = np.angle(np.exp(1j * (self.last_world_rad - yaw_rad[:, None])))
@@ -182,7 +179,7 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
     from services.learning.checkpoint import CheckpointError, load_policy, read_checkpoint
 
     torch.set_num_threads(1)  # small batches: more threads only spin against the physics threads
-    from services.camera.depth import STUDENT_NOISE
+    from services.camera.depth import STUDENT_NOISE, CameraConfig
     from services.high.student import StudentPilot, load_student
     from services.runtime.observations import PROPRIO_DIM
     from services.sim.targets import target_distances
@@ -237,7 +234,11 @@ def eval_tasks(cfg: EvalTasksConfig) -> dict[str, Any]:
             controller = None if calibration is None else ScriptedController(calibration, n, scripted)
             cameras = None if student is None else env.cameras(noise=replace(STUDENT_NOISE, seed=cfg.seed + r))
             pilot = None if student is None else StudentPilot(student[0], n)  # one episode per robot: no resets
-            sight = SightedHeadings(n, cfg.heading_fov_deg, cfg.heading_memory) if cfg.heading_fov_deg else None
+            sight = (
+                SightedHeadings(n, cfg.heading_fov_deg, CameraConfig().max_range_m, cfg.heading_memory)
+                if cfg.heading_fov_deg
+                else None
+            )
             obs = env.observation()
             bar = tqdm(
                 range(env.max_decisions),
